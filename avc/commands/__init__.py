@@ -1,0 +1,1 @@
+"""Subcommands of the ``avc`` command, one module per area (see :mod:`avc.cli`)."""
