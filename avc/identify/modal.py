@@ -1,0 +1,62 @@
+"""Modal table of a section-form model (thesis Table 13).
+
+Each pole pair ``s^2 + 2 zeta wn s + wn^2`` with numerator ``a s + b`` gives
+one row: ``wn``, ``zeta`` and the residue ``r = b / wn^2``, the coefficient
+of ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` that Table 13 lists and that the
+equivalent RLC branches of Section 3.4.2 use (``R_k = R_F / r``).
+
+References
+----------
+.. [1] Thesis, Section 3.4.1, eq. 3.4 and Table 13; Section 2.3.5.1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Mode:
+    """One pole pair of an estimate (physical units).
+
+    Attributes
+    ----------
+    wn_rad_s : float
+        Natural frequency ``|p|``.
+    zeta : float
+        Damping ratio ``-Re(p) / |p|``.
+    residue : ndarray
+        ``b / wn^2`` for each input (Table 13's ``r``).
+    numerator : ndarray, shape (n_u, 2)
+        ``(a, b)`` of ``(a s + b) / (s^2 + 2 zeta wn s + wn^2)`` for each input.
+    """
+
+    wn_rad_s: float
+    zeta: float
+    residue: np.ndarray
+    numerator: np.ndarray
+
+    @property
+    def f_hz(self) -> float:
+        return self.wn_rad_s / (2 * np.pi)
+
+    def to_dict(self, siso=True) -> dict:
+        res = [float(r) for r in self.residue]
+        num = [[float(a), float(b)] for a, b in self.numerator]
+        return {"wn_rad_s": float(self.wn_rad_s), "f_hz": float(self.f_hz),
+                "zeta": float(self.zeta), "residue": res[0] if siso else res,
+                "numerator": num[0] if siso else num}
+
+
+def modal_table(model, omega_scale):
+    """Rows for the pole pairs of ``model`` (scaled by ``omega_scale``), sorted by wn."""
+    rows = []
+    for j, (sg, om) in enumerate(zip(model.sigma, model.omega)):
+        a = model.theta[:, 2 * j] * omega_scale
+        b = model.theta[:, 2 * j + 1] * omega_scale ** 2
+        wn = om * omega_scale
+        rows.append(Mode(wn_rad_s=float(wn), zeta=float(sg / om), residue=b / wn ** 2,
+                         numerator=np.column_stack([a, b])))
+    return sorted(rows, key=lambda m: m.wn_rad_s)

@@ -1,0 +1,287 @@
+"""Transfer-function estimation from frequency-response data (``tfest``).
+
+Two stages, as MATLAB's ``tfest`` does for frequency data:
+
+1. initial poles by relaxed vector fitting (:mod:`avc.identify.vectfit`), an
+   iterated Sanathanan-Koerner linearisation that works on log-spaced and
+   non-uniform grids, followed by a linear least-squares numerator fit under
+   the numerator-degree constraints;
+2. a CasADi/IPOPT nonlinear least-squares refinement of eq. 2.74 (eq. 2.75
+   for unit weight) with stability enforced (:mod:`avc.identify.refine`).
+
+Several inputs and one output share the denominator (eq. 2.74).
+
+References
+----------
+.. [1] Thesis, Section 2.3.2, eqs. 2.73-2.78; Section 3.4.1 (n_z = n_p - 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avc.errors import DataFileError, InvalidRequestError, NumericalError, UnstableError
+from avc.identify import metrics
+from avc.identify.modal import Mode, modal_table
+from avc.identify.rational import SectionModel, evaluate, fit_numerators, from_poles, \
+    to_polynomials
+from avc.identify.refine import refine
+from avc.identify.vectfit import vector_fit
+
+
+@dataclass
+class TfestResult:
+    """Outcome of :func:`tfest`.
+
+    Attributes
+    ----------
+    tf : control.TransferFunction
+        The estimate, 1 output x ``n_u`` inputs, real coefficients.
+    poles : ndarray
+        All poles (conjugates included), sorted by magnitude.
+    zeros : list of ndarray
+        Zeros of each input's numerator.
+    gain : ndarray
+        Leading numerator coefficient of each input (the ``K`` of a zpk form).
+    modes : list of Mode
+        Modal table (wn, zeta, residue r = b / wn^2 of each pair).
+    fit_percent : ndarray
+        Eq. 2.76 for each input.
+    mse, fpe, aic, bic : float
+        Eqs. 2.77, 2.78 and the information criteria.
+    n_free : int
+        Free parameters ``n_p + n_u (n_z + 1)``.
+    """
+
+    tf: object
+    poles: np.ndarray
+    zeros: list
+    gain: np.ndarray
+    modes: list
+    fit_percent: np.ndarray
+    mse: float
+    fpe: float
+    aic: float
+    bic: float
+    n_poles: int
+    n_zeros: int
+    n_free: int
+    n_points: int
+    info: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (the keys of ``avc fit --json`` besides num/den)."""
+        siso = len(self.fit_percent) == 1
+        return {
+            "n_poles": self.n_poles, "n_zeros": self.n_zeros,
+            "poles": [[float(p.real), float(p.imag)] for p in self.poles],
+            "zeros": [[[float(z.real), float(z.imag)] for z in zs] for zs in self.zeros][0]
+            if siso else [[[float(z.real), float(z.imag)] for z in zs] for zs in self.zeros],
+            "gain": float(self.gain[0]) if siso else [float(g) for g in self.gain],
+            "modes": [m.to_dict(siso) for m in self.modes],
+            "fit_percent": float(self.fit_percent[0]) if siso else
+            [float(f) for f in self.fit_percent],
+            "mse": self.mse, "fpe": self.fpe, "aic": self.aic, "bic": self.bic,
+            "n_free": self.n_free, "n_points": self.n_points,
+        }
+
+
+def frd_data(frd):
+    """Angular frequencies (n_f,) and responses (n_u, n_f) of a one-output FRD, validated."""
+    omega = np.asarray(frd.omega, float)
+    data = np.asarray(frd.frdata if hasattr(frd, "frdata") else frd.fresp)
+    if data.shape[0] != 1:
+        raise InvalidRequestError(f"tfest fits one output at a time; the data has {data.shape[0]}")
+    y = data[0].astype(complex)
+    bad = np.flatnonzero(~np.isfinite(omega))
+    if bad.size:
+        raise DataFileError(f"frequency {bad[0] + 1} is not finite", key="omega")
+    if np.any(omega < 0):
+        raise DataFileError("frequencies must be non-negative", key="omega")
+    steps = np.diff(omega)
+    if np.any(steps == 0):
+        k = int(np.flatnonzero(steps == 0)[0])
+        raise DataFileError(f"duplicate frequency {omega[k]:g} rad/s at points {k + 1} and "
+                            f"{k + 2}", key="omega")
+    if np.any(steps < 0):
+        k = int(np.flatnonzero(steps < 0)[0])
+        raise DataFileError(f"frequencies must increase; point {k + 2} ({omega[k + 1]:g} rad/s) "
+                            f"is below point {k + 1} ({omega[k]:g} rad/s)", key="omega")
+    bad = np.argwhere(~np.isfinite(y))
+    if bad.size:
+        raise DataFileError(f"response of input {bad[0][0] + 1} at point {bad[0][1] + 1} "
+                            "is NaN or infinite", key="response")
+    return omega, y
+
+
+def _orders(n_poles, n_zeros, n_points, n_u):
+    if isinstance(n_poles, bool) or not isinstance(n_poles, (int, np.integer)) or n_poles < 1:
+        raise InvalidRequestError(f"n_poles must be a positive integer, got {n_poles!r}",
+                                  key="n_poles")
+    if n_zeros is None:
+        n_zeros = max(n_poles - 2, 0)
+    if isinstance(n_zeros, bool) or not isinstance(n_zeros, (int, np.integer)) or n_zeros < 0:
+        raise InvalidRequestError(f"n_zeros must be a non-negative integer, got {n_zeros!r}",
+                                  key="n_zeros")
+    if n_zeros > n_poles:
+        raise InvalidRequestError(f"n_zeros = {n_zeros} exceeds n_poles = {n_poles}; "
+                                  "the model must be proper", key="n_zeros")
+    n_free = int(n_poles + n_u * (n_zeros + 1))
+    if 2 * n_points * n_u <= n_free:
+        raise InvalidRequestError(
+            f"too few frequency points ({n_points}) for {n_free} free parameters: need more "
+            f"than {n_free / (2 * n_u):g} points (each gives a real and an imaginary part)",
+            key="n_poles")
+    return int(n_poles), int(n_zeros), n_free
+
+
+def _weights(weight, y, n_f):
+    if weight is None:
+        return np.ones(n_f)
+    if isinstance(weight, str):
+        if weight != "inverse":
+            raise InvalidRequestError(f"weight must be None, 'inverse' or an array, got "
+                                      f"{weight!r}", key="weight")
+        mag = np.sqrt(np.mean(np.abs(y) ** 2, axis=0))
+        return 1.0 / np.maximum(mag, mag.max() * 1e-12)
+    w = np.asarray(weight, float).ravel()
+    if w.shape != (n_f,) or not np.all(np.isfinite(w)) or np.any(w < 0):
+        raise InvalidRequestError(f"weight must hold {n_f} finite non-negative values",
+                                  key="weight")
+    return w
+
+
+def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=300, vf_iter=60, tol=1e-12):
+    """Estimate a transfer function with ``n_poles`` poles and ``n_zeros`` zeros.
+
+    Parameters
+    ----------
+    frd : control.FrequencyResponseData
+        One output, one or several inputs (common denominator, eq. 2.74).
+    n_poles : int
+        Number of poles.
+    n_zeros : int, optional
+        Number of zeros of each numerator; default ``n_poles - 2`` as used in
+        thesis Section 3.4.1.  ``n_zeros == n_poles`` adds a direct term.
+    weight : None, 'inverse' or array, optional
+        ``W(omega_k)`` of eq. 2.74: unit (eq. 2.75, default), the inverse of
+        the response magnitude (relative error), or given values.
+    max_iter : int
+        IPOPT iteration limit.
+    vf_iter : int
+        Vector-fitting iteration limit.
+    tol : float
+        IPOPT convergence tolerance.
+
+    Returns
+    -------
+    TfestResult
+        ``result.tf`` is a :class:`control.TransferFunction`.
+
+    Raises
+    ------
+    DataFileError, InvalidRequestError
+        Bad data or orders (non-increasing or duplicate frequencies, NaN,
+        too few points, ``n_zeros > n_poles``).
+    ConvergenceError
+        The refinement did not converge.
+    UnstableError
+        The estimate is not strictly stable.
+
+    References
+    ----------
+    Thesis Section 2.3.2, eqs. 2.74-2.78.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> g = control.tf([2e3], [1, 20, 1e6])
+    >>> res = tfest(control.frd(g, np.geomspace(100, 1e4, 200)), 2, 0)
+    >>> bool(abs(res.modes[0].wn_rad_s - 1e3) < 1e-6)
+    True
+    """
+    omega, y = frd_data(frd)
+    n_poles, n_zeros, n_free = _orders(n_poles, n_zeros, len(omega), len(y))
+    w_user = _weights(weight, y, len(omega))
+    scale = float(omega.max()) or 1.0
+    wn = omega / scale
+    s = 1j * wn
+    model, vf_its = _initial_model(s, y, w_user, n_poles, n_zeros, vf_iter)
+    model, info = refine(model, wn, y, w_user, max_iter=max_iter, tol=tol)
+    info["vf_iterations"] = vf_its
+    return _result(model, scale, omega, y, w_user, n_free, info)
+
+
+def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
+    """Vector-fitting poles (relative weighting) and constrained numerators."""
+    mag = np.sqrt(np.mean(np.abs(y) ** 2, axis=0))
+    vf_weight = weight / np.maximum(mag, mag.max() * 1e-12)
+    w = np.abs(s.imag)
+    log_grid = w.max() / max(w.min(), 1e-300) > 10.0
+    poles, its = vector_fit(s, y, vf_weight, n_poles, n_zeros, max_iter=vf_iter,
+                            log_spaced=log_grid)
+    sigma, omega, lam = from_poles(poles)
+    return fit_numerators(s, y, weight, sigma, omega, lam, n_zeros), its
+
+
+def _result(model: SectionModel, scale, omega, y, weight, n_free, info):
+    import control
+    nums, den = to_polynomials(model, scale)
+    tf = control.tf([[list(n) for n in nums]], [[list(den)] * len(nums)])
+    poles = np.roots(den)
+    poles = poles[np.argsort(np.abs(poles))]
+    if np.any(poles.real >= 0):
+        raise UnstableError(f"the estimate has a pole at {poles[poles.real >= 0][0]:.6g}; "
+                            "the fit sits on the stability bound (try another order)")
+    y_model = evaluate(model, 1j * omega / scale)
+    err = weight * (y - y_model)
+    return TfestResult(
+        tf=tf, poles=poles, zeros=[np.roots(n) if len(n) > 1 else np.array([]) for n in nums],
+        gain=np.array([n[0] for n in nums]), modes=modal_table(model, scale),
+        fit_percent=metrics.fit_percent(y, y_model), mse=metrics.mse(err),
+        fpe=metrics.fpe(err, n_free), aic=metrics.aic(err, n_free),
+        bic=metrics.bic(err, n_free), n_poles=model.n_poles, n_zeros=model.n_zeros,
+        n_free=n_free, n_points=len(omega), info=info)
+
+
+def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, **kwargs):
+    """Fit several orders and pick the one with the lowest information criterion.
+
+    Parameters
+    ----------
+    frd : control.FrequencyResponseData
+    orders : iterable of int
+        Candidate numbers of poles.
+    criterion : {'aic', 'bic', 'fpe', 'mse'}
+    zeros_offset : int
+        ``n_zeros = n_poles - zeros_offset`` (2 as in the thesis).
+    **kwargs
+        Passed to :func:`tfest`.
+
+    Returns
+    -------
+    best : TfestResult
+    table : list of dict
+        One row per order: ``n_poles``, ``n_zeros``, the metrics, or ``error``.
+    """
+    if criterion not in ("aic", "bic", "fpe", "mse"):
+        raise InvalidRequestError(f"criterion must be aic, bic, fpe or mse, got {criterion!r}",
+                                  key="criterion")
+    best, table = None, []
+    for n_p in orders:
+        n_z = max(n_p - zeros_offset, 0)
+        try:
+            res = tfest(frd, n_p, n_z, **kwargs)
+        except NumericalError as exc:
+            table.append({"n_poles": n_p, "n_zeros": n_z, "error": str(exc)})
+            continue
+        table.append({"n_poles": n_p, "n_zeros": n_z, "fit_percent": res.fit_percent.tolist(),
+                      "mse": res.mse, "fpe": res.fpe, "aic": res.aic, "bic": res.bic})
+        if best is None or getattr(res, criterion) < getattr(best, criterion):
+            best = res
+    if best is None:
+        raise NumericalError("no candidate order could be fitted: " +
+                             "; ".join(row["error"] for row in table))
+    return best, table

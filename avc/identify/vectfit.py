@@ -1,0 +1,152 @@
+"""Relaxed vector fitting: the initial poles of :func:`avc.identify.tfest`.
+
+Pole relocation by Sanathanan-Koerner-type linearisation in the form of
+Gustavsen and Semlyen's vector fitting, with the relaxed non-triviality
+constraint of Gustavsen (2006), common poles for several responses, and
+unstable poles flipped into the left half plane after each iteration.
+
+References
+----------
+.. [1] B. Gustavsen, A. Semlyen, "Rational approximation of frequency domain
+   responses by vector fitting", IEEE Trans. Power Delivery 14(3), 1999.
+.. [2] B. Gustavsen, "Improving the pole relocating properties of vector
+   fitting", IEEE Trans. Power Delivery 21(3), 2006.
+.. [3] C. K. Sanathanan, J. Koerner, "Transfer function synthesis as a ratio
+   of two complex polynomials", IEEE Trans. Automatic Control 8(1), 1963.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from avc.errors import ConvergenceError
+
+
+def starting_poles(w_min, w_max, n_poles, log_spaced=True):
+    """Lightly damped complex pairs ``-w/100 +- j w`` spread over the band (scaled units)."""
+    n_pairs = n_poles // 2
+    if log_spaced:
+        beta = np.geomspace(w_min, w_max, n_pairs) if n_pairs else np.array([])
+    else:
+        beta = np.linspace(w_min, w_max, n_pairs) if n_pairs else np.array([])
+    poles = list(-beta / 100 + 1j * beta)
+    if n_poles % 2:
+        poles.append(-np.sqrt(w_min * w_max) + 0j)
+    return np.array(poles)
+
+
+def _pole_basis(s, poles):
+    """Real basis for the given poles (upper complex ones imply their conjugates).
+
+    Returns the basis matrix (n_f, n) and the real state-space ``(A, b)`` of it.
+    """
+    cols, blocks = [], []
+    for p in poles:
+        if p.imag > 0:
+            f1, f2 = 1 / (s - p), 1 / (s - np.conj(p))
+            cols += [f1 + f2, 1j * (f1 - f2)]
+            blocks.append((np.array([[p.real, p.imag], [-p.imag, p.real]]), np.array([2.0, 0.0])))
+        else:
+            cols.append(1 / (s - p.real))
+            blocks.append((np.array([[p.real]]), np.array([1.0])))
+    n = len(cols)
+    a, b, i = np.zeros((n, n)), np.zeros(n), 0
+    for blk, vec in blocks:
+        k = len(vec)
+        a[i:i + k, i:i + k], b[i:i + k] = blk, vec
+        i += k
+    return np.column_stack(cols), a, b
+
+
+def relocate(s, y, weight, poles, direct):
+    """One relaxed pole relocation; returns the new (stable) poles.
+
+    ``y`` has shape (n_u, n_f); ``weight`` (n_f,) multiplies every row.
+    """
+    phi, a, b = _pole_basis(s, poles)
+    n_f, n = phi.shape
+    ones = np.ones((n_f, 1))
+    own = np.hstack([phi, ones]) if direct else phi
+    sigma_cols = np.hstack([phi, ones])
+    blocks = []
+    for yi in y:
+        blocks.append(-(yi * weight)[:, None] * sigma_cols)
+    n_own = own.shape[1]
+    n_u = len(y)
+    rows = []
+    for i in range(n_u):
+        left = np.zeros((n_f, n_own * n_u), complex)
+        left[:, i * n_own:(i + 1) * n_own] = own * weight[:, None]
+        rows.append(np.hstack([left, blocks[i]]))
+    mat = np.vstack(rows)
+    mat = np.vstack([mat.real, mat.imag])
+    relax = np.zeros(mat.shape[1])
+    relax[n_own * n_u:] = np.sum(sigma_cols.real, axis=0) * n_u
+    scale = np.linalg.norm(mat) / len(mat)
+    lhs = np.vstack([mat, scale * relax])
+    rhs = np.zeros(len(lhs))
+    rhs[-1] = scale * n_f * n_u
+    col_norm = np.linalg.norm(lhs, axis=0)
+    col_norm[col_norm == 0] = 1.0
+    x, *_ = np.linalg.lstsq(lhs / col_norm, rhs, rcond=None)
+    x /= col_norm
+    c_sigma, d_sigma = x[n_own * n_u:-1], x[-1]
+    if abs(d_sigma) < 1e-8:
+        d_sigma = np.sign(d_sigma) * 1e-8 if d_sigma else 1e-8
+    new = np.linalg.eigvals(a - np.outer(b, c_sigma) / d_sigma)
+    new = -np.abs(new.real) + 1j * new.imag          # flip unstable poles (stability)
+    return _canonical(new)
+
+
+def _canonical(poles):
+    """Keep real poles and the upper member of each conjugate pair, sorted by |p|."""
+    tol = 1e-9 * np.maximum(np.abs(poles), 1e-300)
+    real = poles[np.abs(poles.imag) <= tol].real + 0j
+    upper = poles[poles.imag > tol]
+    out = np.concatenate([upper, real])
+    return out[np.argsort(np.abs(out))]
+
+
+def vector_fit(s, y, weight, n_poles, n_zeros, max_iter=60, tol=1e-11, log_spaced=True):
+    """Poles of a common-denominator rational fit to ``y`` by relaxed vector fitting.
+
+    Parameters
+    ----------
+    s : ndarray (n_f,)
+        Scaled complex frequencies ``j omega / omega_scale``.
+    y : ndarray (n_u, n_f)
+        Responses sharing the poles.
+    weight : ndarray (n_f,)
+        Row weights.
+    n_poles, n_zeros : int
+        Model order; ``n_zeros == n_poles`` adds a direct term.
+
+    Returns
+    -------
+    poles : ndarray
+        Upper members of complex pairs and real poles (all stable).
+    iterations : int
+    """
+    w = np.abs(s.imag)
+    poles = starting_poles(max(w.min(), w.max() * 1e-3), w.max(), n_poles, log_spaced)
+    direct = n_zeros >= n_poles
+    for it in range(1, max_iter + 1):
+        new = relocate(s, y, weight, poles, direct)
+        full_new, full_old = _expand(new), _expand(poles)
+        if len(full_new) != len(full_old):
+            raise ConvergenceError("vector fitting lost a pole while relocating")
+        change = _max_relative_change(full_old, full_new)
+        poles = new
+        if change < tol:
+            break
+    return poles, it
+
+
+def _expand(poles):
+    return np.concatenate([poles, np.conj(poles[poles.imag > 0])])
+
+
+def _max_relative_change(old, new):
+    old = np.sort_complex(old)
+    new = np.sort_complex(new)
+    return float(np.max(np.abs(old - new) / np.maximum(np.abs(old), 1e-300)))
