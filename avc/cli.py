@@ -20,6 +20,7 @@ from avc.errors import NumericalError, UserError, InvalidRequestError
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
 COMMAND_MODULES = (
+    "avc.commands.identify",
     "avc.commands.fem",
 )
 

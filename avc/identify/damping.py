@@ -14,77 +14,12 @@ from __future__ import annotations
 import numpy as np
 
 from avc.errors import InvalidRequestError, NumericalError
+from avc.signals.spectrum import half_power_damping  # noqa: F401  (re-exported)
 
 
 def zeta_from_q(q):
     """Damping ratio from the quality factor, ``zeta = 1 / (2 Q)`` (Section 2.2.7)."""
     return 0.5 / np.asarray(q, float)
-
-
-def half_power_damping(freq, magnitude, band=None):
-    """Damping from the full width at half maximum of a resonance peak (eq. 2.64).
-
-    Parameters
-    ----------
-    freq : array_like
-        Increasing frequencies (any unit; the result's ``f_n`` has the same).
-    magnitude : array_like
-        Linear magnitude ``|H|`` (not dB) at ``freq``.
-    band : (float, float), optional
-        Frequency interval holding the peak; default the whole range.
-
-    Returns
-    -------
-    f_n, zeta, q : float
-        Peak frequency (parabolic interpolation in log magnitude), damping
-        ratio ``1 / (2 Q)`` and quality factor ``Q = f_n / (f_2 - f_1)``
-        where ``|H(f_1)| = |H(f_2)| = |H|_max / sqrt(2)`` (linear
-        interpolation between samples).
-
-    Raises
-    ------
-    NumericalError
-        When the peak's -3 dB points are not both inside the data.
-    """
-    f = np.asarray(freq, float)
-    h = np.abs(np.asarray(magnitude))
-    if f.shape != h.shape or f.ndim != 1 or f.size < 3:
-        raise InvalidRequestError("freq and magnitude must be equal-length 1-D arrays (>= 3)")
-    lo, hi = (f[0], f[-1]) if band is None else band
-    idx = np.flatnonzero((f >= lo) & (f <= hi))
-    if idx.size < 3:
-        raise InvalidRequestError(f"fewer than 3 points in the band [{lo:g}, {hi:g}]")
-    k = idx[np.argmax(h[idx])]
-    f_n, h_max = _parabolic_peak(f, h, k)
-    level = h_max / np.sqrt(2.0)
-    f1 = _crossing(f, h, k, level, -1)
-    f2 = _crossing(f, h, k, level, +1)
-    q = f_n / (f2 - f1)
-    return float(f_n), float(0.5 / q), float(q)
-
-
-def _parabolic_peak(f, h, k):
-    """Vertex of the parabola through three points of log|H| around sample k."""
-    if k == 0 or k == len(f) - 1:
-        return f[k], h[k]
-    x, y = f[k - 1:k + 2], np.log(h[k - 1:k + 2])
-    c2, c1, c0 = np.polyfit(x - f[k], y, 2)
-    if c2 >= 0:
-        return f[k], h[k]
-    dx = np.clip(-c1 / (2 * c2), x[0] - f[k], x[2] - f[k])
-    return f[k] + dx, float(np.exp(c0 + c1 * dx + c2 * dx * dx))
-
-
-def _crossing(f, h, k, level, step):
-    i = k
-    while 0 <= i + step < len(f) and h[i + step] > level:
-        i += step
-    j = i + step
-    if not 0 <= j < len(f):
-        raise NumericalError(f"the half-power point {'below' if step < 0 else 'above'} the peak "
-                             f"at {f[k]:g} is outside the data")
-    t = (h[i] - level) / (h[i] - h[j])
-    return f[i] + t * (f[j] - f[i])
 
 
 def decay_envelope_damping(t, u, min_ratio=0.05):

@@ -1,0 +1,62 @@
+"""``avc fit``: estimate a transfer function from an FRF file (thesis Section 2.3.2)."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(subparsers, common):
+    p = subparsers.add_parser(
+        "fit", parents=[common], help="fit a transfer function to an FRF file",
+        description="Estimate a rational transfer function (vector fitting, then a CasADi/IPOPT "
+                    "least-squares refinement of thesis eq. 2.75) from an FRF file: CSV with "
+                    "header freq_hz,re,im or UFF dataset 58 (.uff/.unv).")
+    p.add_argument("frf", metavar="FRF", help="FRF file (.csv, .uff, .unv)")
+    p.add_argument("--poles", type=int, required=True, help="number of poles")
+    p.add_argument("--zeros", type=int, default=None, help="number of zeros (default poles - 2)")
+    p.add_argument("--weight", choices=("unit", "inverse"), default="unit",
+                   help="W of eq. 2.74: unit (eq. 2.75) or inverse magnitude (relative error)")
+    p.add_argument("--max-iter", type=int, default=300, help="IPOPT iteration limit")
+    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    p.add_argument("-o", "--output", metavar="FIT.json",
+                   help="write num, den, poles, modes and metrics to this JSON file")
+    p.add_argument("--plot", metavar="PNG", help="write a Bode plot of data against fit")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from avc.cli import apply_option_overrides
+    from avc.identify import tfest
+    from avc.io.frf import read_frf
+    from avc.io.tfjson import tf_coefficients, write_tf_json
+
+    apply_option_overrides(args)
+    frd = read_frf(args.frf)
+    result = tfest(frd, args.poles, args.zeros,
+                   weight=None if args.weight == "unit" else "inverse", max_iter=args.max_iter)
+    summary = result.to_dict()
+    if args.output:
+        write_tf_json(args.output, result.tf, **summary)
+    if args.plot:
+        from avc.plots.identify import plot_fit
+        plot_fit(frd, result, args.plot)
+    if args.json:
+        num, den = tf_coefficients(result.tf)
+        print(json.dumps({"num": num, "den": den, **summary}, indent=2))
+    else:
+        print(_text(result, args.frf))
+    return 0
+
+
+def _text(result, source) -> str:
+    lines = [f"{source}: {result.n_poles} poles, {result.n_zeros} zeros, "
+             f"{result.n_points} points",
+             f"Fit {result.fit_percent[0]:.2f} %   MSE {result.mse:.4g}   FPE {result.fpe:.4g}   "
+             f"AIC {result.aic:.1f}   BIC {result.bic:.1f}",
+             f"gain K = {result.gain[0]:.6g}",
+             f"{'mode':>4} {'wn (rad/s)':>12} {'f (Hz)':>10} {'zeta (1e-3)':>12} "
+             f"{'r (1e-3)':>10}"]
+    for i, m in enumerate(result.modes, 1):
+        lines.append(f"{i:>4} {m.wn_rad_s:>12.5g} {m.f_hz:>10.5g} {1e3 * m.zeta:>12.4g} "
+                     f"{1e3 * m.residue[0]:>10.4g}")
+    return "\n".join(lines)
