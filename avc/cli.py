@@ -22,6 +22,7 @@ from avc.errors import NumericalError, UserError, InvalidRequestError
 COMMAND_MODULES = (
     "avc.commands.identify",
     "avc.commands.fem",
+    "avc.commands.circuits",
 )
 
 

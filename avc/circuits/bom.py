@@ -1,0 +1,43 @@
+"""Bill of materials of a netlist, with the standard parts chosen for it."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+from avc.circuits.netlist import Capacitor, Inductor, OpAmp, Resistor
+
+_UNITS = {Resistor: "ohm", Capacitor: "F", Inductor: "H"}
+
+
+def bill_of_materials(netlist, choices=()):
+    """Rows ``{part, kind, value, unit, standard, error}`` for every passive part and op-amp.
+
+    ``choices`` (:class:`~avc.circuits.eseries.PartChoice`, keyed by deck part
+    name through their ``name``) adds the standard part and its value error.
+    """
+    by_name = {c.name: c for c in choices}
+    rows = []
+    for el in netlist.elements:
+        if type(el) in _UNITS:
+            c = by_name.get(el.name)
+            rows.append(dict(part=el.name, kind=type(el).__name__, value=el.value,
+                             unit=_UNITS[type(el)],
+                             standard="" if c is None else f"{c.standard:g} ({c.kind})",
+                             error="" if c is None else f"{c.error:+.2%}"))
+    n_op = sum(isinstance(e, OpAmp) for e in netlist.elements)
+    if n_op:
+        rows.append(dict(part=f"{n_op} op-amps", kind="OpAmp", value=n_op, unit="",
+                         standard=netlist.opamp.describe(), error=""))
+    return rows
+
+
+def bom_csv(rows):
+    """The rows as CSV text."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, ["part", "kind", "value", "unit", "standard", "error"],
+                            lineterminator="\n")
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({**row, "value": f"{row['value']:.6g}"})
+    return buf.getvalue()

@@ -1,0 +1,131 @@
+"""The op-amp PD controller of Figure 73.
+
+U1 is an inverting amplifier, ``V_pro = -(R_p / R_in) V_o`` (eq. 3.12);
+U2 an inverting differentiator, ``V_der = -R_d C_d s / (1 + R_d C_f s) V_o``
+(eq. 3.13 with the filter capacitor C_f); U3 an inverting adder with equal
+resistors, ``V_act = -(V_pro + V_der)`` (eq. 3.11).  From its input to its
+output the block therefore realises
+
+    C(s) = K_P + K_D s / (1 + s / w_f),  K_P = R_p / R_in,  K_D = R_d C_d,
+    w_f = 1 / (R_d C_f)                                       (eq. 3.14)
+
+Rin = 10 kOhm and C_d = 3.3 nF are the thesis defaults (Section 3.6.1).
+The thesis used C_f = C_d, which puts the filter corner at
+``f_c = 1 / (2 pi C_f R_d) = 4.82e7 / R_d`` Hz -- 277 Hz for
+R_d = 174.2 kOhm, below modes 2 and 3.  The default here puts the corner at
+``filter_hz`` (20 kHz, a decade above the 2 kHz band of interest).
+
+References
+----------
+Thesis Section 3.6.1, Figure 73, eqs. 3.10-3.14, Tables 15 and 16;
+eqs. 2.92-2.95 for the stages.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from avc.circuits.netlist import Netlist, Step, VoltageSource, check_value
+from avc.circuits.stages import differentiator, inverting_adder, inverting_amplifier
+from avc.errors import InvalidRequestError
+
+R_IN = 10e3
+C_D = 3.3e-9
+FILTER_HZ = 20e3
+
+
+@dataclass(frozen=True)
+class PDValues:
+    """Component values of the PD block (``None`` where a path is absent)."""
+    r_in: float = R_IN
+    r_p: float | None = None
+    c_d: float = C_D
+    r_d: float | None = None
+    c_f: float | None = None
+    r_sum: float = R_IN
+
+    def __post_init__(self):
+        if self.r_p is None and self.r_d is None:
+            raise InvalidRequestError("a PD controller needs Kp > 0 or Kd > 0")
+        for what in ("r_in", "r_p", "c_d", "r_d", "c_f", "r_sum"):
+            if getattr(self, what) is not None:
+                check_value(getattr(self, what), what, positive=True)
+
+    @property
+    def kp(self):
+        """K_P = R_p / R_in (eq. 3.14)."""
+        return 0.0 if self.r_p is None else self.r_p / self.r_in
+
+    @property
+    def kd(self):
+        """K_D = R_d C_d (eq. 3.14)."""
+        return 0.0 if self.r_d is None else self.r_d * self.c_d
+
+    @property
+    def filter_hz(self):
+        """Derivative filter corner 1 / (2 pi R_d C_f) in Hz (inf without C_f)."""
+        if self.r_d is None or self.c_f is None:
+            return math.inf
+        return 1.0 / (2.0 * math.pi * self.r_d * self.c_f)
+
+    def parts(self):
+        """``{part name: value}`` of the block's passive parts (names as in the deck)."""
+        names = {"RU1_1": self.r_in if self.r_p else None, "RU1_f": self.r_p,
+                 "CU2_d": self.c_d if self.r_d else None, "RU2_d": self.r_d,
+                 "CU2_f": self.c_f if self.r_d else None,
+                 "RU3_1": self.r_sum, "RU3_2": self.r_sum if self.r_p and self.r_d else None,
+                 "RU3_f": self.r_sum}
+        return {k: v for k, v in names.items() if v is not None}
+
+    def transfer_function(self):
+        """C(s) = K_P + K_D s / (1 + R_d C_f s) as a ``control.TransferFunction``."""
+        import control
+        tau = 0.0 if self.c_f is None or self.r_d is None else self.r_d * self.c_f
+        if tau == 0.0:
+            return control.tf([self.kd, self.kp], [1.0]) if self.kd else control.tf(self.kp, 1)
+        return control.tf([self.kp * tau + self.kd, self.kp], [tau, 1.0])
+
+
+def pd_values(kp=0.0, kd=0.0, r_in=R_IN, c_d=C_D, c_f=None, filter_hz=FILTER_HZ, r_sum=R_IN):
+    """Component values for gains ``kp`` and ``kd`` (Tables 15 and 16).
+
+    ``R_p = K_P R_in``, ``R_d = K_D / C_d``; ``C_f`` is ``c_f`` if given,
+    else ``1 / (2 pi R_d filter_hz)`` (``filter_hz=None``: no C_f).
+    A zero gain drops its path (P-only, D-only).
+    """
+    kp, kd = check_value(kp, "kp"), check_value(kd, "kd")
+    if kp < 0 or kd < 0:
+        raise InvalidRequestError("Kp and Kd must be >= 0 (the circuit realises +Kp + Kd s)")
+    r_p = kp * r_in if kp > 0 else None
+    r_d = kd / c_d if kd > 0 else None
+    if r_d is not None and c_f is None and filter_hz is not None:
+        c_f = 1.0 / (2.0 * math.pi * r_d * check_value(filter_hz, "filter_hz", True))
+    return PDValues(r_in=r_in, r_p=r_p, c_d=c_d, r_d=r_d, c_f=c_f if r_d else None, r_sum=r_sum)
+
+
+def pd_block(values: PDValues, inp, out):
+    """Elements of U1-U3 realising ``V(out) = +C(s) V(inp)``."""
+    elements, summed = [], []
+    if values.r_p is not None:
+        elements += inverting_amplifier("U1", inp, "vpro", values.r_in, values.r_p)
+        summed.append(("vpro", values.r_sum))
+    if values.r_d is not None:
+        elements += differentiator("U2", inp, "vder", values.c_d, values.r_d, values.c_f)
+        summed.append(("vder", values.r_sum))
+    elements += inverting_adder("U3", summed, out, values.r_sum)
+    return tuple(elements)
+
+
+def describe_pd(values: PDValues):
+    text = f"PD controller of Figure 73: C(s) = {values.kp:.6g} + {values.kd:.6g} s"
+    if math.isfinite(values.filter_hz):
+        text += f" / (1 + s / (2 pi {values.filter_hz:.6g} Hz))"
+    return text
+
+
+def pd_netlist(values: PDValues, opamp, wave=None):
+    """Deck ``VIN -> out`` realising +C(s) (Figure 73, U1-U3)."""
+    vin = VoltageSource("VIN", "in", "0", dc=0.0, ac=1.0, wave=wave or Step())
+    return Netlist(implements=describe_pd(values), input_source="VIN", output_node="out",
+                   elements=(vin,) + pd_block(values, "in", "out"), opamp=opamp)

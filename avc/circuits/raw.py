@@ -1,0 +1,144 @@
+"""Reader of ngspice raw files, binary and ASCII, with several plots.
+
+A raw file is a sequence of plots, each a header (``Title:``, ``Date:``,
+``Plotname:``, ``Flags: real|complex``, ``No. Variables:``,
+``No. Points:``, ``Variables:`` and one line per variable) followed by
+``Binary:`` (little-endian doubles, point by point; two per value in a
+complex plot) or ``Values:`` (text, ``re,im`` pairs in a complex plot).
+The imaginary part ngspice stores with the frequency vector of an AC plot is
+garbage: the real part is kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avc.errors import DataFileError
+
+
+@dataclass
+class Plot:
+    """One plot of a raw file: ``name`` (e.g. ``Transient Analysis``) and vectors."""
+    name: str
+    title: str
+    complex: bool
+    variables: list
+    kinds: list
+    data: dict = field(repr=False)
+
+    def __getitem__(self, var):
+        key = var.lower()
+        if key not in self.data:
+            raise KeyError(f"{var!r} not in plot {self.name!r}: {self.variables}")
+        return self.data[key]
+
+    @property
+    def scale(self):
+        """The first vector (time or frequency)."""
+        return self.data[self.variables[0]]
+
+
+def read_raw(path):
+    """All plots of the raw file at ``path``.
+
+    Returns
+    -------
+    list of Plot
+
+    Raises
+    ------
+    DataFileError
+        Missing, truncated or malformed file.
+    """
+    try:
+        blob = open(path, "rb").read()
+    except OSError as exc:
+        raise DataFileError(f"cannot read raw file ({exc})", file=path) from None
+    plots, pos = [], 0
+    while pos < len(blob):
+        if not blob[pos:].strip():
+            break
+        plot, pos = _read_plot(blob, pos, path)
+        plots.append(plot)
+    if not plots:
+        raise DataFileError("raw file holds no plot", file=path)
+    return plots
+
+
+def select_plot(plots, name):
+    """The plot whose name starts with ``name`` (case-insensitive), e.g. ``"AC"``."""
+    for plot in plots:
+        if plot.name.lower().startswith(name.lower()):
+            return plot
+    raise DataFileError(f"no plot named {name!r}; plots: {[p.name for p in plots]}")
+
+
+def _readline(blob, pos, path):
+    end = blob.find(b"\n", pos)
+    if end < 0:
+        raise DataFileError("truncated raw-file header", file=path)
+    return blob[pos:end].decode("latin-1"), end + 1
+
+
+def _read_header(blob, pos, path):
+    head, variables, kinds = {}, [], []
+    while True:
+        line, pos = _readline(blob, pos, path)
+        key, _, value = line.partition(":")
+        key = key.strip().lower()
+        if key in ("binary", "values"):
+            return head, variables, kinds, key, pos
+        if key == "variables":
+            for _ in range(int(head.get("no. variables", "0"))):
+                line, pos = _readline(blob, pos, path)
+                parts = line.split()
+                variables.append(parts[1].lower())
+                kinds.append(parts[2].lower() if len(parts) > 2 else "")
+        elif key:
+            head[key] = value.strip()
+
+
+def _read_plot(blob, pos, path):
+    head, variables, kinds, mode, pos = _read_header(blob, pos, path)
+    try:
+        nvar, npts = int(head["no. variables"]), int(head["no. points"])
+    except (KeyError, ValueError):
+        raise DataFileError("raw-file header lacks No. Variables / No. Points", file=path) from None
+    cplx = "complex" in head.get("flags", "").lower()
+    width = 2 if cplx else 1
+    if mode == "binary":
+        nbytes = 8 * width * nvar * npts
+        if len(blob) - pos < nbytes:
+            raise DataFileError("truncated binary raw data", file=path)
+        values = np.frombuffer(blob, "<f8", count=width * nvar * npts, offset=pos)
+        pos += nbytes
+    else:
+        values, pos = _read_ascii(blob, pos, nvar, npts, cplx, path)
+    values = values.reshape(npts, nvar, width)
+    data = {}
+    for k, var in enumerate(variables):
+        col = values[:, k, 0] + 1j * values[:, k, 1] if cplx else values[:, k, 0].copy()
+        data[var] = col.real.copy() if kinds[k] in ("frequency", "time") else col
+    plot = Plot(head.get("plotname", ""), head.get("title", ""), cplx, variables, kinds, data)
+    return plot, pos
+
+
+def _read_ascii(blob, pos, nvar, npts, cplx, path):
+    out = []
+    tokens_needed = npts * (nvar + 1)
+    tokens = []
+    while len(tokens) < tokens_needed:
+        if pos >= len(blob):
+            raise DataFileError("truncated ASCII raw data", file=path)
+        line, pos = _readline(blob, pos, path) if blob.find(b"\n", pos) >= 0 else \
+            (blob[pos:].decode("latin-1"), len(blob))
+        tokens += line.split()
+    for k in range(npts):
+        row = tokens[k * (nvar + 1) + 1:(k + 1) * (nvar + 1)]
+        for tok in row:
+            re_, _, im = tok.partition(",")
+            out.append((float(re_), float(im) if cplx else 0.0))
+    arr = np.array(out, float)
+    return (arr if cplx else arr[:, :1]).ravel(), pos

@@ -1,0 +1,235 @@
+"""``avc netlist pd|rlc|loop`` and ``avc spice``: analog circuits and ngspice runs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from avc.errors import InvalidRequestError
+
+
+def _floats(text, key, count=None):
+    try:
+        values = tuple(float(v) for v in str(text).split(",") if v.strip())
+    except ValueError:
+        raise InvalidRequestError(f"expected comma-separated numbers, got {text!r}",
+                                  key=key) from None
+    if count is not None and len(values) != count:
+        raise InvalidRequestError(f"expected {count} comma-separated numbers, got {text!r}",
+                                  key=key)
+    return values
+
+
+def _opamp(args):
+    from avc.circuits.opamp import IdealOpAmp, VendorOpAmp, tl07x
+    if args.vendor_model:
+        if not args.vendor_subckt:
+            raise InvalidRequestError("--vendor-model needs --vendor-subckt NAME",
+                                      key="--vendor-subckt")
+        return VendorOpAmp(args.vendor_model, args.vendor_subckt,
+                           pins=tuple(args.vendor_pins.split(",")), supply=args.supply)
+    if args.opamp == "ideal":
+        return IdealOpAmp()
+    return tl07x(supply=args.supply)
+
+
+def _pd_values(args):
+    from avc.circuits.pd import pd_values
+    filter_hz = None if args.filter_hz == 0 else args.filter_hz
+    return pd_values(args.kp, args.kd, r_in=args.rin, c_d=args.cd, c_f=args.cf,
+                     filter_hz=filter_hz)
+
+
+def _rlc_design(args):
+    from avc.circuits.rlc import rlc_design
+    from avc.io.tfjson import read_tf_json
+    tf = read_tf_json(args.fit)
+    caps = _floats(args.caps, "--caps") if args.caps else None
+    return rlc_design(tf, caps=caps, r_f=args.rf, numerator=args.numerator)
+
+
+def _write(args, netlist, choices=(), extra=None):
+    from avc.circuits.bom import bill_of_materials, bom_csv
+    from avc.circuits.spice import write_spice
+    from avc.io.files import atomic_write
+    deck = write_spice(netlist)          # all checks happen here, before any file is written
+    rows = bill_of_materials(netlist, choices)
+    out = Path(args.output)
+    bom_path = out.with_suffix(".bom.csv")
+    atomic_write(out, deck)
+    atomic_write(bom_path, bom_csv(rows))
+    summary = dict(deck=str(out), bom=str(bom_path), implements=netlist.implements,
+                   input=netlist.input_source, output=netlist.output_node,
+                   parts=len(rows), **(extra or {}))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"wrote {out} ({netlist.implements}) and {bom_path}")
+        for key, value in (extra or {}).items():
+            print(f"  {key}: {value}")
+    return 0
+
+
+def run_pd(args):
+    from avc.cli import apply_option_overrides
+    from avc.circuits.eseries import snap_pd
+    from avc.circuits.pd import pd_netlist
+    apply_option_overrides(args)
+    values, choices, extra = _pd_values(args), (), {}
+    if args.series:
+        ideal = values
+        values, picked, errors = snap_pd(values, args.series)
+        names = {"r_in": "RU1_1", "r_p": "RU1_f", "c_d": "CU2_d", "r_d": "RU2_d",
+                 "c_f": "CU2_f"}
+        from dataclasses import replace
+        choices = [replace(c, name=names[c.name]) for c in picked if c.name in names]
+        extra = {f"{k}_error": f"{v:+.3%}" for k, v in errors.items()}
+        extra.update(kp_ideal=ideal.kp, kd_ideal=ideal.kd)
+    extra.update(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz)
+    return _write(args, pd_netlist(values, _opamp(args)), choices, extra)
+
+
+def run_rlc(args):
+    from avc.cli import apply_option_overrides
+    from avc.circuits.rlc import rlc_netlist
+    apply_option_overrides(args)
+    design = _rlc_design(args)
+    return _write(args, rlc_netlist(design, _opamp(args), source=Path(args.fit).name),
+                  extra=dict(modes=len(design.modes), numerator=design.numerator))
+
+
+def run_loop(args):
+    from avc.cli import apply_option_overrides
+    from avc.circuits.loop import loop_netlist
+    apply_option_overrides(args)
+    design, values = _rlc_design(args), _pd_values(args)
+    net = loop_netlist(design, values, _opamp(args), source=Path(args.fit).name)
+    return _write(args, net, extra=dict(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz))
+
+
+def run_spice(args):
+    from avc.cli import apply_option_overrides
+    from avc.circuits.decks import prepare_user_deck
+    from avc.circuits.ngspice import AC, Tran, run_text
+    apply_option_overrides(args)
+    analyses = []
+    if args.tran:
+        analyses.append(Tran(*_floats(args.tran, "--tran", 2)))
+    if args.ac:
+        analyses.append(AC(*_floats(args.ac, "--ac", 2)))
+    path = Path(args.deck)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InvalidRequestError(f"cannot read deck ({exc})", file=path) from None
+    deck = prepare_user_deck(text, path, analyses)
+    node = args.node or _output_node(text, path)
+    result = run_text(deck, ascii=args.ascii)
+    summary = _summarise(result, node, args)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        for plot in summary["plots"]:
+            print(f"{plot['name']}: {plot['points']} points; "
+                  + ", ".join(f"{k} = {v:.6g}" for k, v in plot["stats"].items()))
+    return 0
+
+
+def _output_node(text, path):
+    for line in text.splitlines():
+        if line.lower().startswith("* output:"):
+            return line.split(":", 1)[1].strip()
+    raise InvalidRequestError("the deck has no '* output: NODE' line; give --node", file=path)
+
+
+def _summarise(result, node, args):
+    import numpy as np
+    from avc.io.files import atomic_write
+    plots = []
+    for plot in result.plots:
+        vec = plot[f"v({node})"]
+        if plot.complex:
+            mag = np.abs(vec)
+            k = int(np.argmax(mag))
+            stats = dict(peak_magnitude=float(mag[k]), peak_hz=float(plot.scale[k]))
+        else:
+            stats = dict(final=float(vec[-1]), min=float(vec.min()), max=float(vec.max()))
+        plots.append(dict(name=plot.name, points=len(vec), stats=stats))
+    if args.output and args.tran:
+        step = _floats(args.tran, "--tran", 2)[0]
+        t, v = result.tran(node, step)
+        lines = ["time_s,v_" + node] + [f"{a:.9g},{b:.9g}" for a, b in zip(t, v)]
+        atomic_write(args.output, "\n".join(lines) + "\n")
+    if args.plot:
+        from avc.plots.circuits import plot_spice_result
+        plot_spice_result(result, node, args.plot)
+    return dict(deck=str(args.deck), node=node, plots=plots, csv=args.output, plot=args.plot)
+
+
+def _opamp_options(p):
+    p.add_argument("--opamp", choices=("tl07x", "ideal"), default="tl07x",
+                   help="op-amp model: behavioural TL07x-like (default) or ideal-ish")
+    p.add_argument("--supply", type=float, default=12.0, help="symmetric supply (V)")
+    p.add_argument("--vendor-model", metavar="PATH", help="include a vendor op-amp model file")
+    p.add_argument("--vendor-subckt", metavar="NAME", help="subcircuit name in that file")
+    p.add_argument("--vendor-pins", default="inp,inn,vcc,vee,out",
+                   help="pin order of the vendor subcircuit")
+    p.add_argument("-o", "--output", required=True, help="deck to write (.cir)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+
+
+def _pd_options(p):
+    p.add_argument("--kp", type=float, default=0.0, help="proportional gain K_P (V/V); 0 drops U1")
+    p.add_argument("--kd", type=float, default=0.0, help="derivative gain K_D (s); 0 drops U2")
+    p.add_argument("--rin", type=float, default=10e3, help="R_in of U1 (ohm)")
+    p.add_argument("--cd", type=float, default=3.3e-9, help="C_d of U2 (F)")
+    p.add_argument("--cf", type=float, default=None,
+                   help="C_f of U2 (F); the thesis used C_f = C_d = 3.3e-9")
+    p.add_argument("--filter-hz", type=float, default=20e3,
+                   help="derivative filter corner when --cf is not given (0: no C_f)")
+
+
+def _fit_options(p):
+    p.add_argument("fit", help="transfer-function JSON written by 'avc fit'")
+    p.add_argument("--caps", help="capacitor per mode, lowest mode first (F), "
+                                  "default 5e-6 then 1e-6 (thesis)")
+    p.add_argument("--rf", type=float, default=1e3, help="adder feedback R_F (ohm)")
+    p.add_argument("--numerator", choices=("full", "constant"), default="full",
+                   help="realise a_i s + b_i (exact, default) or b_i only (thesis)")
+
+
+def register(subparsers, common):
+    net = subparsers.add_parser(
+        "netlist", parents=[common], help="write SPICE decks of the PD, the RLC plant, the loop",
+        description="Write a SPICE deck and a bill of materials (DECK.bom.csv).")
+    kinds = net.add_subparsers(dest="kind", metavar="KIND")
+    kinds.required = True
+    pd = kinds.add_parser("pd", parents=[common], help="op-amp PD controller (Figure 73)")
+    _pd_options(pd)
+    pd.add_argument("--series", choices=("E12", "E24", "E96", "pot"),
+                    help="snap to standard values and report the errors")
+    _opamp_options(pd)
+    pd.set_defaults(func=run_pd)
+    rlc = kinds.add_parser("rlc", parents=[common], help="RLC equivalent of a fit (Fig. 63)")
+    _fit_options(rlc)
+    _opamp_options(rlc)
+    rlc.set_defaults(func=run_rlc)
+    loop = kinds.add_parser("loop", parents=[common], help="RLC plant + PD + disturbance")
+    _fit_options(loop)
+    _pd_options(loop)
+    _opamp_options(loop)
+    loop.set_defaults(func=run_loop)
+
+    sp = subparsers.add_parser(
+        "spice", parents=[common], help="run a deck in ngspice (batch mode)",
+        description="Run DECK in ngspice -b -n; refuse .control blocks; fail on any "
+                    "error or warning in ngspice's log.")
+    sp.add_argument("deck")
+    sp.add_argument("--tran", metavar="STEP,STOP", help="transient analysis")
+    sp.add_argument("--ac", metavar="FSTART,FSTOP", help="AC analysis, 100 points per decade")
+    sp.add_argument("--node", help="node to report (default: the deck's '* output:' line)")
+    sp.add_argument("--ascii", action="store_true", help="ASCII raw file")
+    sp.add_argument("-o", "--output", help="CSV of the transient on a uniform STEP grid")
+    sp.add_argument("--plot", metavar="PNG", help="figure of the results")
+    sp.add_argument("--json", action="store_true", help="print a JSON summary")
+    sp.set_defaults(func=run_spice)
