@@ -89,10 +89,11 @@ def _beam_breaks(spec, regions, err):
 
 @dataclass
 class StaticResult:
-    """Static solution: full DOF vector and probe values."""
+    """Static solution: full DOF vector, probe displacements [ux, uy, uz] (m) and potentials (V)."""
 
     u: np.ndarray
     probes: dict = field(default_factory=dict)
+    potentials: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -186,16 +187,18 @@ class Structure:
         """Solve K u = F on the free DOFs with the prescribed values (thesis eq. 2.3)."""
         from avc.cuf.solvers import solve_static
         u = solve_static(self.K, self.F, self.fixed, self.fixed_values)
-        return StaticResult(u, self.probe_values(u))
+        disp, phi = self.probe_values(u)
+        return StaticResult(u, disp, phi)
 
-    def probe_values(self, u) -> dict:
-        out = {}
+    def probe_values(self, u):
+        """Probe displacements {name: [ux, uy, uz]} and potentials {name: phi} (piezo probes only)."""
+        disp, phi = {}, {}
         for name, P in self.probes.items():
             vals = P @ u
-            out[name] = {"ux": float(vals[0]), "uy": float(vals[1]), "uz": float(vals[2])}
+            disp[name] = [float(v) for v in vals[:3]]
             if P[3].nnz:
-                out[name]["phi"] = float(vals[3])
-        return out
+                phi[name] = float(vals[3])
+        return disp, phi
 
     def modal(self, n_modes: int | None = None) -> ModalResult:
         """The first ``n_modes`` natural modes (thesis eq. 2.7) with their kinds.

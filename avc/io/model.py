@@ -214,7 +214,11 @@ def validate_model(raw: dict, file=None, text: str | None = None, overrides=()) 
     for key, value in overrides:
         _apply_override(raw, key, value, file)
 
+    overridden = [k for k, _v in overrides]
+
     def err(msg, key):
+        if any(key == k or key.startswith(k + ".") or k.startswith(key + ".") for k in overridden):
+            raise ModelFileError(msg, file=file, key=f"{key} (from --set)")
         line = _find_line(text, key) if text else None
         raise ModelFileError(msg, file=file, key=key, line=line)
 

@@ -1,0 +1,117 @@
+"""``avc modal``, ``avc static`` and ``avc run``: the finite-element commands."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from avc.errors import InvalidRequestError
+
+DEFAULT_MODEL_CANDIDATES = ("thesis_plate.toml", "box_beam.toml")
+MODELS_DIR = Path(__file__).resolve().parents[2] / "models"
+
+
+def default_model() -> Path:
+    """The embedded default model: ``models/thesis_plate.toml`` (the box beam until it exists)."""
+    for name in DEFAULT_MODEL_CANDIDATES:
+        if (MODELS_DIR / name).exists():
+            return MODELS_DIR / name
+    raise InvalidRequestError(f"no default model found in {MODELS_DIR}; give a MODEL file")
+
+
+def _structure(args):
+    from avc.cli import split_overrides
+    from avc.cuf.structure import load_structure
+    return load_structure(args.model, split_overrides(args.overrides))
+
+
+def modal_summary(structure, result) -> dict:
+    return {"model": structure.spec["model"]["name"], "nodes": structure.n_nodes, "dofs": structure.n_dofs,
+            "modes": [{"f_hz": float(f), "kind": k} for f, k in zip(result.frequencies_hz, result.kinds)]}
+
+
+def static_summary(structure, result) -> dict:
+    out = {"model": structure.spec["model"]["name"], "nodes": structure.n_nodes, "dofs": structure.n_dofs,
+           "probes": result.probes}
+    if result.potentials:
+        out["potentials"] = result.potentials
+    return out
+
+
+def _print(summary: dict, as_json: bool, lines):
+    if as_json:
+        json.dump(summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        for line in lines:
+            print(line)
+
+
+def run_modal(args) -> int:
+    s = _structure(args)
+    if args.modes is not None and args.modes < 1:
+        raise InvalidRequestError(f"expected a positive number of modes, got {args.modes}", key="--modes")
+    r = s.modal(args.modes)
+    summary = modal_summary(s, r)
+    if args.export:
+        from avc.cuf.export import write_mesh
+        write_mesh(s, args.export, r.shapes)
+    if args.plot:
+        from avc.plots.modes import plot_mode
+        plot_mode(s, r.shapes[:, 0], args.plot, f"mode 1: {r.frequencies_hz[0]:.2f} Hz ({r.kinds[0]})")
+    _print(summary, args.json, [f"{summary['model']}: {s.n_nodes} nodes, {s.n_dofs} DOFs"] +
+           [f"mode {i + 1:3d}  {m['f_hz']:12.4f} Hz  {m['kind']}" for i, m in enumerate(summary["modes"])])
+    return 0
+
+
+def run_static(args) -> int:
+    s = _structure(args)
+    r = s.static()
+    summary = static_summary(s, r)
+    _print(summary, args.json, [f"{summary['model']}: {s.n_nodes} nodes, {s.n_dofs} DOFs"] +
+           [f"{name:>16s}  ux {u[0]: .6e}  uy {u[1]: .6e}  uz {u[2]: .6e} m" for name, u in r.probes.items()])
+    return 0
+
+
+def run_main(args) -> int:
+    """The main job: build the model, solve, and write a report folder atomically."""
+    from avc.pipeline import run_report
+    model = Path(args.model) if args.model else default_model()
+    from avc.cli import split_overrides
+    out = Path(args.out)
+    with tempfile.TemporaryDirectory(prefix=".avc-run-", dir=str(out.parent.resolve())) as tmp:
+        summary = run_report(model, split_overrides(args.overrides), Path(tmp), progress=not args.quiet)
+        if out.exists():
+            shutil.rmtree(out)
+        shutil.copytree(tmp, out)
+    print(f"report written to {out}/ ({summary})")
+    return 0
+
+
+def register(sub, common):
+    p = sub.add_parser("modal", parents=[common], help="natural frequencies and mode kinds of a model",
+                       description="Modal analysis (thesis eq. 2.7) of a model file.")
+    p.add_argument("model", metavar="MODEL", help="model file (TOML)")
+    p.add_argument("--modes", type=int, default=None, help="number of modes (default: modal.modes)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--export", metavar="FILE", help="write mesh and mode shapes (.vtu, .vtk, .msh)")
+    p.add_argument("--plot", metavar="PNG", help="write a picture of the first mode shape")
+    p.set_defaults(func=run_modal)
+
+    p = sub.add_parser("static", parents=[common], help="static response to the model's loads",
+                       description="Static analysis (thesis eq. 2.3): displacements at the probes.")
+    p.add_argument("model", metavar="MODEL", help="model file (TOML)")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=run_static)
+
+    p = sub.add_parser("run", parents=[common], help="the main job: analyse a model and write a report folder",
+                       description="Build the default (or given) model, run its analyses and write a report "
+                                   "folder. Nothing is written to DIR unless the whole run succeeds.")
+    p.add_argument("model", metavar="MODEL", nargs="?", default=None,
+                   help="model file (default: models/thesis_plate.toml)")
+    p.add_argument("--out", metavar="DIR", default="report", help="report folder (default: report)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=run_main)
