@@ -1,0 +1,544 @@
+"""PD tuning with CasADi/IPOPT: fastest modal decay under Ms and robustness limits.
+
+Decision variables: ``Kp``, ``Kd`` and optionally the derivative filter
+time constant ``tau``.  Objective: maximise ``alpha``, the decay rate
+``-Re(lambda)`` of the slowest closed-loop mode whose frequency lies in the
+settling band (the modal 2 % settling time is ``ln(50) / alpha``), over all
+plants at once.  The closed-loop eigenpairs are decision variables tied to
+the gains by ``(A(K) - lambda I) v = 0`` and ``c^H v = 1``, so the objective
+and the stability constraint ``Re(lambda) < 0`` are smooth and exactly
+differentiated by CasADi.  Constraints, on every plant:
+
+* ``|S(j w)| <= Ms_max`` on a resonance-refined grid (closed form in the
+  gains; the delay enters as its exact phase on the grid);
+* every tracked closed-loop eigenvalue stable (delay as a Pade approximant);
+* gain bounds (potentiometer and op-amp ranges);
+* optional peak actuator voltage for a disturbance step (Tustin simulation);
+* optional protection for what a ROM does not know above its band:
+  ``|W T| < 1`` for a multiplicative-uncertainty weight ``W``, and
+  ``|L| < 1`` above a crossover limit.
+
+Every result is verified on an independent dense grid
+(:func:`avc.tuning.verify.verify_pd`); frequencies where the dense check
+finds a violation are added to the grid and the problem is solved again.
+
+References
+----------
+Thesis Sections 3.5 and 3.6.2.2 (hand-tuned 750 + 0.085 s; instability of
+the real plates near Kp = 2.5-4).  Astrom, K. J., Panagopoulos, H., Hagglund,
+T. (1998). Design of PI controllers based on non-convex optimization.
+Automatica 34(5) (Ms-constrained tuning).  Andersson, J. et al. (2019).
+CasADi. Math. Prog. Comp. 11.  Skogestad & Postlethwaite (2005), Sec. 7.5.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avc.analysis.response import LoopResponse
+from avc.errors import ConvergenceError, InvalidRequestError, UnstableError
+from avc.tuning.pd import PDController, closed_loop_matrices
+from avc.tuning.verify import band_decay_rate, verify_pd, weight_response
+
+_LN50 = np.log(50.0)
+
+
+@dataclass
+class TuneResult:
+    """Tuned controller, its decay rate (worst plant) and the dense-grid checks."""
+
+    controller: PDController
+    decay_rate: float
+    settling_time: float
+    checks: list
+    active: list
+    status: str
+    rounds: int
+    solve_time: float
+    band: tuple = field(default=(0.0, np.inf))
+
+    def to_dict(self):
+        c = self.controller
+        return {"kp": c.kp, "kd": c.kd, "tau": c.tau, "delay": c.delay,
+                "decay_rate": self.decay_rate, "settling_time": self.settling_time,
+                "band_rad_s": list(self.band), "active": self.active, "status": self.status,
+                "rounds": self.rounds, "solve_time": self.solve_time,
+                "checks": [ch.to_dict() for ch in self.checks]}
+
+
+def tune_pd(plants, **options) -> TuneResult:
+    """Tune a PD controller for one plant or several at once.
+
+    Parameters
+    ----------
+    plants : control.TransferFunction or StateSpace, or a list of them
+        Strictly proper SISO plants (actuator voltage to sensor voltage).
+    ms_max : float
+        Sensitivity limit (default 2).
+    kp_bounds, kd_bounds : (float, float)
+        Gain ranges (default ``(0, 1000)`` and ``(0, 1)``).
+    tau : None, float or (float, float)
+        Derivative filter: ideal, fixed, or tuned within bounds.
+    delay : float
+        Loop delay (s): exact phase on the grids, Pade in the eigenvalues.
+    pade_order : int
+    weight : control.LTI or callable, optional
+        Multiplicative-uncertainty weight: ``|W T| < 1`` is imposed.
+    wc_max : float, optional
+        Crossover limit (rad/s): ``|L| < 1`` above it.
+    v_max, disturbance : float, optional
+        Peak actuator voltage for a step disturbance of ``disturbance`` V.
+    band : (float, float), optional
+        Frequencies (rad/s) of the modes whose settling is optimised;
+        default every oscillatory plant mode.
+    x0 : sequence, optional
+        Start ``(Kp, Kd[, tau])``; default gains at 0.1 % of their ranges.
+
+    Returns
+    -------
+    TuneResult
+
+    Raises
+    ------
+    InvalidRequestError
+        Improper plant, bad bounds, or limits that cannot be met (the
+        message names the constraint that is violated).
+    UnstableError, ConvergenceError
+        The dense-grid verification still fails after the grid refinements.
+    """
+    return PDTuningProblem(plants, **options).solve()
+
+
+class PDTuningProblem:
+    """The NLP of :func:`tune_pd`; :meth:`functions` exposes it for gradient checks."""
+
+    def __init__(self, plants, *, ms_max=2.0, kp_bounds=(0.0, 1e3), kd_bounds=(0.0, 1.0),
+                 tau=None, delay=0.0, pade_order=2, weight=None, wc_max=None, v_max=None,
+                 disturbance=1.0, band=None, horizon=None, x0=None, max_rounds=4,
+                 peak_steps=800):
+        import control
+        plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
+        self.plants = [_prepare(p) for p in plants]
+        if not ms_max > 1:
+            raise InvalidRequestError(f"Ms_max must exceed 1, got {ms_max}", key="ms_max")
+        for name, (lo, hi) in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
+            if not lo < hi:
+                raise InvalidRequestError(f"empty range [{lo}, {hi}]", key=name)
+        self.ms_max, self.kp_b, self.kd_b = float(ms_max), kp_bounds, kd_bounds
+        self.tau_b = tau if isinstance(tau, (tuple, list)) else None
+        self.tau = None if tau is None or self.tau_b is not None else float(tau)
+        self.delay, self.pade_order = float(delay), int(pade_order)
+        self.weight, self.wc_max, self.v_max, self.d0 = weight, wc_max, v_max, disturbance
+        wd = np.concatenate([np.abs(LoopResponse(p).poles.imag) for p in self.plants])
+        wd = wd[wd > 0]
+        self.band = tuple(band) if band is not None else (0.9 * wd.min(), 1.1 * wd.max())
+        self.horizon = horizon or max(1.5 * 2 * np.pi / wd.min(), 3 * 2 * np.pi / self.band[0])
+        self.max_rounds, self.peak_steps = max_rounds, peak_steps
+        self.x0 = x0
+        self.grids = [LoopResponse(p).grid(points_per_decade=40, per_resonance=31)
+                      for p in self.plants]
+        self.v_eff = v_max
+        self._control = control
+
+    # -- controller parametrisation --------------------------------------
+    def controller(self, z):
+        kp, kd = z[0], z[1]
+        if self.tau_b is not None:
+            return PDController(kp, kd, z[2], self.delay, self.pade_order)
+        return PDController(kp, kd, self.tau, self.delay, self.pade_order)
+
+    def _theta_pd(self, theta):
+        if self.tau is None and self.tau_b is None:
+            return PDController(theta[0], theta[1], None, self.delay, self.pade_order)
+        return PDController(theta[0], theta[1] / theta[2], 1.0 / theta[2], self.delay,
+                            self.pade_order)
+
+    def _z_scaled(self, start):
+        skp, skd, sa = self._scales()
+        z = [start[0] / skp, start[1] / skd]
+        return np.array(z + ([1 / start[2] / sa] if self.tau_b is not None else []))
+
+    def _theta(self, z):
+        """Affine parameters ``theta`` of the closed loop from the scaled variables."""
+        skp, skd, sa = self._scales()
+        kp, kd = z[0] * skp, z[1] * skd
+        if self.tau_b is not None:
+            a = z[2] * sa
+            return [kp, kd * a, a]
+        return [kp, kd] if self.tau is None else [kp, kd / self.tau, 1 / self.tau]
+
+    def _theta_jacobian(self, z):
+        skp, skd, sa = self._scales()
+        if self.tau_b is not None:
+            return np.array([[skp, 0, 0], [0, skd * z[2] * sa, z[1] * skd * sa], [0, 0, sa]])
+        if self.tau is None:
+            return np.diag([skp, skd])
+        return np.array([[skp, 0], [0, skd / self.tau], [0, 0]])
+
+    def _affine(self, plant):
+        """``A(theta) = A0 + sum theta_i E_i`` (exact: the loop is affine in theta)."""
+        ntheta = 2 if self.tau is None and self.tau_b is None else 3
+        base = np.zeros(ntheta) if ntheta == 2 else np.array([0.0, 0.0, 1.0])
+        A0, _, C0, _ = closed_loop_matrices(plant, self._theta_pd(base))
+        Es, Fs = [], []
+        for i in range(ntheta):
+            th = base.copy()
+            th[i] += 1.0
+            A1, _, C1, _ = closed_loop_matrices(plant, self._theta_pd(th))
+            Es.append(A1 - A0)
+            Fs.append(C1[1] - C0[1])
+        A0 = A0 - sum(b * E for b, E in zip(base, Es))
+        C0 = C0[1] - sum(b * F for b, F in zip(base, Fs))
+        return A0, Es, C0, Fs, closed_loop_matrices(plant, self._theta_pd(base))[1]
+
+    # -- NLP ---------------------------------------------------------------
+    def _scales(self):
+        skp = max(abs(self.kp_b[0]), abs(self.kp_b[1]))
+        skd = max(abs(self.kd_b[0]), abs(self.kd_b[1]))
+        sa = 1.0 / self.tau_b[0] if self.tau_b is not None else 1.0
+        return skp, skd, sa
+
+    def _start(self):
+        if self.x0 is not None:
+            return list(self.x0)
+        kp = self.kp_b[0] + 1e-3 * (self.kp_b[1] - self.kp_b[0])
+        kd = self.kd_b[0] + 1e-3 * (self.kd_b[1] - self.kd_b[0])
+        return [kp, kd] + ([float(np.sqrt(self.tau_b[0] * self.tau_b[1]))] if self.tau_b else [])
+
+    def build(self, start):
+        """Assemble the NLP around the start point ``(Kp, Kd[, tau])``."""
+        import casadi as ca
+        skp, skd, sa = self._scales()
+        nz = 3 if self.tau_b is not None else 2
+        z = ca.MX.sym("z", nz)
+        alpha = ca.MX.sym("alpha")
+        kp, kd = z[0] * skp, z[1] * skd
+        a = z[2] * sa if self.tau_b is not None else (None if self.tau is None else 1 / self.tau)
+        theta = [kp, kd] if a is None else [kp, kd * a, a]
+        pd0 = self.controller(start)
+        rate0 = min(band_decay_rate(p, pd0, self.band) for p in self.plants)
+        self.alpha_scale = rate0
+        x0, lbx, ubx, gs, lbg, ubg, tags = [], [], [], [], [], [], []
+        self._callbacks = []
+        x0 += [start[0] / skp, start[1] / skd] + ([1 / start[2] / sa] if nz == 3 else [])
+        lbx += [self.kp_b[0] / skp, self.kd_b[0] / skd]
+        ubx += [self.kp_b[1] / skp, self.kd_b[1] / skd]
+        if nz == 3:
+            lbx.append(1 / self.tau_b[1] / sa)
+            ubx.append(1 / self.tau_b[0] / sa)
+        x0.append(1.0)
+        lbx.append(-np.inf)
+        ubx.append(np.inf)
+
+        def add(expr, lo, hi, tag):
+            gs.append(expr)
+            n = expr.shape[0]
+            lbg.extend([lo] * n)
+            ubg.extend([hi] * n)
+            tags.extend([tag] * n)
+
+        for j, plant in enumerate(self.plants):
+            A0, Es, C0, Fs, B = self._affine(plant)
+            self._frequency_constraints(j, kp, kd, a, add)
+            self._eigen_constraints(j, z, start, alpha, add)
+            if self.v_eff is not None:
+                A = ca.DM(A0) + sum(th * ca.DM(E) for th, E in zip(theta, Es))
+                cu = ca.DM(C0).T + sum(th * ca.DM(F).T for th, F in zip(theta, Fs))
+                self._peak_constraints(j, A, cu, B, add)
+        nlp = {"x": ca.vertcat(z, alpha), "f": -alpha, "g": ca.vertcat(*gs)}
+        return nlp, np.array(x0, float), np.array(lbx), np.array(ubx), np.array(lbg), \
+            np.array(ubg), tags
+
+    def _loop_terms(self, j, kp, kd, a, w):
+        """Real and imaginary parts of ``L = C G exp(-j w T)`` on the grid (CasADi)."""
+        import casadi as ca
+        g = LoopResponse(self.plants[j])(w) * np.exp(-1j * w * self.delay)
+        gr, gi, wd = ca.DM(g.real), ca.DM(g.imag), ca.DM(w)
+        if a is None:
+            cr, ci = kp, kd * wd
+        else:
+            den = a ** 2 + wd ** 2
+            cr, ci = kp + kd * a * wd ** 2 / den, kd * a ** 2 * wd / den
+        return cr * gr - ci * gi, cr * gi + ci * gr
+
+    def _frequency_constraints(self, j, kp, kd, a, add):
+        import casadi as ca
+        w = self.grids[j]
+        lr, li = self._loop_terms(j, kp, kd, a, w)
+        one_l = (1 + lr) ** 2 + li ** 2
+        add(1 - self.ms_max ** 2 * one_l, -np.inf, 0.0, f"Ms <= {self.ms_max:g} (plant {j})")
+        if self.weight is not None:
+            w2 = np.abs(weight_response(self.weight, w)) ** 2
+            keep = w2 > 1e-6
+            add((ca.DM(w2) * (lr ** 2 + li ** 2) - one_l)[np.nonzero(keep)[0].tolist()],
+                -np.inf, 0.0, f"|W T| < 1 (plant {j})")
+        if self.wc_max is not None and np.any(w >= self.wc_max):
+            idx = np.nonzero(w >= self.wc_max)[0].tolist()
+            add((lr ** 2 + li ** 2 - 1)[idx], -np.inf, 0.0,
+                f"|L| < 1 above {self.wc_max:g} rad/s (plant {j})")
+
+    def _eigen_constraints(self, j, z, start, alpha, add):
+        import casadi as ca
+        cb = _EigenCallback(f"eig{j}", self, j, start)
+        self._callbacks.append(cb)
+        out = cb(z)
+        k = cb.n_band
+        if k:
+            add(alpha - out[:k] / self.alpha_scale, -np.inf, 0.0, f"decay rate (plant {j})")
+        add(out[k] / cb.scale, -np.inf, -1e-6, f"closed-loop stability (plant {j})")
+
+    def _peak_constraints(self, j, A, cu, B, add):
+        import casadi as ca
+        h = self.horizon / self.peak_steps
+        n = A.shape[0]
+        eye = ca.DM.eye(n)
+        M = ca.solve(eye - h / 2 * A, eye + h / 2 * A)
+        N = ca.solve(eye - h / 2 * A, h * ca.DM(B) * self.d0)
+        xk = ca.MX.sym("xk", n)
+        Mk, Nk = ca.MX.sym("M", n, n), ca.MX.sym("N", n)
+        step = ca.Function("step", [xk, Mk, Nk], [Mk @ xk + Nk])
+        X = step.mapaccum("sim", self.peak_steps)(ca.DM.zeros(n), M, N)
+        u = (cu.T @ X).T / self.v_eff
+        add(u, -1.0, 1.0, f"peak actuator <= {self.v_max:g} V (plant {j})")
+
+    def functions(self, start=None):
+        """CasADi ``(f, g)`` Function of the decision vector and its start point."""
+        import casadi as ca
+        nlp, x0, *_ = self.build(self._start() if start is None else start)
+        return ca.Function("fg", [nlp["x"]], [nlp["f"], nlp["g"]]), x0
+
+    # -- solve -------------------------------------------------------------
+    def _solve_once(self, start):
+        import casadi as ca
+        nlp, x0, lbx, ubx, lbg, ubg, tags = self.build(start)
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.max_iter": 300, "ipopt.tol": 1e-7,
+                "ipopt.hessian_approximation": "limited-memory"}
+        solver = ca.nlpsol("tune_pd", "ipopt", nlp, opts)
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        stats = solver.stats()
+        x = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        skp, skd, sa = self._scales()
+        z = [float(np.clip(x[0] * skp, *self.kp_b)), float(np.clip(x[1] * skd, *self.kd_b))]
+        if self.tau_b is not None:
+            z.append(float(np.clip(1 / (x[2] * sa), *self.tau_b)))
+        return z, g, lbg, ubg, tags, stats
+
+    def solve(self) -> TuneResult:
+        t0 = time.perf_counter()
+        start = self._start()
+        self._check_start(start)
+        for rnd in range(1, self.max_rounds + 1):
+            z, g, lbg, ubg, tags, stats = self._solve_once(start)
+            if not stats["success"]:
+                raise InvalidRequestError(
+                    "the limits cannot be met (IPOPT: " + stats["return_status"] + "); "
+                    + _violated(g, lbg, ubg, tags))
+            pd = self.controller(z)
+            checks = verify_pd(self.plants, pd, ms_max=self.ms_max, weight=self.weight,
+                               wc_max=self.wc_max, v_max=self.v_max, disturbance=self.d0,
+                               horizon=self.horizon, band=self.band)
+            if all(c.ok for c in checks):
+                rate = min(c.decay_rate for c in checks)
+                return TuneResult(pd, rate, _LN50 / rate, checks, _active(g, lbg, ubg, tags, z, self),
+                                  stats["return_status"], rnd, time.perf_counter() - t0, self.band)
+            self._refine(checks)
+        bad = "; ".join(v for c in checks for v in c.violations)
+        err = UnstableError if any(not (c.stable_eigenvalues and c.stable_nyquist)
+                                   for c in checks) else ConvergenceError
+        raise err(f"tune_pd: the dense-grid verification still fails after "
+                  f"{self.max_rounds} grid refinements: {bad}")
+
+    def _check_start(self, start):
+        pd = self.controller(start)
+        for j, p in enumerate(self.plants):
+            if np.any(np.linalg.eigvals(closed_loop_matrices(p, pd)[0]).real >= 0):
+                raise InvalidRequestError(f"the start point Kp={start[0]:g}, Kd={start[1]:g} gives an "
+                                          f"unstable closed loop on plant {j}; give a stable x0",
+                                          key="x0")
+
+    def _refine(self, checks):
+        for j, c in enumerate(checks):
+            extra = [w * (1 + np.linspace(-0.02, 0.02, 41)) for w in c.w_worst]
+            self.grids[j] = np.unique(np.concatenate([self.grids[j], *extra]))
+            if c.peak_actuator is not None and self.v_max is not None \
+                    and c.peak_actuator > self.v_max:
+                self.v_eff = self.v_eff * self.v_max / c.peak_actuator
+
+
+class _EigenCallback:
+    """CasADi callback: closed-loop decay rates of the band modes and the spectral abscissa.
+
+    Outputs ``[d_1 .. d_k, max Re(lambda)]`` where ``d_i = -Re(lambda_i)`` for
+    the band modes (identified by their frequency at the start point).
+    Exact first derivatives from eigenvalue perturbation theory,
+    ``d lambda = w^H dA v / (w^H v)`` with left/right eigenvectors.
+    """
+
+    def __new__(cls, name, problem, j, start):
+        import casadi as ca
+
+        class _Cb(ca.Callback):
+            def __init__(self):
+                ca.Callback.__init__(self)
+                self.prob, self.j = problem, j
+                self.nz = 3 if problem.tau_b is not None else 2
+                A0, Es, _, _, _ = problem._affine(problem.plants[j])
+                self.A0, self.Es = A0, Es
+                lam = np.linalg.eigvals(self.matrix(problem._z_scaled(start)))
+                band = lam[(lam.imag >= problem.band[0]) & (lam.imag <= problem.band[1])]
+                self.targets = np.sort(band.imag)
+                self.n_band = self.targets.size
+                self.scale = float(np.max(np.abs(lam)))
+                self.construct(name, {})
+
+            def get_n_in(self):
+                return 1
+
+            def get_n_out(self):
+                return 1
+
+            def get_sparsity_in(self, i):
+                return ca.Sparsity.dense(self.nz, 1)
+
+            def get_sparsity_out(self, i):
+                return ca.Sparsity.dense(self.n_band + 1, 1)
+
+            def matrix(self, z):
+                th = self.prob._theta(np.asarray(z, float).ravel())
+                return self.A0 + sum(t * E for t, E in zip(th, self.Es))
+
+            def pick(self, z):
+                import scipy.linalg as sla
+                lam, W, V = sla.eig(self.matrix(z), left=True, right=True)
+                free = list(range(lam.size))
+                idx = []
+                for target in self.targets:
+                    cand = [i for i in free if lam[i].imag > 0] or free
+                    i = min(cand, key=lambda i: abs(lam[i].imag - target))
+                    idx.append(i)
+                    free.remove(i)
+                idx.append(int(np.argmax(lam.real)))
+                return lam, W, V, idx
+
+            def eval(self, arg):
+                lam, _, _, idx = self.pick(arg[0])
+                vals = [-lam[i].real for i in idx[:-1]] + [lam[idx[-1]].real]
+                return [ca.DM(vals)]
+
+            def jac_values(self, z):
+                lam, W, V, idx = self.pick(z)
+                dth = self.prob._theta_jacobian(np.asarray(z, float).ravel())
+                rows = []
+                for k, i in enumerate(idx):
+                    w, v = W[:, i], V[:, i]
+                    dl = np.array([(w.conj() @ E @ v) / (w.conj() @ v) for E in self.Es])
+                    sign = -1.0 if k < len(idx) - 1 else 1.0
+                    rows.append(sign * (dl.real @ dth))
+                return np.array(rows)
+
+            def has_jacobian(self):
+                return True
+
+            def get_jacobian(self, name, inames, onames, opts):
+                outer = self
+
+                class _Jac(ca.Callback):
+                    def __init__(self):
+                        ca.Callback.__init__(self)
+                        self.construct(name, opts)
+
+                    def get_n_in(self):
+                        return 2
+
+                    def get_n_out(self):
+                        return 1
+
+                    def get_sparsity_in(self, i):
+                        return (ca.Sparsity.dense(outer.nz, 1) if i == 0
+                                else ca.Sparsity.dense(outer.n_band + 1, 1))
+
+                    def get_sparsity_out(self, i):
+                        return ca.Sparsity.dense(outer.n_band + 1, outer.nz)
+
+                    def eval(self, arg):
+                        return [ca.DM(outer.jac_values(arg[0]))]
+
+                self._jac = _Jac()
+                return self._jac
+
+        return _Cb()
+
+
+def _prepare(plant):
+    """Strictly proper SISO state space in a scaled modal realisation."""
+    import control
+    if isinstance(plant, control.TransferFunction):
+        num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
+        den = np.trim_zeros(np.asarray(plant.den[0][0], float), "f")
+        if num.size > den.size:
+            raise InvalidRequestError("the plant is improper (non-causal); tune_pd needs a "
+                                      "strictly proper plant")
+        plant = control.tf2ss(plant)
+    if not isinstance(plant, control.StateSpace):
+        raise InvalidRequestError(f"tune_pd needs python-control plants, got {type(plant).__name__}")
+    if plant.ninputs != 1 or plant.noutputs != 1:
+        raise InvalidRequestError("tune_pd needs SISO plants")
+    if np.any(np.asarray(plant.D) != 0):
+        raise InvalidRequestError("the plant has a feedthrough D != 0; tune_pd needs a strictly "
+                                  "proper plant (actuator voltage to sensor voltage)")
+    if np.any(np.linalg.eigvals(np.asarray(plant.A, float)).real >= 0):
+        raise InvalidRequestError("tune_pd needs stable plants (the gains start near zero)")
+    A, B, C = _real_modal(*(np.asarray(m, float) for m in (plant.A, plant.B, plant.C)))
+    scale = np.sqrt(np.abs(C.ravel()) / np.maximum(np.abs(B.ravel()), 1e-300))
+    scale = np.where((scale > 0) & np.isfinite(scale), scale, 1.0)
+    T, Ti = np.diag(scale), np.diag(1 / scale)
+    return control.ss(Ti @ A @ T, Ti @ B, C @ T, 0.0)
+
+
+def _real_modal(A, B, C):
+    """Real block-diagonal modal form ``[[sigma, omega], [-omega, sigma]]`` (diagonalisable A)."""
+    import scipy.linalg as sla
+    A, (d, _p) = sla.matrix_balance(A, permute=False, separate=True)
+    B, C = B / d[:, None], C * d[None, :]
+    lam, V = np.linalg.eig(A)
+    V = V / np.linalg.norm(V, axis=0)
+    cols = []
+    for i in np.argsort(np.abs(lam)):
+        if lam[i].imag > 0:
+            cols += [V[:, i].real, V[:, i].imag]
+        elif lam[i].imag == 0:
+            cols.append(V[:, i].real)
+    T = np.column_stack(cols)
+    if T.shape[1] != A.shape[0] or np.linalg.cond(T) > 1e10:
+        raise InvalidRequestError("the plant has repeated or defective poles; give a modal realisation")
+    Ti = np.linalg.inv(T)
+    return Ti @ A @ T, Ti @ B, C @ T
+
+
+def _violated(g, lbg, ubg, tags):
+    viol = np.maximum(g - ubg, lbg - g)
+    worst = {}
+    for v, tag in zip(viol, tags):
+        if v > 1e-6 and v > worst.get(tag, 0):
+            worst[tag] = v
+    if not worst:
+        return "no constraint is violated at the last iterate; try other bounds or x0"
+    items = sorted(worst.items(), key=lambda kv: -kv[1])
+    return "violated: " + ", ".join(f"{t} (by {v:.3g})" for t, v in items[:3])
+
+
+def _active(g, lbg, ubg, tags, z, prob):
+    out = sorted({t for v, lo, hi, t in zip(g, lbg, ubg, tags)
+                  if not t.startswith("eigenpair") and np.isfinite(hi) and lo != hi
+                  and abs(v - hi) <= 1e-5 * max(1.0, abs(hi))})
+    for name, val, (lo, hi) in (("Kp", z[0], prob.kp_b), ("Kd", z[1], prob.kd_b)):
+        if np.isclose(val, hi, rtol=1e-6):
+            out.append(f"{name} <= {hi:g}")
+        elif np.isclose(val, lo, rtol=1e-6, atol=1e-12 * abs(hi)):
+            out.append(f"{name} >= {lo:g}")
+    return out
