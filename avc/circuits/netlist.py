@@ -37,7 +37,7 @@ def check_identifier(text, what="identifier"):
     """
     if not isinstance(text, str) or not _IDENT.match(text):
         raise InvalidRequestError(
-            f"{what} {text!r} refused: only letters, digits and '_' are allowed", key=what)
+            f"{text!r} refused: only letters, digits and '_' are allowed", key=what)
     return text
 
 
@@ -52,7 +52,7 @@ def check_text(text, what="text"):
     low = text.lower()
     bad = [f for f in _FORBIDDEN if f in low] + [c for c in text if ord(c) < 32 and c not in "\t"]
     if bad:
-        raise InvalidRequestError(f"{what} {text!r} refused: contains {bad[0]!r}", key=what)
+        raise InvalidRequestError(f"{text!r} refused: contains {bad[0]!r}", key=what)
     return text
 
 

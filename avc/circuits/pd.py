@@ -70,13 +70,17 @@ class PDValues:
         return 1.0 / (2.0 * math.pi * self.r_d * self.c_f)
 
     def parts(self):
-        """``{part name: value}`` of the block's passive parts (names as in the deck)."""
-        names = {"RU1_1": self.r_in if self.r_p else None, "RU1_f": self.r_p,
-                 "CU2_d": self.c_d if self.r_d else None, "RU2_d": self.r_d,
-                 "CU2_f": self.c_f if self.r_d else None,
-                 "RU3_1": self.r_sum, "RU3_2": self.r_sum if self.r_p and self.r_d else None,
-                 "RU3_f": self.r_sum}
-        return {k: v for k, v in names.items() if v is not None}
+        """``{deck part name: field}`` of the passive parts present in the deck."""
+        names = {}
+        if self.r_p is not None:
+            names.update(RU1_1="r_in", RU1_f="r_p")
+        if self.r_d is not None:
+            names.update(CU2_d="c_d", RU2_d="r_d")
+            if self.c_f is not None:
+                names["CU2_f"] = "c_f"
+        paths = (self.r_p is not None) + (self.r_d is not None)
+        names.update({f"RU3_{k + 1}": "r_sum" for k in range(paths)}, RU3_f="r_sum")
+        return names
 
     def transfer_function(self):
         """C(s) = K_P + K_D s / (1 + R_d C_f s) as a ``control.TransferFunction``."""

@@ -79,10 +79,9 @@ def run_pd(args):
     if args.series:
         ideal = values
         values, picked, errors = snap_pd(values, args.series)
-        names = {"r_in": "RU1_1", "r_p": "RU1_f", "c_d": "CU2_d", "r_d": "RU2_d",
-                 "c_f": "CU2_f"}
         from dataclasses import replace
-        choices = [replace(c, name=names[c.name]) for c in picked if c.name in names]
+        by_field = {c.name: c for c in picked}
+        choices = [replace(by_field[f], name=part) for part, f in values.parts().items()]
         extra = {f"{k}_error": f"{v:+.3%}" for k, v in errors.items()}
         extra.update(kp_ideal=ideal.kp, kd_ideal=ideal.kd)
     extra.update(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz)
