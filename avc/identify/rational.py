@@ -128,10 +128,18 @@ def fit_numerators(s, y, weight, sigma, omega, lam, n_zeros):
     theta = []
     for yi in np.atleast_2d(y):
         rhs = np.concatenate([(weight * yi).real, (weight * yi).imag])
-        z, *_ = np.linalg.lstsq(a @ null, rhs, rcond=None)
+        z = qr_lstsq(a @ null, rhs)
         theta.append(null @ z)
     return SectionModel(np.asarray(sigma, float), np.asarray(omega, float),
                         np.asarray(lam, float), np.array(theta), n_zeros)
+
+
+def qr_lstsq(a, b):
+    """Least-squares solution of a tall full-column-rank system by Householder QR."""
+    from scipy.linalg import solve_triangular
+    n = a.shape[1]
+    r = np.linalg.qr(np.column_stack([a, b]), mode="r")
+    return solve_triangular(r[:n, :n], r[:n, n])
 
 
 def _null_space(con, n):
@@ -174,7 +182,7 @@ def to_polynomials(model: SectionModel, omega_scale: float):
         terms = [np.array(theta[2 * j:2 * j + 2]) for j in range(len(model.omega))]
         terms += [np.array([theta[2 * len(model.omega) + k]]) for k in range(len(model.lam))]
         for j, term in enumerate(terms):
-            part = np.polymul(term, _product(factors[:j] + factors[j + 1:]))
+            part = np.convolve(term, _product(factors[:j] + factors[j + 1:]))
             num[-len(part):] += part
         if model.has_direct:
             num += theta[-1] * den
@@ -186,7 +194,7 @@ def to_polynomials(model: SectionModel, omega_scale: float):
 def _product(factors):
     out = np.array([1.0])
     for f in factors:
-        out = np.polymul(out, f)
+        out = np.convolve(out, f)
     return out
 
 

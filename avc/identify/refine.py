@@ -10,9 +10,13 @@ Minimises the weighted output error of eq. 2.74 (eq. 2.75 for ``W = 1``),
 with each input's data ``y_i = G_i`` (unit input spectra), the complex error
 split into real and imaginary parts, the denominator as a product of
 second-order sections ``s^2 + 2 sigma s + omega^2`` (conjugate pairs kept,
-real coefficients) and real factors ``s + lam``, stability enforced by the
-bounds ``sigma >= 0, lam >= 0`` (tfest's ``EnforceStability``), and the
-numerator degree by equality constraints on the Markov parameters.
+real coefficients) and real factors ``s + lam``, stability enforced by
+construction (``sigma = s0 q^2``, ``lam = l0 q^2``: tfest's
+``EnforceStability``), and the numerator degree by equality constraints on
+the Markov parameters.  IPOPT gets the Gauss-Newton Hessian ``2 J^T J`` of
+the residual vector, so that from the vector-fitting start it converges in a
+few Newton-like steps without building second derivatives.  Solvers are
+cached by problem structure; the data, scales and start are parameters.
 
 References
 ----------
@@ -29,22 +33,45 @@ import numpy as np
 from avc.errors import ConvergenceError
 from avc.identify.rational import SectionModel, markov_constraints
 
+_CACHE: dict = {}
+_CACHE_SIZE = 16
+
+
+def clear_solver_cache():
+    """Forget the cached IPOPT solvers (they are rebuilt on the next fit)."""
+    _CACHE.clear()
+
 
 def _floor(values, floor):
     return np.maximum(np.abs(values), floor)
 
 
-def _split(model: SectionModel):
-    """Initial values and variable scales of ``[sigma, omega, lam, theta]``."""
-    x0 = np.concatenate([model.sigma, model.omega, model.lam, model.theta.ravel()])
-    theta_scale = _floor(model.theta, 1e-6 * max(np.abs(model.theta).max(initial=0), 1e-30))
-    scale = np.concatenate([_floor(model.sigma, 1e-6 * _floor(model.omega, 1e-12)),
-                            _floor(model.omega, 1e-12), _floor(model.lam, 1e-12),
-                            theta_scale.ravel()])
-    return x0, scale
+def _start(model: SectionModel):
+    """Start ``z0`` and scales with ``x = scale * z`` (``scale * z^2`` for sigma and lam)."""
+    omega = _floor(model.omega, 1e-12)
+    s_sigma = _floor(model.sigma, 1e-6 * omega)
+    s_lam = _floor(model.lam, 1e-12)
+    s_theta = _floor(model.theta, 1e-6 * max(np.abs(model.theta).max(initial=0), 1e-30))
+    scale = np.concatenate([s_sigma, omega, s_lam, s_theta.ravel()])
+    z0 = np.concatenate([np.maximum(np.sqrt(np.abs(model.sigma) / s_sigma), 1e-3),
+                         model.omega / omega,
+                         np.maximum(np.sqrt(np.abs(model.lam) / s_lam), 1e-3),
+                         model.theta.ravel() / s_theta.ravel()])
+    return z0, scale
 
 
-def refine(model: SectionModel, w, y, weight, max_iter=300, tol=1e-12):
+def _physical(z, scale, n_pairs, n_real, xp=np):
+    """Physical parameters from scaled ones (squares keep sigma and lam >= 0)."""
+    squared = np.zeros(scale.shape[0], bool)
+    squared[:n_pairs] = True
+    squared[2 * n_pairs:2 * n_pairs + n_real] = True
+    if xp is np:
+        return scale * np.where(squared, z * z, z)
+    mask = xp.DM(squared.astype(float))
+    return scale * (mask * z * z + (1 - mask) * z)
+
+
+def refine(model: SectionModel, w, y, weight, max_iter=100, tol=1e-12):
     """Refine ``model`` (scaled units) against data ``y`` at scaled frequencies ``w``.
 
     Parameters
@@ -57,66 +84,90 @@ def refine(model: SectionModel, w, y, weight, max_iter=300, tol=1e-12):
         Complex responses.
     weight : ndarray (n_f,)
         Real weights.
+    max_iter : int
+        IPOPT iteration limit.
+    tol : float
+        IPOPT tolerance.
 
     Returns
     -------
     model : SectionModel
         The refined model.
     info : dict
-        ``iterations``, ``status`` and final ``objective``.
+        ``iterations``, ``status`` and final ``objective`` (the weighted
+        squared error over the weighted squared data).
 
     Raises
     ------
     ConvergenceError
-        When IPOPT stops without meeting its tolerance.
+        When IPOPT stops without meeting its (acceptable) tolerance.
     """
-    import casadi as ca
-
     n_pairs, n_real = len(model.omega), len(model.lam)
     n_u, n_basis = model.theta.shape
-    x0, scale = _split(model)
-    z = ca.MX.sym("z", len(x0))
-    x = z * ca.DM(scale)
-    sigma, omega = x[:n_pairs], x[n_pairs:2 * n_pairs]
-    lam = x[2 * n_pairs:2 * n_pairs + n_real]
-    theta = ca.reshape(x[2 * n_pairs + n_real:], n_basis, n_u).T   # row-major like numpy
-    wv, ww = ca.DM(w), ca.DM(weight)
-    norm = float(np.sum(np.abs(weight * y) ** 2)) or 1.0
-    objective, constraints = 0, []
-    con = markov_constraints([sigma[j] for j in range(n_pairs)],
-                             [omega[j] for j in range(n_pairs)],
-                             [lam[k] for k in range(n_real)],
-                             model.n_poles, model.n_zeros, model.has_direct, xp=ca)
-    for i in range(n_u):
-        re, im = _response(theta[i, :], sigma, omega, lam, wv, n_pairs, n_real, model.has_direct)
-        er = ww * (ca.DM(y[i].real) - re)
-        ei = ww * (ca.DM(y[i].imag) - im)
-        objective += ca.sumsqr(er) + ca.sumsqr(ei)
-        for row in con:
-            constraints.append(sum(row[k] * theta[i, k] for k in range(n_basis)))
-    lbx = np.full(len(x0), -np.inf)
-    lbx[:2 * n_pairs + n_real] = 0.0                                # sigma, omega, lam >= 0
-    nlp = {"x": z, "f": objective / norm}
-    if constraints:
-        nlp["g"] = ca.vertcat(*constraints)
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": int(max_iter), "ipopt.tol": tol}
-    solver = ca.nlpsol("tfest_refine", "ipopt", nlp, opts)
-    args = {"x0": x0 / scale, "lbx": lbx}
-    if constraints:
-        args.update(lbg=0.0, ubg=0.0)
-    sol = solver(**args)
+    z0, scale = _start(model)
+    root_norm = float(np.linalg.norm(weight * y)) or 1.0
+    wy = weight * y / root_norm
+    params = np.concatenate([scale, w, weight, wy.real.ravel(), wy.imag.ravel(), [root_norm]])
+    key = (n_pairs, n_real, n_u, n_basis, model.n_zeros, len(w), int(max_iter), float(tol))
+    solver = _CACHE.get(key)
+    if solver is None:
+        solver = _build(n_pairs, n_real, n_u, n_basis, model.n_zeros, len(w), max_iter, tol)
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = solver
+    n_con = n_u * max(model.n_poles - 1 - model.n_zeros, 0)
+    sol = solver(x0=z0, p=params, lbg=np.zeros(n_con), ubg=np.zeros(n_con))
     stats = solver.stats()
     if not stats["success"]:
         raise ConvergenceError(
             f"IPOPT refinement did not converge ({stats['return_status']}, "
             f"{stats['iter_count']} iterations); try other orders or more iterations")
-    xs = np.asarray(sol["x"]).ravel() * scale
+    xs = _physical(np.asarray(sol["x"]).ravel(), scale, n_pairs, n_real)
     refined = SectionModel(xs[:n_pairs], xs[n_pairs:2 * n_pairs],
                            xs[2 * n_pairs:2 * n_pairs + n_real],
                            xs[2 * n_pairs + n_real:].reshape(n_u, n_basis), model.n_zeros)
     return refined, {"iterations": int(stats["iter_count"]), "status": stats["return_status"],
                      "objective": float(sol["f"])}
+
+
+def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
+    """IPOPT solver for one problem structure; parameters ``[scale, data, sqrt(norm)]``."""
+    import casadi as ca
+    n_x = 2 * n_pairs + n_real + n_u * n_basis
+    n_poles = 2 * n_pairs + n_real
+    direct = n_zeros == n_poles
+    z = ca.MX.sym("z", n_x)
+    p = ca.MX.sym("p", n_x + 2 * n_f + 2 * n_u * n_f + 1)
+    scale, w = p[:n_x], p[n_x:n_x + n_f]
+    weight = p[n_x + n_f:n_x + 2 * n_f]
+    yr = p[n_x + 2 * n_f:n_x + 2 * n_f + n_u * n_f]
+    yi = p[n_x + 2 * n_f + n_u * n_f:-1]
+    root_norm = p[-1]
+    x = _physical(z, scale, n_pairs, n_real, xp=ca)
+    sigma, omega = x[:n_pairs], x[n_pairs:2 * n_pairs]
+    lam = x[2 * n_pairs:n_poles]
+    theta = ca.reshape(x[n_poles:], n_basis, n_u).T
+    con = markov_constraints([sigma[j] for j in range(n_pairs)], [omega[j] for j in range(n_pairs)],
+                             [lam[k] for k in range(n_real)], n_poles, n_zeros, direct, xp=ca)
+    residuals, constraints = [], []
+    for i in range(n_u):
+        re, im = _response(theta[i, :], sigma, omega, lam, w, n_pairs, n_real, direct)
+        residuals += [yr[i * n_f:(i + 1) * n_f] - weight * re / root_norm,
+                      yi[i * n_f:(i + 1) * n_f] - weight * im / root_norm]
+        constraints += [sum(row[k] * theta[i, k] for k in range(n_basis)) for row in con]
+    res = ca.vertcat(*residuals)
+    jac = ca.jacobian(res, z)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", len(constraints))
+    hess = ca.Function("gauss_newton", [z, p, lam_f, lam_g],
+                       [ca.triu(2 * lam_f * ca.mtimes(jac.T, jac))],
+                       ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+    nlp = {"x": z, "p": p, "f": ca.sumsqr(res)}
+    if constraints:
+        nlp["g"] = ca.vertcat(*constraints)
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol), "ipopt.acceptable_tol": 1e3 * float(tol),
+            "ipopt.acceptable_iter": 2, "hess_lag": hess}
+    return ca.nlpsol("tfest_refine", "ipopt", nlp, opts)
 
 
 def _response(theta, sigma, omega, lam, w, n_pairs, n_real, direct):

@@ -21,6 +21,8 @@ import numpy as np
 
 from avc.errors import ConvergenceError
 
+from avc.identify.rational import qr_lstsq
+
 
 def starting_poles(w_min, w_max, n_poles, log_spaced=True):
     """Lightly damped complex pairs ``-w/100 +- j w`` spread over the band (scaled units)."""
@@ -88,7 +90,7 @@ def relocate(s, y, weight, poles, direct):
     rhs[-1] = scale * n_f * n_u
     col_norm = np.linalg.norm(lhs, axis=0)
     col_norm[col_norm == 0] = 1.0
-    x, *_ = np.linalg.lstsq(lhs / col_norm, rhs, rcond=None)
+    x = qr_lstsq(lhs / col_norm, rhs)
     x /= col_norm
     c_sigma, d_sigma = x[n_own * n_u:-1], x[-1]
     if abs(d_sigma) < 1e-8:
@@ -107,7 +109,7 @@ def _canonical(poles):
     return out[np.argsort(np.abs(out))]
 
 
-def vector_fit(s, y, weight, n_poles, n_zeros, max_iter=60, tol=1e-11, log_spaced=True):
+def vector_fit(s, y, weight, n_poles, n_zeros, max_iter=30, tol=1e-8, log_spaced=True):
     """Poles of a common-denominator rational fit to ``y`` by relaxed vector fitting.
 
     Parameters
