@@ -108,3 +108,40 @@ def test_thesis_differentiator_filter(reference, plant):
     departure = nrmse(tf_step(_ideal_loop(G, 0.0, kd), t), y)
     print(f"thesis C_f: NRMSE vs ideal-D loop {departure:.2%}")
     assert departure > nrmse(tf_step(loop_transfer_function(G, C), t), y)
+
+
+def _error_growth(plant, kp, opamp):
+    """Error e = ngspice - ideal loop: envelope ratio (30-40 ms over 10-20 ms), envelope after
+    30 ms relative to the range of the ideal response, dominant frequency after 20 ms."""
+    import control
+    G, design = plant
+    run = simulate(loop_netlist(design, pd_values(kp, 0.0), opamp), [Tran(2e-6, 0.04)])
+    t, y = run.tran("out", step=2e-6)
+    ref = tf_step(loop_transfer_function(G, control.tf(kp, 1)), t)
+    e = y - ref
+    size = np.abs(e[t > 0.03]).max() / np.ptp(ref)
+    growth = np.abs(e[t > 0.03]).max() / np.abs(e[(t > 0.01) & (t < 0.02)]).max()
+    tail = e[t > 0.02]
+    spectrum = np.abs(np.fft.rfft(tail * np.hanning(tail.size)))
+    return growth, size, np.fft.rfftfreq(tail.size, 2e-6)[np.argmax(spectrum)]
+
+
+@pytest.mark.slow
+def test_high_gain_destabilises_the_realistic_circuit(reference, plant):
+    """Section 3.6.1 / Table 16: the ROM has an infinite gain margin, yet the electronic loop
+    became unstable in LTSpice at K_u = 36.53 (T_u = 342.4 us).  With the ideal-ish op-amp the
+    ngspice P loop at K_P = K_u follows python-control (2 % NRMSE, stable); with the TL07x-like
+    model the phase lag of the op-amps makes it oscillate: the error decays at K_P = 22, while
+    at K_P = 30 and at K_u it grows into a limit cycle larger than half the ideal response's
+    range, near 2.6-3 kHz (measured: limit K_P about 25, 2.65 kHz)."""
+    ku = reference["circuits"]["table16"]["Ku"]
+    _, _, err = _loop_nrmse(plant, ku, 0.0, IdealOpAmp())
+    assert err < 0.02
+    for kp, unstable in ((22.0, False), (30.0, True), (ku, True)):
+        growth, size, f_osc = _error_growth(plant, kp, tl07x())
+        print(f"TL07x model, K_P = {kp}: error growth x{growth:.2f} per 20 ms, "
+              f"{size:.2f} of the response range, at {f_osc:.0f} Hz")
+        if unstable:
+            assert size > 0.5 and 2.4e3 < f_osc < 3.2e3     # thesis: 1 / 342.4 us = 2.92 kHz
+        else:
+            assert growth < 1.0 and size < 0.5
