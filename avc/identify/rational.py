@@ -93,7 +93,8 @@ def markov_constraints(sigma, omega, lam, n_poles, n_zeros, direct, xp=np):
         for m in range(n_con):
             rows[m].append(0)
     if xp is np:
-        return np.array(rows, float).reshape(n_con, -1)
+        n_basis = 2 * len(omega) + len(lam) + int(direct)
+        return np.array(rows, float).reshape(n_con, n_basis)
     return rows
 
 

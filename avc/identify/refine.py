@@ -105,9 +105,7 @@ def refine(model: SectionModel, w, y, weight, max_iter=100, tol=1e-12):
     n_pairs, n_real = len(model.omega), len(model.lam)
     n_u, n_basis = model.theta.shape
     z0, scale = _start(model)
-    root_norm = float(np.linalg.norm(weight * y)) or 1.0
-    wy = weight * y / root_norm
-    params = np.concatenate([scale, w, weight, wy.real.ravel(), wy.imag.ravel(), [root_norm]])
+    params = _params(model, w, y, weight)
     key = (n_pairs, n_real, n_u, n_basis, model.n_zeros, len(w), int(max_iter), float(tol))
     solver = _CACHE.get(key)
     if solver is None:
@@ -130,8 +128,12 @@ def refine(model: SectionModel, w, y, weight, max_iter=100, tol=1e-12):
                      "objective": float(sol["f"])}
 
 
-def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
-    """IPOPT solver for one problem structure; parameters ``[scale, data, sqrt(norm)]``."""
+def _symbols(n_pairs, n_real, n_u, n_basis, n_zeros, n_f):
+    """CasADi symbols of one problem structure: ``z``, ``p``, residuals, Jacobian, constraints.
+
+    ``p = [scale, w, W, Re(W y)/|W y|, Im(W y)/|W y|, |W y|]``; the residual
+    vector is ``W (y - G(j w)) / |W y|`` split into real and imaginary parts.
+    """
     import casadi as ca
     n_x = 2 * n_pairs + n_real + n_u * n_basis
     n_poles = 2 * n_pairs + n_real
@@ -156,17 +158,50 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
                       yi[i * n_f:(i + 1) * n_f] - weight * im / root_norm]
         constraints += [sum(row[k] * theta[i, k] for k in range(n_basis)) for row in con]
     res = ca.vertcat(*residuals)
-    jac = ca.jacobian(res, z)
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", len(constraints))
+    return {"z": z, "p": p, "res": res, "jac": ca.jacobian(res, z),
+            "g": ca.vertcat(*constraints) if constraints else None, "n_g": len(constraints)}
+
+
+def problem_functions(model: SectionModel, w, y, weight):
+    """Residual, its Jacobian and the Gauss-Newton Hessian as functions of ``z`` (for checks).
+
+    Returns ``(residual, jacobian, hessian, z0, params)`` where the first three
+    are CasADi functions of ``(z, p)`` and ``hessian`` is ``2 J^T J``, the
+    second-derivative information IPOPT is given.
+    """
+    import casadi as ca
+    n_u, n_basis = model.theta.shape
+    sym = _symbols(len(model.omega), len(model.lam), n_u, n_basis, model.n_zeros, len(w))
+    z0, params = _start(model)[0], _params(model, w, y, weight)
+    jac = sym["jac"]
+    return (ca.Function("res", [sym["z"], sym["p"]], [sym["res"]]),
+            ca.Function("jac", [sym["z"], sym["p"]], [jac]),
+            ca.Function("gn", [sym["z"], sym["p"]], [2 * ca.mtimes(jac.T, jac)]), z0, params)
+
+
+def _params(model, w, y, weight):
+    scale = _start(model)[1]
+    root_norm = float(np.linalg.norm(weight * y)) or 1.0
+    wy = weight * y / root_norm
+    return np.concatenate([scale, w, weight, wy.real.ravel(), wy.imag.ravel(), [root_norm]])
+
+
+def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
+    """IPOPT solver for one problem structure (data, scales in the parameter ``p``)."""
+    import casadi as ca
+    sym = _symbols(n_pairs, n_real, n_u, n_basis, n_zeros, n_f)
+    z, p, jac = sym["z"], sym["p"], sym["jac"]
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", sym["n_g"])
     hess = ca.Function("gauss_newton", [z, p, lam_f, lam_g],
                        [ca.triu(2 * lam_f * ca.mtimes(jac.T, jac))],
                        ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
-    nlp = {"x": z, "p": p, "f": ca.sumsqr(res)}
-    if constraints:
-        nlp["g"] = ca.vertcat(*constraints)
+    nlp = {"x": z, "p": p, "f": ca.sumsqr(sym["res"])}
+    if sym["g"] is not None:
+        nlp["g"] = sym["g"]
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol), "ipopt.acceptable_tol": 1e3 * float(tol),
-            "ipopt.acceptable_iter": 2, "hess_lag": hess}
+            "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
+            "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.acceptable_iter": 2,
+            "hess_lag": hess}
     return ca.nlpsol("tfest_refine", "ipopt", nlp, opts)
 
 
