@@ -110,3 +110,17 @@ def test_spice_broken_deck_fails(avc_main, tmp_path, capsys):
     deck.write_text("* output: out\nVIN in 0 DC 1\nR1 in out 1k\nX1 out 0 nosuch\n.end\n")
     assert avc_main(["spice", str(deck), "--tran", "1e-6,1e-3"]) == 3
     assert "unknown subckt" in capsys.readouterr().err.lower()
+
+
+def test_netlist_rlc_series(avc_main, tmp_path, fit_json, capsys):
+    """--series E24 on the RLC plant: per-mode w_n error in the summary (mode 1: +0.188 %,
+    see test_snap_rlc_mode_errors), inductors and capacitors listed as E12 parts."""
+    out = tmp_path / "p.cir"
+    assert avc_main(["netlist", "rlc", str(fit_json), "--series", "E24", "-o", str(out),
+                     "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["mode1"]["wn_error"] == "+0.188%"
+    bom = out.with_suffix(".bom.csv").read_text()
+    assert "LM1,Inductor,0.82,H,0.82 (E12),+5.98%" in bom
+    # potentiometers are for the PD only (--set bypasses argparse's choices, so checked again)
+    assert avc_main(["netlist", "rlc", str(fit_json), "--set", "series=pot", "-o", str(out)]) == 2

@@ -227,3 +227,20 @@ def test_pd_variants_drop_stages():
     with pytest.raises(InvalidRequestError):
         pd_values(0.0, 0.0)
     assert math.isinf(pd_values(kd=1e-3, filter_hz=None).filter_hz)
+
+
+def test_snap_rlc_mode_errors(reference):
+    """E24 parts for the ROM's RLC (C_1 = 5 uF -> 4.7 uF E12, L_1 = 0.7737 H -> 0.82 H E12):
+    w_1' = 1/sqrt(0.82 * 4.7e-6) = 509.38 rad/s, i.e. +0.188 % against 508.43 (eq. 2.89);
+    zeta_1' = (11/2) sqrt(4.7e-6/0.82) with R_1 = 10.80 -> 11 ohm.  The realised weights are
+    R_F / R_k with standard R_k (eq. 3.6)."""
+    from avc.circuits.eseries import snap_rlc
+    design = rlc_design(rom_tf(reference), caps=reference["circuits"]["rlc_capacitors_F"])
+    snapped, report = snap_rlc(design, "E24")
+    m1 = snapped.modes[0]
+    assert (m1.c, m1.l, m1.r) == (4.7e-6, 0.82, 11.0)
+    assert report[0]["wn_error"] == pytest.approx(509.38 / 508.43 - 1, abs=2e-5)
+    assert m1.mode.zeta == pytest.approx(5.5 * math.sqrt(4.7e-6 / 0.82), rel=1e-12)
+    for mc in snapped.modes:
+        for g in (mc.g_a, mc.g_c):
+            assert snap(1e3 / abs(g), "E24") == pytest.approx(1e3 / abs(g), rel=1e-12)

@@ -190,3 +190,12 @@ def test_vendor_model_include(tmp_path):
     assert f'.include "{lib}"' in deck and "VCC vcc 0 DC 12" in deck
     f, v = run_text(deck).ac("out")
     assert np.allclose(v, 2.0, rtol=1e-4)
+
+
+def test_snapped_rlc_deck_realises_its_design(rom, reference):
+    """The E96 deck realises the transfer function of its own standard parts (1e-3 of peak,
+    ideal-ish op-amps): the per-mode errors reported by snap_rlc are those of the circuit."""
+    from avc.circuits.eseries import snap_rlc
+    design, _ = snap_rlc(rlc_design(rom, caps=reference["circuits"]["rlc_capacitors_F"]), "E96")
+    f, v = simulate(rlc_netlist(design, IdealOpAmp()), [BAND]).ac("out")
+    assert peak_relative_error(tf_response(design.transfer_function(), f), v) < 1e-3

@@ -41,3 +41,19 @@ def bom_csv(rows):
     for row in rows:
         writer.writerow({**row, "value": f"{row['value']:.6g}"})
     return buf.getvalue()
+
+
+def part_changes(ideal, realised, series):
+    """:class:`~avc.circuits.eseries.PartChoice` rows pairing two netlists of the same structure.
+
+    ``ideal`` and ``realised`` are the decks before and after snapping to
+    standard values (same part names); resistors come from ``series``,
+    capacitors and inductors from E12 (as in :mod:`avc.circuits.eseries`).
+    """
+    from avc.circuits.eseries import PartChoice
+    values = {e.name: e.value for e in realised.elements if type(e) in _UNITS}
+    if set(values) != {e.name for e in ideal.elements if type(e) in _UNITS}:
+        raise ValueError("the two netlists do not have the same parts")
+    return [PartChoice(e.name, e.value, values[e.name], values[e.name],
+                       series if isinstance(e, Resistor) else "E12")
+            for e in ideal.elements if type(e) in _UNITS]

@@ -137,3 +137,44 @@ def snap_pd(values, series="E24", trimmed=("r_p", "r_d")):
         if ideal and math.isfinite(ideal):
             errors[what] = real / ideal - 1.0
     return snapped, choices, errors
+
+
+def _snap_weight(g, r_f, series):
+    """Weight ``R_F / R_k`` realised with a standard ``R_k`` (sign kept)."""
+    return 0.0 if g == 0 else math.copysign(r_f / snap(r_f / abs(g), series), g)
+
+
+def snap_rlc(design, series="E24"):
+    """Standard parts for an :class:`~avc.circuits.rlc.RLCDesign`.
+
+    Resistors (mode R_i, adder R_k and R_F) from ``series``, capacitors and
+    inductors from E12.  The realised modes follow from the parts:
+    ``w_n = 1/sqrt(L C)``, ``zeta = (R/2) sqrt(C/L)`` (eq. 2.89) and the
+    weights ``R_F / R_k`` (eq. 3.6).
+
+    Returns
+    -------
+    (RLCDesign, list of dict)
+        The realised design and, per mode, the relative errors of ``w_n``,
+        ``zeta`` and the residue ``r``.
+    """
+    from avc.circuits.modes import Mode
+    from avc.circuits.rlc import ModeCircuit, RLCDesign
+    r_f = snap(design.r_f, series)
+    circuits, report = [], []
+    for i, mc in enumerate(design.modes, start=1):
+        c, r = snap(mc.c, "E12"), snap(mc.r, series)
+        g_a, g_c = (_snap_weight(g, r_f, series) for g in (mc.g_a, mc.g_c))
+        if mc.l is None:
+            wn = 1.0 / (r * c)
+            mode, l = Mode(wn, 0.0, 0.0, g_c * wn, real=True), None
+        else:
+            l = snap(mc.l, "E12")
+            wn, zeta = 1.0 / math.sqrt(l * c), 0.5 * r * math.sqrt(c / l)
+            mode = Mode(wn, zeta, g_a * 2 * zeta * wn, (g_a + g_c) * wn * wn)
+        circuits.append(ModeCircuit(mode, c, l, r, g_a, g_c))
+        report.append(dict(mode=i, wn_error=mode.wn / mc.mode.wn - 1,
+                           zeta_error=(mode.zeta / mc.mode.zeta - 1) if mc.mode.zeta else 0.0,
+                           residue_error=mode.residue / mc.mode.residue - 1))
+    direct = _snap_weight(design.direct, r_f, series)
+    return RLCDesign(tuple(circuits), direct, r_f, design.numerator), report

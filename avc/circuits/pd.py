@@ -122,10 +122,13 @@ def pd_block(values: PDValues, inp, out):
 
 
 def describe_pd(values: PDValues):
-    text = f"PD controller of Figure 73: C(s) = {values.kp:.6g} + {values.kd:.6g} s"
-    if math.isfinite(values.filter_hz):
-        text += f" / (1 + s / (2 pi {values.filter_hz:.6g} Hz))"
-    return text
+    terms = [f"{values.kp:.6g}"] if values.kp else []
+    if values.kd:
+        term = f"{values.kd:.6g} s"
+        if math.isfinite(values.filter_hz):
+            term += f" / (1 + s / (2 pi {values.filter_hz:.6g} Hz))"
+        terms.append(term)
+    return "PD controller of Figure 73: C(s) = " + " + ".join(terms)
 
 
 def pd_netlist(values: PDValues, opamp, wave=None):

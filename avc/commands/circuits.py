@@ -88,22 +88,52 @@ def run_pd(args):
     return _write(args, pd_netlist(values, _opamp(args)), choices, extra)
 
 
+def _snapped_rlc(args, design):
+    """The design with standard parts if ``--series`` was given, and its per-mode report."""
+    from avc.circuits.eseries import snap_rlc
+    if not args.series:
+        return design, {}
+    if args.series == "pot":
+        raise InvalidRequestError("potentiometers apply to the PD only; use E12, E24 or E96",
+                                  key="--series")
+    snapped, report = snap_rlc(design, args.series)
+    return snapped, {f"mode{r['mode']}": {k: f"{v:+.3%}" for k, v in r.items() if k != "mode"}
+                     for r in report}
+
+
 def run_rlc(args):
     from avc.cli import apply_option_overrides
+    from avc.circuits.bom import part_changes
     from avc.circuits.rlc import rlc_netlist
     apply_option_overrides(args)
-    design = _rlc_design(args)
-    return _write(args, rlc_netlist(design, _opamp(args), source=Path(args.fit).name),
-                  extra=dict(modes=len(design.modes), numerator=design.numerator))
+    ideal = _rlc_design(args)
+    design, report = _snapped_rlc(args, ideal)
+    opamp, source = _opamp(args), Path(args.fit).name
+    net = rlc_netlist(design, opamp, source=source)
+    choices = part_changes(rlc_netlist(ideal, opamp, source=source), net, args.series) \
+        if args.series else ()
+    return _write(args, net, choices,
+                  extra=dict(modes=len(design.modes), numerator=design.numerator, **report))
 
 
 def run_loop(args):
     from avc.cli import apply_option_overrides
+    from avc.circuits.bom import part_changes
+    from avc.circuits.eseries import snap_pd
     from avc.circuits.loop import loop_netlist
     apply_option_overrides(args)
-    design, values = _rlc_design(args), _pd_values(args)
-    net = loop_netlist(design, values, _opamp(args), source=Path(args.fit).name)
-    return _write(args, net, extra=dict(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz))
+    ideal, ideal_pd = _rlc_design(args), _pd_values(args)
+    design, report = _snapped_rlc(args, ideal)
+    values, errors = ideal_pd, {}
+    if args.series:
+        values, _, errors = snap_pd(ideal_pd, args.series)
+    opamp, source = _opamp(args), Path(args.fit).name
+    net = loop_netlist(design, values, opamp, source=source)
+    choices = part_changes(loop_netlist(ideal, ideal_pd, opamp, source=source), net,
+                           args.series) if args.series else ()
+    extra = dict(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz, **report,
+                 **{f"{k}_error": f"{v:+.3%}" for k, v in errors.items()})
+    return _write(args, net, choices, extra)
 
 
 def run_spice(args):
@@ -195,6 +225,8 @@ def _fit_options(p):
     p.add_argument("--rf", type=float, default=1e3, help="adder feedback R_F (ohm)")
     p.add_argument("--numerator", choices=("full", "constant"), default="full",
                    help="realise a_i s + b_i (exact, default) or b_i only (thesis)")
+    p.add_argument("--series", choices=("E12", "E24", "E96"),
+                   help="standard resistors (capacitors, inductors E12); report the errors")
 
 
 def register(subparsers, common):
