@@ -301,7 +301,7 @@ class PDTuningProblem:
         Mk, Nk = ca.MX.sym("M", n, n), ca.MX.sym("N", n)
         step = ca.Function("step", [xk, Mk, Nk], [Mk @ xk + Nk])
         X = step.mapaccum("sim", self.peak_steps)(ca.DM.zeros(n), M, N)
-        u = (cu.T @ X).T / self.v_eff
+        u = (cu @ X).T / self.v_eff
         add(u, -1.0, 1.0, f"peak actuator <= {self.v_max:g} V (plant {j})")
 
     def functions(self, start=None):
@@ -494,10 +494,7 @@ def _prepare(plant):
     if np.any(np.linalg.eigvals(np.asarray(plant.A, float)).real >= 0):
         raise InvalidRequestError("tune_pd needs stable plants (the gains start near zero)")
     A, B, C = _real_modal(*(np.asarray(m, float) for m in (plant.A, plant.B, plant.C)))
-    scale = np.sqrt(np.abs(C.ravel()) / np.maximum(np.abs(B.ravel()), 1e-300))
-    scale = np.where((scale > 0) & np.isfinite(scale), scale, 1.0)
-    T, Ti = np.diag(scale), np.diag(1 / scale)
-    return control.ss(Ti @ A @ T, Ti @ B, C @ T, 0.0)
+    return control.ss(A, B, C, 0.0)
 
 
 def _real_modal(A, B, C):
@@ -507,15 +504,24 @@ def _real_modal(A, B, C):
     B, C = B / d[:, None], C * d[None, :]
     lam, V = np.linalg.eig(A)
     V = V / np.linalg.norm(V, axis=0)
-    cols = []
+    blocks = []
     for i in np.argsort(np.abs(lam)):
         if lam[i].imag > 0:
-            cols += [V[:, i].real, V[:, i].imag]
+            blocks.append(np.column_stack([V[:, i].real, V[:, i].imag]))
         elif lam[i].imag == 0:
-            cols.append(V[:, i].real)
-    T = np.column_stack(cols)
+            blocks.append(V[:, i].real[:, None])
+    T = np.hstack(blocks)
     if T.shape[1] != A.shape[0] or np.linalg.cond(T) > 1e10:
         raise InvalidRequestError("the plant has repeated or defective poles; give a modal realisation")
+    # one scale per block (keeps [[s, w], [-w, s]]) so that |b_k| = |c_k|
+    Ti = np.linalg.inv(T)
+    col = 0
+    for blk in blocks:
+        k = blk.shape[1]
+        b, c = np.linalg.norm(Ti[col:col + k] @ B), np.linalg.norm(C @ T[:, col:col + k])
+        f = np.sqrt(b / c) if b > 0 and c > 0 else 1.0
+        T[:, col:col + k] *= f
+        col += k
     Ti = np.linalg.inv(T)
     return Ti @ A @ T, Ti @ B, C @ T
 
