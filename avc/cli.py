@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "avc.commands.identify",
     "avc.commands.fem",
     "avc.commands.circuits",
+    "avc.commands.control",
 )
 
 
