@@ -174,9 +174,9 @@ def problem_functions(model: SectionModel, w, y, weight):
     sym = _symbols(len(model.omega), len(model.lam), n_u, n_basis, model.n_zeros, len(w))
     z0, params = _start(model)[0], _params(model, w, y, weight)
     jac = sym["jac"]
-    return (ca.Function("res", [sym["z"], sym["p"]], [sym["res"]]),
-            ca.Function("jac", [sym["z"], sym["p"]], [jac]),
-            ca.Function("gn", [sym["z"], sym["p"]], [2 * ca.mtimes(jac.T, jac)]), z0, params)
+    return (ca.Function("residual", [sym["z"], sym["p"]], [sym["res"]]),
+            ca.Function("residual_jacobian", [sym["z"], sym["p"]], [jac]),
+            ca.Function("gauss_newton_hessian", [sym["z"], sym["p"]], [2 * ca.mtimes(jac.T, jac)]), z0, params)
 
 
 def _params(model, w, y, weight):

@@ -230,8 +230,7 @@ def _result(model: SectionModel, scale, omega, y, weight, n_free, info):
     import control
     nums, den = to_polynomials(model, scale)
     tf = control.tf([[list(n) for n in nums]], [[list(den)] * len(nums)])
-    poles = np.roots(den)
-    poles = poles[np.argsort(np.abs(poles))]
+    poles = _section_poles(model) * scale
     if np.any(poles.real >= 0):
         raise UnstableError(f"the estimate has a pole at {poles[poles.real >= 0][0]:.6g}; "
                             "the fit sits on the stability bound (try another order)")
@@ -244,6 +243,13 @@ def _result(model: SectionModel, scale, omega, y, weight, n_free, info):
         fpe=metrics.fpe(err, n_free), aic=metrics.aic(err, n_free),
         bic=metrics.bic(err, n_free), n_poles=model.n_poles, n_zeros=model.n_zeros,
         n_free=n_free, n_points=len(omega), info=info)
+
+
+def _section_poles(model: SectionModel):
+    """Poles from the sections themselves (exact; no polynomial root finding), by |p|."""
+    poles = [np.roots([1.0, 2 * sg, om * om]) for sg, om in zip(model.sigma, model.omega)]
+    poles = np.concatenate(poles + [-np.asarray(model.lam, float)]).astype(complex)
+    return poles[np.lexsort((-poles.imag, np.abs(poles)))]
 
 
 def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, **kwargs):
