@@ -22,15 +22,17 @@ def zeta_from_q(q):
     return 0.5 / np.asarray(q, float)
 
 
-def decay_envelope_damping(t, u, min_ratio=0.05):
+def decay_envelope_damping(t, u, min_ratio=0.1):
     """Damping of a free decay from an exponential fit of its crests (eq. 2.63).
 
-    The crests (local maxima, refined by parabolic interpolation) above
-    ``min_ratio`` times the largest are fitted by ``U0 exp(-a t)`` (a
-    log-linear regression weighted by the crest heights, so that it
-    approximates the least-squares exponential fit); the damped frequency is
-    the mean crest spacing, and ``zeta = a / omega_n`` with
-    ``omega_n = sqrt(a^2 + omega_d^2)``.
+    The crest of each cycle is measured as the amplitude of a least-squares
+    sinusoid ``A cos(wd t) + B sin(wd t) + C`` over that cycle (so that noise
+    is averaged over the cycle instead of biasing a sampled maximum); ``wd``
+    starts from the largest FFT bin and is corrected by the drift of the
+    per-cycle phases.  The crests above ``min_ratio`` times the largest are
+    fitted by ``U0 exp(-a t)`` (log-linear regression weighted by the crest
+    heights, which approximates the least-squares exponential fit), and
+    ``zeta = a / omega_n`` with ``omega_n = sqrt(a^2 + omega_d^2)``.
 
     Returns
     -------
@@ -38,36 +40,54 @@ def decay_envelope_damping(t, u, min_ratio=0.05):
         ``zeta``, ``wn_rad_s``, ``wd_rad_s``, ``decay_rate`` (``a``, 1/s),
         ``u0`` and ``n_crests``.
     """
-    from scipy.signal import find_peaks
     t = np.asarray(t, float)
     u = np.asarray(u, float)
-    if t.shape != u.shape or t.ndim != 1:
-        raise InvalidRequestError("t and u must be equal-length 1-D arrays")
-    peaks, _ = find_peaks(u)
-    if peaks.size == 0:
-        raise NumericalError("no crests found in the decay record")
-    peaks = peaks[(peaks > 0) & (peaks < len(u) - 1)]
-    tc, uc = _refine_crests(t, u, peaks)
-    keep = uc > min_ratio * uc.max()
-    tc, uc = tc[keep], uc[keep]
-    if tc.size < 3:
-        raise NumericalError(f"only {tc.size} crests above {min_ratio:g} of the largest; "
-                             "need at least 3 for the envelope fit")
-    slope, intercept = np.polyfit(tc, np.log(uc), 1, w=uc)
+    if t.shape != u.shape or t.ndim != 1 or t.size < 16:
+        raise InvalidRequestError("t and u must be equal-length 1-D arrays (>= 16 samples)")
+    dt = (t[-1] - t[0]) / (len(t) - 1)
+    wd = 2 * np.pi * _dominant_frequency(u, dt)
+    centres, phasors = _cycle_phasors(t, u, wd)
+    keep = np.abs(phasors) > min_ratio * np.abs(phasors).max()
+    if np.count_nonzero(keep) < 3:
+        raise NumericalError(f"only {np.count_nonzero(keep)} cycles above {min_ratio:g} of the "
+                             "largest; need at least 3 for the envelope fit")
+    drift = np.polyfit(centres[keep], np.unwrap(np.angle(phasors[keep])), 1)[0]
+    wd += drift
+    centres, phasors = _cycle_phasors(t, u, wd)
+    amp = np.abs(phasors)
+    keep = amp > min_ratio * amp.max()
+    slope, intercept = np.polyfit(centres[keep], np.log(amp[keep]), 1, w=amp[keep])
     a = -slope
-    wd = 2 * np.pi * (tc.size - 1) / (tc[-1] - tc[0])
     wn = float(np.hypot(a, wd))
     return {"zeta": float(a / wn), "wn_rad_s": wn, "wd_rad_s": float(wd), "decay_rate": float(a),
-            "u0": float(np.exp(intercept)), "n_crests": int(tc.size)}
+            "u0": float(np.exp(intercept)), "n_crests": int(np.count_nonzero(keep))}
 
 
-def _refine_crests(t, u, peaks):
-    y0, y1, y2 = u[peaks - 1], u[peaks], u[peaks + 1]
-    denom = y0 - 2 * y1 + y2
-    safe = np.where(denom < 0, denom, -1.0)
-    dx = np.where(denom < 0, 0.5 * (y0 - y2) / safe, 0.0)
-    dt = np.gradient(t)[peaks]
-    return t[peaks] + dx * dt, y1 - 0.25 * (y0 - y2) * dx
+def _dominant_frequency(u, dt):
+    """Frequency of the largest FFT bin (zero-padded 4x, mean removed)."""
+    spec = np.abs(np.fft.rfft(u - np.mean(u), 4 * len(u)))
+    freq = np.fft.rfftfreq(4 * len(u), dt)
+    return freq[int(np.argmax(spec[1:])) + 1]
+
+
+def _cycle_phasors(t, u, wd):
+    """Centre time and complex amplitude ``A - jB`` of each whole cycle of ``u``."""
+    period = 2 * np.pi / wd
+    n_cycles = int((t[-1] - t[0]) / period)
+    if n_cycles < 3:
+        raise NumericalError(f"the record holds {n_cycles} cycles; need at least 3")
+    index = ((t - t[0]) / period).astype(int)
+    centres, phasors = [], []
+    for k in range(n_cycles):
+        sel = index == k
+        if np.count_nonzero(sel) < 4:
+            raise NumericalError("fewer than 4 samples per cycle; sample faster")
+        ts = t[sel]
+        basis = np.column_stack([np.cos(wd * ts), np.sin(wd * ts), np.ones_like(ts)])
+        (ca, cb, _c), *_ = np.linalg.lstsq(basis, u[sel], rcond=None)
+        centres.append(ts.mean())
+        phasors.append(complex(ca, -cb))
+    return np.array(centres), np.array(phasors)
 
 
 def rayleigh_fit(freq_hz, zeta):
