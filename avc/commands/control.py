@@ -1,0 +1,186 @@
+"""``avc margins`` and ``avc tune``: stability analysis and PD design (thesis Section 3.5)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from avc.errors import InvalidRequestError, ModelFileError
+
+
+def register(subparsers, common):
+    p = subparsers.add_parser(
+        "margins", parents=[common], help="all stability margins and sensitivity peaks of a loop",
+        description="Every gain, phase and delay margin, the sensitivity peaks (Table 14) and "
+                    "closed-loop stability of the unit-feedback loop K*C*G, where G is SYSTEM "
+                    "(a fit JSON from 'avc fit' or an FRF CSV freq_hz,re,im) and C an optional "
+                    "PD controller.")
+    p.add_argument("system", metavar="SYSTEM", help="fit JSON (.json) or FRF CSV (.csv)")
+    p.add_argument("--gain", type=float, default=1.0, help="loop gain K (default 1)")
+    _pd_options(p)
+    p.add_argument("--open-loop-unstable-poles", type=int, default=None,
+                   help="right-half-plane open-loop poles of an FRF (default assumed 0)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    p.add_argument("--plot", metavar="PNG", help="write Bode, sensitivity and Nyquist plots")
+    p.set_defaults(func=run_margins)
+
+    t = subparsers.add_parser(
+        "tune", parents=[common], help="tune a PD controller under an Ms limit (CasADi/IPOPT)",
+        description="Choose Kp, Kd (and optionally the derivative filter tau) for the fastest "
+                    "decay of the modes in the settling band, subject to Ms <= --ms-max, "
+                    "closed-loop stability, gain bounds and the optional limits; verified on "
+                    "an independent dense grid.  SYSTEM is a fit JSON from 'avc fit'.")
+    t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json)")
+    t.add_argument("--ms-max", type=float, default=2.0, help="sensitivity limit (default 2)")
+    t.add_argument("--kp-min", type=float, default=0.0)
+    t.add_argument("--kp-max", type=float, default=1000.0)
+    t.add_argument("--kd-min", type=float, default=0.0)
+    t.add_argument("--kd-max", type=float, default=1.0)
+    t.add_argument("--tau", type=float, default=None, help="fixed derivative filter (s)")
+    t.add_argument("--tau-min", type=float, default=None, help="tune tau within [min, max] (s)")
+    t.add_argument("--tau-max", type=float, default=None)
+    t.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
+    t.add_argument("--v-max", type=float, default=None, help="peak actuator voltage (V)")
+    t.add_argument("--disturbance", type=float, default=1.0, help="step disturbance (V)")
+    t.add_argument("--wc-max", type=float, default=None, help="crossover limit (rad/s)")
+    t.add_argument("--band-min", type=float, default=None, help="settling band (rad/s)")
+    t.add_argument("--band-max", type=float, default=None)
+    t.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    t.add_argument("--plot", metavar="PNG", help="write the disturbance step response")
+    t.set_defaults(func=run_tune)
+
+
+def _pd_options(p):
+    p.add_argument("--kp", type=float, default=None, help="controller proportional gain")
+    p.add_argument("--kd", type=float, default=None, help="controller derivative gain (s)")
+    p.add_argument("--tau", type=float, default=None, help="derivative filter (s); none = ideal")
+    p.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
+
+
+def load_system(path):
+    """A fit JSON (TransferFunction) or an FRF CSV (FrequencyResponseData)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        from avc.io.tfjson import read_tf_json
+        return read_tf_json(path)
+    if suffix in (".csv", ".uff", ".unv"):
+        from avc.io.frf import read_frf
+        return read_frf(path)
+    if suffix == ".toml":
+        raise ModelFileError("a model file as SYSTEM needs avc.systems (model to plant), which is "
+                             "not available yet; give a fit JSON from 'avc fit -o' or an FRF CSV",
+                             file=path)
+    raise InvalidRequestError(f"unknown SYSTEM type {suffix or '(no suffix)'!r}; expected a fit "
+                              "JSON (.json) or an FRF CSV (.csv)", file=path)
+
+
+def build_loop(system, gain=1.0, kp=None, kd=None, tau=None, delay=0.0):
+    """``K C G`` as a python-control system, or a protocol object with an exact delay."""
+    import control
+    from avc.tuning.pd import PDController
+    from avc.tuning.verify import ControlledLoop
+    if kp is None and kd is None and delay == 0:
+        return gain * system
+    pd = PDController(gain * (kp or 0.0), gain * (kd or 0.0), tau, delay)
+    if delay == 0 and not isinstance(system, control.FrequencyResponseData):
+        return control.series(pd.transfer_function(), system)
+    if isinstance(system, control.FrequencyResponseData):
+        from avc.io.frf import frd_arrays
+        _, data = frd_arrays(system)
+        return control.FrequencyResponseData(pd.frequency_response(system.omega) * data,
+                                             system.omega)
+    return ControlledLoop(system, pd)
+
+
+def run_margins(args) -> int:
+    from avc.analysis import allmargin, sensitivity_peaks
+    from avc.analysis.response import LoopResponse
+    from avc.cli import apply_option_overrides
+
+    apply_option_overrides(args)
+    system = load_system(args.system)
+    loop = LoopResponse(build_loop(system, args.gain, args.kp, args.kd, args.tau, args.delay),
+                        args.open_loop_unstable_poles)
+    m = allmargin(loop)
+    s = sensitivity_peaks(loop)
+    if args.plot:
+        from avc.plots.control import plot_margins
+        plot_margins(loop, m, s, args.plot)
+    if args.json:
+        print(json.dumps({"margins": m.to_dict(), "sensitivity": s.to_dict()}, indent=2))
+    else:
+        print(_margins_text(args.system, m, s))
+    return 0
+
+
+def _margins_text(source, m, s) -> str:
+    lines = [f"{source}: closed loop {'STABLE' if m.stable else 'UNSTABLE'} "
+             f"({m.stability_method}; open-loop RHP poles {m.open_loop_unstable_poles}, "
+             f"clockwise encirclements {m.encirclements})",
+             f"gain margin {_num(m.gm)}   phase margin {_num(m.pm)} deg   "
+             f"delay margin {_num(m.dm * 1e6)} us",
+             f"{'gain crossover (rad/s)':>24} {'PM (deg)':>10} {'DM (us)':>10}"]
+    for w, pm, dm in zip(m.pm_frequencies, m.phase_margins, m.delay_margins):
+        lines.append(f"{w:>24.6g} {pm:>10.2f} {dm * 1e6:>10.1f}")
+    lines.append(f"{'phase crossover (rad/s)':>24} {'GM':>10} {'GM (dB)':>10}")
+    for w, gm in zip(m.gm_frequencies, m.gain_margins):
+        lines.append(f"{w:>24.6g} {gm:>10.4g} {20 * _log10(gm):>10.2f}")
+    lines.append(f"{'|S| peak (rad/s)':>24} {'dB':>10} {'1/M':>10}")
+    for p in s.peaks:
+        lines.append(f"{p.w_rad_s:>24.6g} {p.dB:>10.2f} {p.radius:>10.3f}")
+    lines.append(f"Ms = {s.Ms:.4g} ({20 * _log10(s.Ms):.2f} dB) at {s.w_ms:.6g} rad/s;  "
+                 f"Mt = {s.Mt:.4g} at {s.w_mt:.6g} rad/s")
+    lines += [f"warning: {w}" for w in m.warnings + s.warnings]
+    return "\n".join(lines)
+
+
+def _log10(x):
+    import math
+    return math.log10(x) if x > 0 else float("-inf")
+
+
+def _num(x):
+    return "inf" if x == float("inf") else f"{x:.4g}"
+
+
+def run_tune(args) -> int:
+    import control
+    from avc.cli import apply_option_overrides
+    from avc.tuning import tune_pd
+
+    apply_option_overrides(args)
+    system = load_system(args.system)
+    if isinstance(system, control.FrequencyResponseData):
+        raise InvalidRequestError("avc tune needs a rational plant for its closed-loop "
+                                  "eigenvalues; fit the FRF first ('avc fit FRF --poles N -o "
+                                  "fit.json') and tune the fit; 'avc margins' analyses an FRF",
+                                  file=args.system)
+    tau = args.tau
+    if args.tau_min is not None or args.tau_max is not None:
+        if args.tau_min is None or args.tau_max is None or tau is not None:
+            raise InvalidRequestError("give --tau, or both --tau-min and --tau-max", key="--tau")
+        tau = (args.tau_min, args.tau_max)
+    band = None
+    if args.band_min is not None or args.band_max is not None:
+        if args.band_min is None or args.band_max is None:
+            raise InvalidRequestError("give both --band-min and --band-max", key="--band-min")
+        band = (args.band_min, args.band_max)
+    r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
+                kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
+                v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band)
+    if args.plot:
+        from avc.plots.control import plot_disturbance_response
+        plot_disturbance_response(system, r.controller, args.plot, amplitude=args.disturbance)
+    if args.json:
+        print(json.dumps(r.to_dict(), indent=2, default=float))
+    else:
+        c = r.controller
+        filt = "ideal derivative" if c.tau is None else f"tau = {c.tau:.4g} s"
+        print(f"{args.system}: Kp = {c.kp:.6g}, Kd = {c.kd:.6g} s ({filt}, delay {c.delay:g} s)\n"
+              f"slowest decay in {r.band[0]:.5g}-{r.band[1]:.5g} rad/s: {r.decay_rate:.4g} 1/s "
+              f"(2 % modal settling {1e3 * r.settling_time:.3g} ms)\n"
+              f"active: {', '.join(r.active) or 'none'}\n"
+              + "\n".join(f"check: Ms = {ch.Ms:.4g} at {ch.w_ms:.6g} rad/s, stable "
+                          f"(eigenvalues and Nyquist)" for ch in r.checks))
+    return 0

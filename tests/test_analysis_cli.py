@@ -1,0 +1,69 @@
+"""``avc margins`` and ``avc tune`` on a fit JSON and an FRF CSV; bad SYSTEM files."""
+
+import json
+
+import control
+import numpy as np
+import pytest
+
+from avc.cli import main
+from avc.io.frf import write_frf
+from avc.io.tfjson import write_tf_json
+from test_analysis_plants import rom
+
+
+@pytest.fixture(scope="module")
+def files(reference, tmp_path_factory):
+    d = tmp_path_factory.mktemp("control")
+    G = rom(reference)
+    write_tf_json(d / "rom.json", G)
+    w = np.logspace(np.log10(2 * np.pi * 10), np.log10(2 * np.pi * 5000), 3000)
+    write_frf(d / "rom.csv", control.FrequencyResponseData(G(1j * w), w))
+    return d
+
+
+def test_margins_json_and_plot(files, capsys, reference):
+    """[rom.stability]: PM 37.2 deg (+-0.05) and Ms peak 6.15 dB (+-0.05) through the CLI."""
+    png = files / "margins.png"
+    assert main(["margins", str(files / "rom.json"), "--json", "--plot", str(png)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["margins"]["pm"] == pytest.approx(reference["rom"]["stability"]["phase_margin_deg"],
+                                                 abs=0.05)
+    assert out["margins"]["gm"] == "inf" and out["margins"]["stable"] is True
+    assert out["sensitivity"]["Ms_dB"] == pytest.approx(6.15, abs=0.05)
+    assert png.stat().st_size > 10_000
+
+
+def test_margins_csv_text(files, capsys):
+    """The FRF CSV (3000 points, 10 Hz-5 kHz) gives the same PM within 0.05 deg."""
+    assert main(["margins", str(files / "rom.csv")]) == 0
+    text = capsys.readouterr().out
+    assert "STABLE" in text and "phase margin 37.2" in text and "nyquist" in text
+
+
+def test_margins_with_controller(files, capsys):
+    """Section 3.5: with 750 + 0.085 s the loop is stable and Ms is about 1 (within 1 %)."""
+    assert main(["margins", str(files / "rom.json"), "--kp", "750", "--kd", "0.085",
+                 "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["margins"]["stable"] and out["sensitivity"]["Ms"] == pytest.approx(1.0, rel=0.01)
+
+
+def test_tune_json(files, capsys):
+    assert main(["tune", str(files / "rom.json"), "--ms-max", "2", "--kd-max", "0.1",
+                 "--band-min", "2000", "--band-max", "10000", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert all(c["ok"] for c in out["checks"]) and out["checks"][0]["Ms"] <= 2.002
+    assert out["decay_rate"] > 19.9     # open-loop 2nd mode: zeta wn = 6.284e-3 * 3168.8 (Table 13)
+
+
+@pytest.mark.parametrize("name, expect", [("plate.toml", "avc.systems"),
+                                          ("rom.txt", "unknown SYSTEM"),
+                                          ("rom.csv", "fit the FRF first")])
+def test_bad_system_files(files, capsys, name, expect):
+    (files / "plate.toml").write_text("[x]\n")
+    (files / "rom.txt").write_text("1\n")
+    cmd = "tune" if name == "rom.csv" else "margins"
+    assert main([cmd, str(files / name)]) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
