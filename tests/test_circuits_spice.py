@@ -199,3 +199,34 @@ def test_snapped_rlc_deck_realises_its_design(rom, reference):
     design, _ = snap_rlc(rlc_design(rom, caps=reference["circuits"]["rlc_capacitors_F"]), "E96")
     f, v = simulate(rlc_netlist(design, IdealOpAmp()), [BAND]).ac("out")
     assert peak_relative_error(tf_response(design.transfer_function(), f), v) < 1e-3
+
+
+def _follower_deck(opamp, wave, analyses):
+    from avc.circuits.netlist import Netlist, VoltageSource
+    from avc.circuits.stages import follower
+    vin = VoltageSource("VIN", "in", "0", dc=0.0, ac=1.0, wave=wave)
+    net = Netlist("follower", "VIN", "out", (vin,) + follower("U1", "in", "out"), opamp=opamp)
+    return simulate(net, analyses)
+
+
+def test_behavioural_opamp_limits():
+    """TL07x-like model on +-12 V: a 5 V step on a follower slews at the 13 V/us limit
+    (measured slope within 5 %), a 15 V input saturates at the rail 12 - 1.5 = 10.5 V
+    (within 10 mV), and an inverting amplifier of gain 100 has its -3 dB point at the
+    single-pole closed form GBW / (1 + 100) = 29.7 kHz (within 3 %)."""
+    from avc.circuits.netlist import Netlist, Step, VoltageSource
+    from avc.circuits.stages import inverting_amplifier
+    op = tl07x()
+    run = _follower_deck(op, Step(5.0, delay=1e-6, rise=1e-9), [Tran(1e-8, 3e-6)])
+    t, v = run.tran("out")
+    rising = (v > 1.0) & (v < 4.0)
+    slope = np.polyfit(t[rising], v[rising], 1)[0]
+    assert slope == pytest.approx(13e6, rel=0.05)
+    run = _follower_deck(op, Step(15.0, delay=1e-6, rise=1e-6), [Tran(1e-7, 2e-5)])
+    assert run.tran("out")[1][-1] == pytest.approx(10.5, abs=0.01)
+    vin = VoltageSource("VIN", "in", "0", dc=0.0, ac=1.0)
+    net = Netlist("gain 100", "VIN", "out",
+                  (vin,) + inverting_amplifier("U1", "in", "out", 1e3, 100e3), opamp=op)
+    f, v = simulate(net, [AC(1e3, 1e6, 200)]).ac("out")
+    f3db = np.interp(3.0, -20 * np.log10(np.abs(v) / np.abs(v[0])), f)
+    assert f3db == pytest.approx(3e6 / 101, rel=0.03)

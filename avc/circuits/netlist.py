@@ -371,13 +371,3 @@ class Netlist:
             if e.name == name:
                 return e
         raise KeyError(name)
-
-    def replace_values(self, values):
-        """A copy with the values of the two-terminal parts named in ``values`` replaced."""
-        from dataclasses import replace
-        unknown = set(values) - self.names()
-        if unknown:
-            raise InvalidRequestError(f"no such components: {sorted(unknown)}")
-        elements = tuple(replace(e, value=values[e.name]) if e.name in values else e
-                         for e in self.elements)
-        return replace(self, elements=elements)

@@ -123,7 +123,7 @@ def log_problems(log):
     return out
 
 
-def run_text(deck, ascii=False, timeout=600.0, strict=True):
+def run_text(deck, ascii=False, timeout=600.0):
     """Run an already checked deck text; return a :class:`SpiceResult`.
 
     Parameters
@@ -134,14 +134,11 @@ def run_text(deck, ascii=False, timeout=600.0, strict=True):
         Ask for an ASCII raw file instead of a binary one.
     timeout : float
         Seconds before ngspice is stopped.
-    strict : bool
-        Fail on warnings too (default), not only on errors.
 
     Raises
     ------
     SpiceError
-        ngspice reported an error (or a warning, if ``strict``), wrote no
-        results, or timed out.
+        ngspice reported an error or a warning, wrote no results, or timed out.
     """
     env = dict(os.environ)
     env.pop("SPICE_ASCIIRAWFILE", None)
@@ -157,8 +154,6 @@ def run_text(deck, ascii=False, timeout=600.0, strict=True):
             raise SpiceError([f"no result after {timeout:g} s"]) from None
         log = proc.stdout + proc.stderr
         problems = log_problems(log)
-        if not strict:
-            problems = [p for p in problems if "warning" not in p.lower()]
         raw = Path(tmp, "out.raw")
         if problems or proc.returncode != 0 or not raw.exists():
             raise SpiceError(problems or [f"exit status {proc.returncode}, no raw file"], log)

@@ -11,7 +11,9 @@ garbage: the real part is kept.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -53,7 +55,7 @@ def read_raw(path):
         Missing, truncated or malformed file.
     """
     try:
-        blob = open(path, "rb").read()
+        blob = Path(path).read_bytes()
     except OSError as exc:
         raise DataFileError(f"cannot read raw file ({exc})", file=path) from None
     plots, pos = [], 0
@@ -126,19 +128,16 @@ def _read_plot(blob, pos, path):
 
 
 def _read_ascii(blob, pos, nvar, npts, cplx, path):
-    out = []
-    tokens_needed = npts * (nvar + 1)
-    tokens = []
-    while len(tokens) < tokens_needed:
-        if pos >= len(blob):
-            raise DataFileError("truncated ASCII raw data", file=path)
-        line, pos = _readline(blob, pos, path) if blob.find(b"\n", pos) >= 0 else \
-            (blob[pos:].decode("latin-1"), len(blob))
-        tokens += line.split()
-    for k in range(npts):
-        row = tokens[k * (nvar + 1) + 1:(k + 1) * (nvar + 1)]
-        for tok in row:
-            re_, _, im = tok.partition(",")
-            out.append((float(re_), float(im) if cplx else 0.0))
-    arr = np.array(out, float)
-    return (arr if cplx else arr[:, :1]).ravel(), pos
+    """``npts`` points of ``nvar`` values (each point starts with its index)."""
+    end = blob.find(b"\nTitle:", pos)
+    end = len(blob) if end < 0 else end + 1
+    width = 2 if cplx else 1
+    per_point = 1 + width * nvar
+    text = blob[pos:end].replace(b",", b" ").decode("latin-1")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        numbers = np.fromstring(text, dtype=float, sep=" ")
+    if numbers.size != npts * per_point:
+        raise DataFileError(f"ASCII raw data: expected {npts * per_point} numbers, read "
+                            f"{numbers.size} (truncated or non-numeric)", file=path)
+    return numbers.reshape(npts, per_point)[:, 1:].ravel(), end
