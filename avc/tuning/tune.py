@@ -40,7 +40,9 @@ import numpy as np
 
 from avc.analysis.response import LoopResponse
 from avc.errors import ConvergenceError, InvalidRequestError, UnstableError
+from avc.tuning.eigen_callback import eigen_callback
 from avc.tuning.pd import PDController, closed_loop_matrices
+from avc.tuning.plants import prepare_plant
 from avc.tuning.verify import band_decay_rate, verify_pd, weight_response
 
 _LN50 = np.log(50.0)
@@ -119,9 +121,8 @@ class PDTuningProblem:
                  tau=None, delay=0.0, pade_order=2, weight=None, wc_max=None, v_max=None,
                  disturbance=1.0, band=None, horizon=None, x0=None, max_rounds=4,
                  peak_steps=800):
-        import control
         plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
-        self.plants = [_prepare(p) for p in plants]
+        self.plants = [prepare_plant(p) for p in plants]
         if not ms_max > 1:
             raise InvalidRequestError(f"Ms_max must exceed 1, got {ms_max}", key="ms_max")
         for name, (lo, hi) in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
@@ -141,7 +142,6 @@ class PDTuningProblem:
         self.grids = [LoopResponse(p).grid(points_per_decade=40, per_resonance=31)
                       for p in self.plants]
         self.v_eff = v_max
-        self._control = control
 
     # -- controller parametrisation --------------------------------------
     def controller(self, z):
@@ -243,7 +243,7 @@ class PDTuningProblem:
         for j, plant in enumerate(self.plants):
             A0, Es, C0, Fs, B = self._affine(plant)
             self._frequency_constraints(j, kp, kd, a, add)
-            self._eigen_constraints(j, z, start, alpha, add)
+            self._eigen_constraints(j, A0, Es, z, start, alpha, add)
             if self.v_eff is not None:
                 A = ca.DM(A0) + sum(th * ca.DM(E) for th, E in zip(theta, Es))
                 cu = ca.DM(C0).T + sum(th * ca.DM(F).T for th, F in zip(theta, Fs))
@@ -280,9 +280,9 @@ class PDTuningProblem:
             add((lr ** 2 + li ** 2 - 1)[idx], -np.inf, 0.0,
                 f"|L| < 1 above {self.wc_max:g} rad/s (plant {j})")
 
-    def _eigen_constraints(self, j, z, start, alpha, add):
-        import casadi as ca
-        cb = _EigenCallback(f"eig{j}", self, j, start)
+    def _eigen_constraints(self, j, A0, Es, z, start, alpha, add):
+        cb = eigen_callback(f"eig{j}", A0, Es, self._theta, self._theta_jacobian,
+                            self._z_scaled(start), self.band)
         self._callbacks.append(cb)
         out = cb(z)
         k = cb.n_band
@@ -368,162 +368,6 @@ class PDTuningProblem:
             if c.peak_actuator is not None and self.v_max is not None \
                     and c.peak_actuator > self.v_max:
                 self.v_eff = self.v_eff * self.v_max / c.peak_actuator
-
-
-class _EigenCallback:
-    """CasADi callback: closed-loop decay rates of the band modes and the spectral abscissa.
-
-    Outputs ``[d_1 .. d_k, max Re(lambda)]`` where ``d_i = -Re(lambda_i)`` for
-    the band modes (identified by their frequency at the start point).
-    Exact first derivatives from eigenvalue perturbation theory,
-    ``d lambda = w^H dA v / (w^H v)`` with left/right eigenvectors.
-    """
-
-    def __new__(cls, name, problem, j, start):
-        import casadi as ca
-
-        class _Cb(ca.Callback):
-            def __init__(self):
-                ca.Callback.__init__(self)
-                self.prob, self.j = problem, j
-                self.nz = 3 if problem.tau_b is not None else 2
-                A0, Es, _, _, _ = problem._affine(problem.plants[j])
-                self.A0, self.Es = A0, Es
-                lam = np.linalg.eigvals(self.matrix(problem._z_scaled(start)))
-                band = lam[(lam.imag >= problem.band[0]) & (lam.imag <= problem.band[1])]
-                self.targets = np.sort(band.imag)
-                self.n_band = self.targets.size
-                self.scale = float(np.max(np.abs(lam)))
-                self.construct(name, {})
-
-            def get_n_in(self):
-                return 1
-
-            def get_n_out(self):
-                return 1
-
-            def get_sparsity_in(self, i):
-                return ca.Sparsity.dense(self.nz, 1)
-
-            def get_sparsity_out(self, i):
-                return ca.Sparsity.dense(self.n_band + 1, 1)
-
-            def matrix(self, z):
-                th = self.prob._theta(np.asarray(z, float).ravel())
-                return self.A0 + sum(t * E for t, E in zip(th, self.Es))
-
-            def pick(self, z):
-                import scipy.linalg as sla
-                lam, W, V = sla.eig(self.matrix(z), left=True, right=True)
-                free = list(range(lam.size))
-                idx = []
-                for target in self.targets:
-                    cand = [i for i in free if lam[i].imag > 0] or free
-                    i = min(cand, key=lambda i: abs(lam[i].imag - target))
-                    idx.append(i)
-                    free.remove(i)
-                idx.append(int(np.argmax(lam.real)))
-                return lam, W, V, idx
-
-            def eval(self, arg):
-                lam, _, _, idx = self.pick(arg[0])
-                vals = [-lam[i].real for i in idx[:-1]] + [lam[idx[-1]].real]
-                return [ca.DM(vals)]
-
-            def jac_values(self, z):
-                lam, W, V, idx = self.pick(z)
-                dth = self.prob._theta_jacobian(np.asarray(z, float).ravel())
-                rows = []
-                for k, i in enumerate(idx):
-                    w, v = W[:, i], V[:, i]
-                    dl = np.array([(w.conj() @ E @ v) / (w.conj() @ v) for E in self.Es])
-                    sign = -1.0 if k < len(idx) - 1 else 1.0
-                    rows.append(sign * (dl.real @ dth))
-                return np.array(rows)
-
-            def has_jacobian(self):
-                return True
-
-            def get_jacobian(self, name, inames, onames, opts):
-                outer = self
-
-                class _Jac(ca.Callback):
-                    def __init__(self):
-                        ca.Callback.__init__(self)
-                        self.construct(name, opts)
-
-                    def get_n_in(self):
-                        return 2
-
-                    def get_n_out(self):
-                        return 1
-
-                    def get_sparsity_in(self, i):
-                        return (ca.Sparsity.dense(outer.nz, 1) if i == 0
-                                else ca.Sparsity.dense(outer.n_band + 1, 1))
-
-                    def get_sparsity_out(self, i):
-                        return ca.Sparsity.dense(outer.n_band + 1, outer.nz)
-
-                    def eval(self, arg):
-                        return [ca.DM(outer.jac_values(arg[0]))]
-
-                self._jac = _Jac()
-                return self._jac
-
-        return _Cb()
-
-
-def _prepare(plant):
-    """Strictly proper SISO state space in a scaled modal realisation."""
-    import control
-    if isinstance(plant, control.TransferFunction):
-        num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
-        den = np.trim_zeros(np.asarray(plant.den[0][0], float), "f")
-        if num.size > den.size:
-            raise InvalidRequestError("the plant is improper (non-causal); tune_pd needs a "
-                                      "strictly proper plant")
-        plant = control.tf2ss(plant)
-    if not isinstance(plant, control.StateSpace):
-        raise InvalidRequestError(f"tune_pd needs python-control plants, got {type(plant).__name__}")
-    if plant.ninputs != 1 or plant.noutputs != 1:
-        raise InvalidRequestError("tune_pd needs SISO plants")
-    if np.any(np.asarray(plant.D) != 0):
-        raise InvalidRequestError("the plant has a feedthrough D != 0; tune_pd needs a strictly "
-                                  "proper plant (actuator voltage to sensor voltage)")
-    if np.any(np.linalg.eigvals(np.asarray(plant.A, float)).real >= 0):
-        raise InvalidRequestError("tune_pd needs stable plants (the gains start near zero)")
-    A, B, C = _real_modal(*(np.asarray(m, float) for m in (plant.A, plant.B, plant.C)))
-    return control.ss(A, B, C, 0.0)
-
-
-def _real_modal(A, B, C):
-    """Real block-diagonal modal form ``[[sigma, omega], [-omega, sigma]]`` (diagonalisable A)."""
-    import scipy.linalg as sla
-    A, (d, _p) = sla.matrix_balance(A, permute=False, separate=True)
-    B, C = B / d[:, None], C * d[None, :]
-    lam, V = np.linalg.eig(A)
-    V = V / np.linalg.norm(V, axis=0)
-    blocks = []
-    for i in np.argsort(np.abs(lam)):
-        if lam[i].imag > 0:
-            blocks.append(np.column_stack([V[:, i].real, V[:, i].imag]))
-        elif lam[i].imag == 0:
-            blocks.append(V[:, i].real[:, None])
-    T = np.hstack(blocks)
-    if T.shape[1] != A.shape[0] or np.linalg.cond(T) > 1e10:
-        raise InvalidRequestError("the plant has repeated or defective poles; give a modal realisation")
-    # one scale per block (keeps [[s, w], [-w, s]]) so that |b_k| = |c_k|
-    Ti = np.linalg.inv(T)
-    col = 0
-    for blk in blocks:
-        k = blk.shape[1]
-        b, c = np.linalg.norm(Ti[col:col + k] @ B), np.linalg.norm(C @ T[:, col:col + k])
-        f = np.sqrt(b / c) if b > 0 and c > 0 else 1.0
-        T[:, col:col + k] *= f
-        col += k
-    Ti = np.linalg.inv(T)
-    return Ti @ A @ T, Ti @ B, C @ T
 
 
 def _violated(g, lbg, ubg, tags):

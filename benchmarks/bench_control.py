@@ -1,0 +1,152 @@
+"""Speed of allmargin, sensitivity_peaks and tune_pd against baselines measured in the same run.
+
+Systems: the thesis ROM (eq. 3.4, 8 states), a 30-mode non-collocated loop
+(60 states, zeta 0.5 %) and a 200-state synthetic modal model of a clamped
+plate (100 modes, zeta 0.3-1 %, sensor and actuator at different points) -
+``thesis_plate`` itself needs ``avc.systems``, which does not exist yet.
+
+Baselines: ``control.stability_margins(returnall=True)`` where it runs, and
+a brute-force evaluation of the modal sum on a 10^6-point grid; for
+``tune_pd``, a 40 x 40 grid search over (Kp, Kd) with the same Ms grid and
+eigenvalue decay rate.
+
+Run: ``python -m benchmarks.bench_control``.
+"""
+
+from __future__ import annotations
+
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._report import best_time, table, write_section
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+
+
+def _modal(n, zeta, gain, xa=0.17, xs=0.71, f1=30.0, power=1.5):
+    import control
+    k = np.arange(1, n + 1)
+    wn = 2 * np.pi * f1 * k ** power
+    z = zeta if np.ndim(zeta) else np.full(n, zeta)
+    A = np.zeros((2 * n, 2 * n))
+    B = np.zeros((2 * n, 1))
+    C = np.zeros((1, 2 * n))
+    for i in range(n):
+        A[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0, 1], [-wn[i] ** 2, -2 * z[i] * wn[i]]]
+        B[2 * i + 1, 0] = np.sin(k[i] * np.pi * xa)
+        C[0, 2 * i] = gain * wn[0] ** 2 * np.sin(k[i] * np.pi * xs)
+    r = gain * wn[0] ** 2 * np.sin(k * np.pi * xs) * np.sin(k * np.pi * xa)
+    return control.ss(A, B, C, 0), (r, wn, z)
+
+
+def _brute(params, w):
+    r, wn, z = params
+    out = np.zeros(w.size, complex)
+    for i in range(0, w.size, 20000):
+        s = 1j * w[i:i + 20000, None]
+        out[i:i + 20000] = np.sum(r / (s ** 2 + 2 * z * wn * s + wn ** 2), axis=1)
+    return out
+
+
+def _control_margins(L):
+    import control
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            t = best_time(lambda: control.stability_margins(L, returnall=True), repeat=3)
+            return t, None
+        except Exception as exc:              # noqa: BLE001 - the failure is the result
+            return None, type(exc).__name__
+
+
+def bench_margins():
+    from avc.analysis import LoopResponse, allmargin, sensitivity_peaks
+    from conftest import load_reference
+    from test_analysis_plants import rom
+    rows = []
+    G = rom(load_reference())
+    cases = [("thesis ROM (eq. 3.4)", G, None)]
+    L30, p30 = _modal(30, 0.005, 1.0)
+    cases.append(("30-mode non-collocated, zeta 0.5 %", L30, p30))
+    zeta = np.linspace(0.003, 0.01, 100)
+    L200, p200 = _modal(100, zeta, 0.3, xa=0.13, xs=0.62, f1=20.0, power=1.7)
+    cases.append(("200-state synthetic plate modal model", L200, p200))
+    for name, L, params in cases:
+        m = allmargin(L)
+        s = sensitivity_peaks(L)
+        t_am = best_time(lambda: allmargin(L))
+        t_sp = best_time(lambda: sensitivity_peaks(L))
+        t_ct, err = _control_margins(L)
+        if params is not None:
+            wmin, wmax = params[1].min() / 20, params[1].max() * 20
+            w = np.logspace(np.log10(wmin), np.log10(wmax), 1_000_000)
+            t_bf = best_time(lambda: _brute(params, w), repeat=1)
+            ms_bf = float(np.max(1 / np.abs(1 + _brute(params, w))))
+            bf = f"{t_bf:.2f} s ({t_bf / t_am:.0f}x); Ms {ms_bf:.4g}"
+        else:
+            bf = "-"
+        ctl = f"{t_ct * 1e3:.1f} ms ({t_ct / t_am:.2f}x)" if t_ct else f"fails ({err})"
+        rows.append([name, LoopResponse(L).poles.size, m.pm_frequencies.size, m.gm_frequencies.size,
+                     f"{s.Ms:.4g}", "yes" if m.stable else "no", f"{t_am * 1e3:.1f} ms",
+                     f"{t_sp * 1e3:.1f} ms", ctl, bf])
+    return table(["loop", "states", "gain crossovers", "phase crossovers", "Ms", "stable",
+                  "allmargin", "sensitivity_peaks", "control.stability_margins (ratio)",
+                  "brute force 1e6 points (ratio to allmargin); its Ms"], rows)
+
+
+def bench_tune():
+    from avc.analysis.response import LoopResponse
+    from avc.tuning import PDController, band_decay_rate, tune_pd
+    from conftest import load_reference
+    from test_analysis_plants import rom
+    G = rom(load_reference())
+    band = (2000.0, 10000.0)
+    opts = dict(ms_max=2.0, kp_bounds=(0, 1000), kd_bounds=(0, 0.1), band=band)
+    r = tune_pd(G, **opts)
+    t_tune = best_time(lambda: tune_pd(G, **opts), repeat=3)
+    rt = tune_pd(G, **opts, tau=(1e-6, 1e-3), delay=20e-6)
+    t_tau = best_time(lambda: tune_pd(G, **opts, tau=(1e-6, 1e-3), delay=20e-6), repeat=3)
+    w = LoopResponse(G).grid(points_per_decade=40, per_resonance=31)
+    gw = LoopResponse(G)(w)
+
+    def grid_search():
+        best = (0.0, None)
+        for kp in np.linspace(0, 1000, 40):
+            for kd in np.linspace(0, 0.1, 40):
+                pd = PDController(kp, kd)
+                if np.max(1 / np.abs(1 + pd.frequency_response(w) * gw)) > 2.0:
+                    continue
+                rate = band_decay_rate(G, pd, band)
+                if rate > best[0]:
+                    best = (rate, pd)
+        return best
+    t_grid = best_time(grid_search, repeat=1)
+    gbest = grid_search()
+    rows = [["tune_pd, ideal PD", f"{t_tune:.2f} s", f"{r.controller.kp:.4g}",
+             f"{r.controller.kd:.4g}", "-", f"{r.decay_rate:.1f}", f"{r.checks[0].Ms:.3f}"],
+            ["tune_pd, tau tuned, 20 us delay", f"{t_tau:.2f} s", f"{rt.controller.kp:.4g}",
+             f"{rt.controller.kd:.4g}", f"{rt.controller.tau:.3g}", f"{rt.decay_rate:.1f}",
+             f"{rt.checks[0].Ms:.3f}"],
+            [f"baseline: 40 x 40 grid search ({t_grid / t_tune:.1f}x the ideal tune_pd time)",
+             f"{t_grid:.2f} s", f"{gbest[1].kp:.4g}", f"{gbest[1].kd:.4g}", "-",
+             f"{gbest[0]:.1f}", "-"]]
+    return table(["method (thesis ROM, Ms <= 2, band 2000-10000 rad/s)", "time", "Kp", "Kd",
+                  "tau (s)", "slowest band decay (1/s)", "dense-grid Ms"], rows)
+
+
+def main():
+    body = ("### allmargin and sensitivity_peaks\n\n" + bench_margins()
+            + "\n\nTimes are the best of 3 runs.  `control.stability_margins` converts the state "
+              "space to polynomials, which overflows for the lightly damped high-order loops.\n\n"
+            + "### tune_pd (CasADi/IPOPT)\n\n" + bench_tune()
+            + "\n\nThe grid search only sees gains on its 40 x 40 lattice; tune_pd includes the "
+              "independent dense-grid verification in its time.\n")
+    write_section("bench_control", "Control: margins, sensitivity peaks, PD tuning", body)
+    print(body)
+
+
+if __name__ == "__main__":
+    main()
