@@ -166,6 +166,8 @@ def section_groups(section: Section, expansion, materials: dict, points: Section
         S = np.einsum("q,aqs,cqt->acst", wq, fd, fd)
         S0 = np.einsum("q,qs,qt->st", wq, F, F)
         Q = derivative_moduli(mat)
+        S[np.abs(S) < 1e-14 * np.abs(S).max()] = 0.0      # exact zeros where symmetry cancels
+        S0[np.abs(S0) < 1e-14 * np.abs(S0).max()] = 0.0
         T = np.einsum("acpq,acst->acpqst", Q, S)
         if isinstance(expansion, TaylorExpansion):
             pids = np.arange(expansion.n_terms)
@@ -278,33 +280,40 @@ def assemble(beam: BeamMesh, sections: dict[str, Section], expansion, materials:
             G, m = g.pids.shape
             f = g.n_fields
             nodes = np.searchsorted(node_keys, conn[:, None, :, None] * P + g.pids[None, :, None, :])
-            dof = offset[nodes][..., None] + np.arange(f)           # (B, G, nb, m, f)
+            dof = (offset[nodes][..., None] + np.arange(f)).astype(np.int32)    # (B, G, nb, m, f)
             B = len(els)
             nloc = nb * m * f
             dof = dof.reshape(B, G, nloc)
             # stiffness: K[B,G,j,s,x,i,t,y] = sum_ac T[G,a,c,x,y,s,t] L[B,a,c,j,i]
             Kl = np.tensordot(Lb.reshape(B, 9, nb * nb), g.T.reshape(G, 9, -1), axes=([1], [1]))
             Kl = Kl.reshape(B, nb, nb, G, f, f, m, m).transpose(0, 3, 1, 6, 4, 2, 7, 5)
-            rows.append(np.broadcast_to(dof[:, :, :, None], (B, G, nloc, nloc)).ravel())
-            cols.append(np.broadcast_to(dof[:, :, None, :], (B, G, nloc, nloc)).ravel())
-            vals.append(Kl.reshape(-1))
+            _scatter(rows, cols, vals, dof.reshape(B * G, nloc), Kl.reshape(-1))
             # mass on the three displacement fields
             Ml = np.einsum("Gst,Bji->BGjsit", g.T0, L0b)
-            mdof = (offset[nodes][..., None] + np.arange(3)).reshape(B, G, nb, m, 3)
+            mdof = (offset[nodes][..., None] + np.arange(3)).astype(np.int32).reshape(B, G, nb, m, 3)
             mdof = np.moveaxis(mdof, -1, 2).reshape(B, G, 3, nb * m)
             nm = nb * m
             Mv = np.broadcast_to(Ml.reshape(B, G, 1, nm, nm), (B, G, 3, nm, nm))
-            mrows.append(np.broadcast_to(mdof[..., :, None], (B, G, 3, nm, nm)).ravel())
-            mcols.append(np.broadcast_to(mdof[..., None, :], (B, G, 3, nm, nm)).ravel())
-            mvals.append(Mv.ravel())
+            _scatter(mrows, mcols, mvals, mdof.reshape(B * G * 3, nm), Mv.reshape(-1))
     K = _coo_to_csr(rows, cols, vals, n_dofs)
     M = _coo_to_csr(mrows, mcols, mvals, n_dofs)
     return Assembly(K, M, dofmap, center, scale, points, node_keys)
 
 
+def _scatter(rows, cols, vals, dof, local):
+    """Queue the non-zero entries of dense local blocks: ``local`` is the flattened
+    (n_blocks, nloc, nloc) array and ``dof`` (n_blocks, nloc) the global indices."""
+    nloc = dof.shape[1]
+    blocks = local.reshape(-1, nloc, nloc)
+    mask = blocks != 0
+    rows.append(np.broadcast_to(dof[:, :, None], blocks.shape)[mask])
+    cols.append(np.broadcast_to(dof[:, None, :], blocks.shape)[mask])
+    vals.append(blocks[mask])
+
+
 def _coo_to_csr(rows, cols, vals, n):
-    r = np.concatenate(rows).astype(np.int32)
-    c = np.concatenate(cols).astype(np.int32)
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
     v = np.concatenate(vals)
     A = sp.coo_matrix((v, (r, c)), shape=(n, n)).tocsr()
     A.sum_duplicates()

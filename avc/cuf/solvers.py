@@ -17,12 +17,21 @@ import scipy.sparse.linalg as sla
 from avc.errors import ConvergenceError, SingularMatrixError
 
 
+def _ordering(A) -> dict:
+    """SuperLU ordering: minimum degree on A^T + A for sparse FE matrices (on a refined LE box
+    section it factors 8x faster than the default COLAMD); COLAMD for the dense-block matrices of
+    high Taylor orders (hundreds of entries per row), where minimum degree fills in more."""
+    if A.nnz / max(A.shape[0], 1) > 300:
+        return {"permc_spec": "COLAMD"}
+    return {"permc_spec": "MMD_AT_PLUS_A", "options": {"SymmetricMode": True}}
+
+
 def factorize(A: sp.spmatrix, what: str):
     """Sparse LU of ``A``; a singular matrix raises :class:`SingularMatrixError` naming ``what``."""
     with warnings.catch_warnings():
         warnings.simplefilter("error", sla.MatrixRankWarning)
         try:
-            lu = sla.splu(sp.csc_matrix(A))
+            lu = sla.splu(sp.csc_matrix(A), **_ordering(A))
         except (RuntimeError, sla.MatrixRankWarning) as exc:
             raise SingularMatrixError(f"{what} is singular ({exc}); is the structure restrained?") from None
     if not np.all(np.isfinite(lu.U.diagonal())) or np.min(np.abs(lu.U.diagonal())) == 0:
