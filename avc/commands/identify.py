@@ -12,7 +12,7 @@ def register(subparsers, common):
                     "least-squares refinement of thesis eq. 2.75) from an FRF file: CSV with "
                     "header freq_hz,re,im or UFF dataset 58 (.uff/.unv).")
     p.add_argument("frf", metavar="FRF", help="FRF file (.csv, .uff, .unv)")
-    p.add_argument("--poles", type=int, required=True, help="number of poles")
+    p.add_argument("--poles", type=int, default=None, help="number of poles (required)")
     p.add_argument("--zeros", type=int, default=None, help="number of zeros (default poles - 2)")
     p.add_argument("--weight", choices=("unit", "inverse"), default="unit",
                    help="W of eq. 2.74: unit (eq. 2.75) or inverse magnitude (relative error)")
@@ -26,11 +26,14 @@ def register(subparsers, common):
 
 def run(args) -> int:
     from avc.cli import apply_option_overrides
+    from avc.errors import InvalidRequestError
     from avc.identify import tfest
     from avc.io.frf import read_frf
     from avc.io.tfjson import tf_coefficients, write_tf_json
 
     apply_option_overrides(args)
+    if args.poles is None:
+        raise InvalidRequestError("the number of poles is required", key="--poles")
     frd = read_frf(args.frf)
     result = tfest(frd, args.poles, args.zeros,
                    weight=None if args.weight == "unit" else "inverse", max_iter=args.max_iter)
