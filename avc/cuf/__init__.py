@@ -11,4 +11,4 @@ The entry point is :class:`avc.cuf.structure.Structure`, built from a model
 file by :func:`avc.cuf.structure.build_structure`.
 """
 
-# from avc.cuf.structure import Structure, build_structure, load_structure  # noqa: F401
+from avc.cuf.structure import Structure, build_structure, load_structure  # noqa: F401
