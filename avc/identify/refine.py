@@ -176,7 +176,8 @@ def problem_functions(model: SectionModel, w, y, weight):
     jac = sym["jac"]
     return (ca.Function("residual", [sym["z"], sym["p"]], [sym["res"]]),
             ca.Function("residual_jacobian", [sym["z"], sym["p"]], [jac]),
-            ca.Function("gauss_newton_hessian", [sym["z"], sym["p"]], [2 * ca.mtimes(jac.T, jac)]), z0, params)
+            ca.Function("gauss_newton_hessian", [sym["z"], sym["p"]],
+                        [2 * ca.mtimes(jac.T, jac)]), z0, params)
 
 
 def _params(model, w, y, weight):

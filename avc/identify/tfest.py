@@ -24,7 +24,7 @@ import numpy as np
 
 from avc.errors import DataFileError, InvalidRequestError, NumericalError, UnstableError
 from avc.identify import metrics
-from avc.identify.modal import Mode, modal_table
+from avc.identify.modal import modal_table
 from avc.identify.rational import SectionModel, evaluate, fit_numerators, from_poles, \
     to_polynomials
 from avc.identify.refine import refine
@@ -72,17 +72,22 @@ class TfestResult:
     info: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (the keys of ``avc fit --json`` besides num/den)."""
+        """JSON-ready summary (the keys of ``avc fit --json`` besides num/den).
+
+        For one input, per-input entries (zeros, gain, Fit, residues) are
+        scalars or flat lists; for several inputs they are lists per input.
+        """
         siso = len(self.fit_percent) == 1
+
+        def per_input(values):
+            return values[0] if siso else list(values)
+        zeros = [[[float(z.real), float(z.imag)] for z in zs] for zs in self.zeros]
         return {
             "n_poles": self.n_poles, "n_zeros": self.n_zeros,
             "poles": [[float(p.real), float(p.imag)] for p in self.poles],
-            "zeros": [[[float(z.real), float(z.imag)] for z in zs] for zs in self.zeros][0]
-            if siso else [[[float(z.real), float(z.imag)] for z in zs] for zs in self.zeros],
-            "gain": float(self.gain[0]) if siso else [float(g) for g in self.gain],
+            "zeros": per_input(zeros), "gain": per_input([float(g) for g in self.gain]),
             "modes": [m.to_dict(siso) for m in self.modes],
-            "fit_percent": float(self.fit_percent[0]) if siso else
-            [float(f) for f in self.fit_percent],
+            "fit_percent": per_input([float(f) for f in self.fit_percent]),
             "mse": self.mse, "fpe": self.fpe, "aic": self.aic, "bic": self.bic,
             "n_free": self.n_free, "n_points": self.n_points,
         }
@@ -252,7 +257,8 @@ def _section_poles(model: SectionModel):
     return poles[np.lexsort((-poles.imag, np.abs(poles)))]
 
 
-def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, **kwargs):
+def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, progress=False,
+                 **kwargs):
     """Fit several orders and pick the one with the lowest information criterion.
 
     Parameters
@@ -263,6 +269,8 @@ def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, 
     criterion : {'aic', 'bic', 'fpe', 'mse'}
     zeros_offset : int
         ``n_zeros = n_poles - zeros_offset`` (2 as in the thesis).
+    progress : bool
+        Show a tqdm progress bar over the orders.
     **kwargs
         Passed to :func:`tfest`.
 
@@ -276,6 +284,10 @@ def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, 
         raise InvalidRequestError(f"criterion must be aic, bic, fpe or mse, got {criterion!r}",
                                   key="criterion")
     best, table = None, []
+    orders = list(orders)
+    if progress:
+        from tqdm import tqdm
+        orders = tqdm(orders, desc="tfest orders", unit="fit")
     for n_p in orders:
         n_z = max(n_p - zeros_offset, 0)
         try:

@@ -60,44 +60,49 @@ def _pole_basis(s, poles):
     return np.column_stack(cols), a, b
 
 
-def relocate(s, y, weight, poles, direct):
-    """One relaxed pole relocation; returns the new (stable) poles.
+def _relocation_system(s, y, weight, phi, direct):
+    """Real least-squares system of the relaxed pole relocation.
 
-    ``y`` has shape (n_u, n_f); ``weight`` (n_f,) multiplies every row.
+    Unknowns: the numerator coefficients of ``sigma(s) f_i(s)`` for every
+    response, then the coefficients ``c`` and ``d`` of
+    ``sigma(s) = sum c_k phi_k(s) + d``; the last row is the relaxation
+    ``Re sum_k sigma(s_k) = n_f`` of Gustavsen (2006).
     """
-    phi, a, b = _pole_basis(s, poles)
-    n_f, n = phi.shape
-    ones = np.ones((n_f, 1))
-    own = np.hstack([phi, ones]) if direct else phi
-    sigma_cols = np.hstack([phi, ones])
-    blocks = []
-    for yi in y:
-        blocks.append(-(yi * weight)[:, None] * sigma_cols)
+    n_f, n_u = len(s), len(y)
+    sigma_cols = np.hstack([phi, np.ones((n_f, 1))])
+    own = sigma_cols if direct else phi
     n_own = own.shape[1]
-    n_u = len(y)
-    rows = []
-    for i in range(n_u):
-        left = np.zeros((n_f, n_own * n_u), complex)
-        left[:, i * n_own:(i + 1) * n_own] = own * weight[:, None]
-        rows.append(np.hstack([left, blocks[i]]))
-    mat = np.vstack(rows)
+    mat = np.zeros((n_u * n_f, n_own * n_u + sigma_cols.shape[1]), complex)
+    for i, yi in enumerate(y):
+        rows = slice(i * n_f, (i + 1) * n_f)
+        mat[rows, i * n_own:(i + 1) * n_own] = own * weight[:, None]
+        mat[rows, n_own * n_u:] = -(yi * weight)[:, None] * sigma_cols
     mat = np.vstack([mat.real, mat.imag])
     relax = np.zeros(mat.shape[1])
-    relax[n_own * n_u:] = np.sum(sigma_cols.real, axis=0) * n_u
+    relax[n_own * n_u:] = n_u * np.sum(sigma_cols.real, axis=0)
     scale = np.linalg.norm(mat) / len(mat)
-    lhs = np.vstack([mat, scale * relax])
-    rhs = np.zeros(len(lhs))
+    rhs = np.zeros(len(mat) + 1)
     rhs[-1] = scale * n_f * n_u
+    return np.vstack([mat, scale * relax]), rhs, n_own * n_u
+
+
+def relocate(s, y, weight, poles, direct):
+    """One relaxed pole relocation; returns the new poles, flipped stable.
+
+    ``y`` has shape (n_u, n_f); ``weight`` (n_f,) multiplies every row.  The
+    new poles are the zeros of ``sigma(s)``, the eigenvalues of
+    ``A - b c^T / d`` for the real realisation ``(A, b)`` of the basis.
+    """
+    phi, a, b = _pole_basis(s, poles)
+    lhs, rhs, n_num = _relocation_system(s, y, weight, phi, direct)
     col_norm = np.linalg.norm(lhs, axis=0)
     col_norm[col_norm == 0] = 1.0
-    x = qr_lstsq(lhs / col_norm, rhs)
-    x /= col_norm
-    c_sigma, d_sigma = x[n_own * n_u:-1], x[-1]
-    if abs(d_sigma) < 1e-8:
-        d_sigma = np.sign(d_sigma) * 1e-8 if d_sigma else 1e-8
+    x = qr_lstsq(lhs / col_norm, rhs) / col_norm
+    c_sigma, d_sigma = x[n_num:-1], x[-1]
+    if abs(d_sigma) < 1e-8:                       # near-singular relaxation: keep d away from 0
+        d_sigma = 1e-8 if d_sigma >= 0 else -1e-8
     new = np.linalg.eigvals(a - np.outer(b, c_sigma) / d_sigma)
-    new = -np.abs(new.real) + 1j * new.imag          # flip unstable poles (stability)
-    return _canonical(new)
+    return _canonical(-np.abs(new.real) + 1j * new.imag)
 
 
 def _canonical(poles):

@@ -177,7 +177,8 @@ def _write_uff58(path, freq_hz, resp):
         func_type=4, rsp_node=1, rsp_dir=1, ref_node=1, ref_dir=1, ord_data_type=6,
         abscissa_spacing=0, abscissa_spec_data_type=18, ordinate_spec_data_type=0,
         orddenom_spec_data_type=0, z_axis_spec_data_type=0, data=np.asarray(resp, complex),
-        x=np.asarray(freq_hz, float), binary=1, id1="avc FRF", rsp_ent_name="avc", ref_ent_name="avc")
+        x=np.asarray(freq_hz, float), binary=1, id1="avc FRF", rsp_ent_name="avc",
+        ref_ent_name="avc")
     with atomic_path(path) as tmp:
         tmp.unlink()
         pyuff.UFF(str(tmp)).write_sets([dset], mode="add")
