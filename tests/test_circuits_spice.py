@@ -230,3 +230,35 @@ def test_behavioural_opamp_limits():
     f, v = simulate(net, [AC(1e3, 1e6, 200)]).ac("out")
     f3db = np.interp(3.0, -20 * np.log10(np.abs(v) / np.abs(v[0])), f)
     assert f3db == pytest.approx(3e6 / 101, rel=0.03)
+
+
+def test_general_transfer_function():
+    """A proper H with a direct term, a real pole, a negative residue and a complex pair:
+    H = 0.5 - 2/(s + 300) + (40 s + 2e5)/(s^2 + 60 s + 4e6).  Closed form of the partial
+    fractions; ngspice AC equals H within 1e-4 of peak (ideal-ish op-amps), so the real-pole
+    R-C, the sign stage SB and the direct term are right."""
+    import control
+    s = control.tf("s")
+    H = 0.5 - 2 / (s + 300) + (40 * s + 2e5) / (s ** 2 + 60 * s + 4e6)
+    design = rlc_design(H, caps=(1e-6, 1e-6))
+    real, pair = design.modes
+    assert real.mode.real and real.mode.wn == pytest.approx(300) and \
+        real.mode.b == pytest.approx(-2)
+    assert (pair.mode.a, pair.mode.b) == pytest.approx((40, 2e5))
+    assert design.direct == pytest.approx(0.5)
+    assert real.r == pytest.approx(1 / (300 * 1e-6))            # R C = 1/p
+    f, v = simulate(rlc_netlist(design, IdealOpAmp()), [AC(1.0, 1e4, 50)]).ac("out")
+    assert peak_relative_error(tf_response(H, f), v) < 1e-4
+
+
+def test_unrealisable_transfer_functions_refused():
+    """Right-half-plane poles, improper functions and repeated poles cannot be RLC modes."""
+    import control
+    from avc.errors import NumericalError
+    s = control.tf("s")
+    with pytest.raises(InvalidRequestError, match="left"):
+        rlc_design(1 / (s ** 2 - s + 100))
+    with pytest.raises(InvalidRequestError, match="improper"):
+        rlc_design((s ** 2 + 1) / (s + 1))
+    with pytest.raises(NumericalError, match="repeated"):
+        rlc_design(1 / (s + 1) ** 2)

@@ -65,11 +65,8 @@ def pot_value(value):
     (100000.0, 200000.0, 200000.0)
     """
     value, exponent = _decade(value)
-    for e in (exponent, exponent + 1):
-        for m in POT:
-            if m * 10.0 ** e >= value * (1 - 1e-12):
-                return float(f"{m * 10.0 ** e:.3g}")
-    raise AssertionError("unreachable")
+    candidates = [m * 10.0 ** e for e in (exponent, exponent + 1) for m in POT]
+    return float(f"{min(c for c in candidates if c >= value * (1 - 1e-12)):.3g}")
 
 
 @dataclass(frozen=True)

@@ -28,8 +28,8 @@ from avc.circuits.spice import fmt, write_spice
 from avc.errors import DataFileError, InvalidRequestError, NumericalError
 
 #: log lines that make a run fail
-_BAD = re.compile(r"error|warning|singular|too small|aborted|interrupted|failed|can't find",
-                  re.IGNORECASE)
+_BAD = re.compile(r"\b(?:error|warning)\b\s*[:,!]|singular matrix|timestep too small|aborted"
+                  r"|simulation interrupted|gmin stepping failed|can't find", re.IGNORECASE)
 
 
 class SpiceError(NumericalError):

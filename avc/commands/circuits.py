@@ -176,6 +176,9 @@ def _summarise(result, node, args):
     from avc.io.files import atomic_write
     plots = []
     for plot in result.plots:
+        if f"v({node.lower()})" not in plot.variables:
+            raise InvalidRequestError(f"node {node!r} not in the results; vectors: "
+                                      f"{plot.variables}", key="--node")
         vec = plot[f"v({node})"]
         if plot.complex:
             mag = np.abs(vec)
