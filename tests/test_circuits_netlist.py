@@ -106,7 +106,8 @@ def test_series_tables():
 
 def test_snap_is_nearest_in_log_scale():
     """By definition: 82.6k -> 82k (E24); 1.23k is nearer 1.2k than 1.3k in log (E24);
-    the log midpoint of 3.0 and 3.3 is sqrt(9.9) = 3.146: 3.1 -> 3.0, 3.2 -> 3.3; E96 174.2k -> 174k."""
+    the log midpoint of 3.0 and 3.3 is sqrt(9.9) = 3.146: 3.1 -> 3.0, 3.2 -> 3.3;
+    E96 174.2k -> 174k."""
     assert snap(82.6e3, "E24") == 82e3
     assert snap(1.23e3, "E24") == 1.2e3
     assert snap(3.1, "E24") == 3.0 and snap(3.2, "E24") == 3.3

@@ -182,7 +182,8 @@ def test_user_deck_control_block_refused(tmp_path):
 
 def test_vendor_model_include(tmp_path):
     """A user vendor model (pins inp inn vcc vee out) is included by absolute path, supplies
-    added; our stand-in vendor file is a gain-1e5 amplifier, so the follower PD (K_P = 2) gives 2."""
+    added; our stand-in vendor file is a gain-1e5 amplifier, so the P-only deck (K_P = 2)
+    gives 2 within 1e-4."""
     lib = tmp_path / "my_opamp.lib"
     lib.write_text(".subckt MYOP 1 2 3 4 5\nE1 5 0 1 2 1e5\nR1 3 4 1e6\n.ends MYOP\n")
     op = VendorOpAmp(str(lib), "MYOP", supply=12.0)
