@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 from avc.errors import InvalidRequestError
@@ -58,14 +59,16 @@ def _write(args, netlist, choices=(), extra=None):
     bom_path = out.with_suffix(".bom.csv")
     atomic_write(out, deck)
     atomic_write(bom_path, bom_csv(rows))
+    extra = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+             for k, v in (extra or {}).items()}          # JSON has no infinity
     summary = dict(deck=str(out), bom=str(bom_path), implements=netlist.implements,
                    input=netlist.input_source, output=netlist.output_node,
-                   parts=len(rows), **(extra or {}))
+                   parts=len(rows), **extra)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(f"wrote {out} ({netlist.implements}) and {bom_path}")
-        for key, value in (extra or {}).items():
+        for key, value in extra.items():
             print(f"  {key}: {value}")
     return 0
 
