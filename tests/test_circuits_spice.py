@@ -263,3 +263,28 @@ def test_unrealisable_transfer_functions_refused():
         rlc_design((s ** 2 + 1) / (s + 1))
     with pytest.raises(NumericalError, match="repeated"):
         rlc_design(1 / (s + 1) ** 2)
+
+
+def test_sine_pwl_and_subcircuit_instances():
+    """Data-model pieces not used by the generators: a user Subcircuit (a 1:1 divider,
+    gain 1/2) instanced with X, driven by a sine at the corner of an RC low-pass
+    (f_c = 1/(2 pi R C), eq. 2.96): steady-state amplitude 0.5/sqrt(2) within 1 %; a PWL
+    source is reproduced at its breakpoints."""
+    from avc.circuits.netlist import (VCVS, Capacitor, Instance, Netlist, Pwl, Resistor, Sine,
+                                      Subcircuit, VoltageSource)
+    fc = 1 / (2 * np.pi * 1e3 * 1e-6)
+    divider = Subcircuit("half", ("a", "b"), (Resistor("R1", "a", "b", 1e3),
+                                              Resistor("R2", "b", "0", 1e3)))
+    pwl = Pwl((0.0, 1e-3, 2e-3), (0.0, 2.0, -1.0))
+    elements = (VoltageSource("VIN", "in", "0", wave=Sine(0.0, 1.0, fc)),
+                Instance("X1", ("in", "mid"), "half"),
+                VCVS("EB", "buf", "0", "mid", "0", 1.0),      # buffer: the RC does not load it
+                Resistor("R3", "buf", "out", 1e3), Capacitor("C3", "out", "0", 1e-6),
+                VoltageSource("VP", "p", "0", wave=pwl), Resistor("RP", "p", "0", 1e3))
+    net = Netlist("sine test", "VIN", "out", elements, subcircuits=(divider,))
+    run = simulate(net, [Tran(1e-5, 0.05)])
+    t, v = run.tran("out", step=1e-5)
+    amplitude = 0.5 * np.ptp(v[t > 0.03])
+    assert amplitude == pytest.approx(0.5 / np.sqrt(2), rel=0.01)
+    tp, vp = run.tran("p")
+    assert np.interp([1e-3, 2e-3], tp, vp) == pytest.approx([2.0, -1.0], abs=1e-9)

@@ -37,18 +37,3 @@ def plot_spice_result(result, node, path):
         ax.grid(True, which="both", alpha=0.3)
     _save(plt, fig, path)
     return path
-
-
-def plot_step_comparison(t, references, path, title=""):
-    """Overlay step responses ``{label: y}`` on the grid ``t`` (e.g. ngspice vs python-control)."""
-    plt, (fig, axes) = _figure(1)
-    ax = axes[0, 0]
-    for label, y in references.items():
-        ax.plot(np.asarray(t) * 1e3, y, label=label)
-    ax.set_xlabel("time (ms)")
-    ax.set_ylabel("output (V)")
-    ax.set_title(title)
-    ax.legend()
-    ax.grid(True, alpha=0.3)
-    _save(plt, fig, path)
-    return path
