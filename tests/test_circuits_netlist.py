@@ -245,3 +245,17 @@ def test_snap_rlc_mode_errors(reference):
     for mc in snapped.modes:
         for g in (mc.g_a, mc.g_c):
             assert snap(1e3 / abs(g), "E24") == pytest.approx(1e3 / abs(g), rel=1e-12)
+
+
+def test_pd_values_and_tuning_controller_agree():
+    """PDValues.controller() is avc.tuning's PDController of the same stages; pd_values_for
+    inverts it (C_f = tau / R_d), so the round trip keeps K_P, K_D and tau (1e-12)."""
+    from avc.circuits.pd import pd_values_for
+    from avc.tuning.pd import PDController
+    ctrl = PDController(13.22, 5.75e-4, tau=5.75e-4)          # the thesis's C_f = C_d case
+    values = pd_values_for(ctrl)
+    assert values.c_f == pytest.approx(3.3e-9, rel=1e-12)
+    back = values.controller()
+    assert (back.kp, back.kd, back.tau) == pytest.approx((13.22, 5.75e-4, 5.75e-4), rel=1e-12)
+    with pytest.raises(InvalidRequestError):
+        pd_values_for(PDController(1.0, 1e-3, tau=1e-5, delay=1e-4))

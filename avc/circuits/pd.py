@@ -82,13 +82,15 @@ class PDValues:
         names.update({f"RU3_{k + 1}": "r_sum" for k in range(paths)}, RU3_f="r_sum")
         return names
 
+    def controller(self):
+        """The :class:`avc.tuning.pd.PDController` this block realises (ideal op-amps)."""
+        from avc.tuning.pd import PDController
+        return PDController.from_circuit(r_p=self.r_p, r_in=self.r_in, r_d=self.r_d,
+                                         c_d=self.c_d, c_f=self.c_f)
+
     def transfer_function(self):
         """C(s) = K_P + K_D s / (1 + R_d C_f s) as a ``control.TransferFunction``."""
-        import control
-        tau = 0.0 if self.c_f is None or self.r_d is None else self.r_d * self.c_f
-        if tau == 0.0:
-            return control.tf([self.kd, self.kp], [1.0]) if self.kd else control.tf(self.kp, 1)
-        return control.tf([self.kp * tau + self.kd, self.kp], [tau, 1.0])
+        return self.controller().transfer_function()
 
 
 def pd_values(kp=0.0, kd=0.0, r_in=R_IN, c_d=C_D, c_f=None, filter_hz=FILTER_HZ, r_sum=R_IN):
@@ -106,6 +108,20 @@ def pd_values(kp=0.0, kd=0.0, r_in=R_IN, c_d=C_D, c_f=None, filter_hz=FILTER_HZ,
     if r_d is not None and c_f is None and filter_hz is not None:
         c_f = 1.0 / (2.0 * math.pi * r_d * check_value(filter_hz, "filter_hz", True))
     return PDValues(r_in=r_in, r_p=r_p, c_d=c_d, r_d=r_d, c_f=c_f if r_d else None, r_sum=r_sum)
+
+
+def pd_values_for(controller, **options):
+    """Component values realising an :class:`avc.tuning.pd.PDController`.
+
+    Its filter ``tau`` becomes ``C_f = tau / R_d``; an ideal derivative gets the
+    default filter (``filter_hz``).  A delay cannot be realised and is refused.
+    """
+    if controller.delay:
+        raise InvalidRequestError("a PD with a delay has no op-amp realisation here", key="delay")
+    c_d = options.pop("c_d", C_D)
+    c_f = None if controller.tau is None or not controller.kd else \
+        controller.tau / (controller.kd / c_d)
+    return pd_values(controller.kp, controller.kd, c_d=c_d, c_f=c_f, **options)
 
 
 def pd_block(values: PDValues, inp, out):
