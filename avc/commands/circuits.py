@@ -74,6 +74,8 @@ def _write(args, netlist, choices=(), extra=None):
 
 
 def run_pd(args):
+    from dataclasses import replace
+
     from avc.cli import apply_option_overrides
     from avc.circuits.eseries import snap_pd
     from avc.circuits.pd import pd_netlist
@@ -82,7 +84,6 @@ def run_pd(args):
     if args.series:
         ideal = values
         values, picked, errors = snap_pd(values, args.series)
-        from dataclasses import replace
         by_field = {c.name: c for c in picked}
         choices = [replace(by_field[f], name=part) for part, f in values.parts().items()]
         extra = {f"{k}_error": f"{v:+.3%}" for k, v in errors.items()}
