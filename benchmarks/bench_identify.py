@@ -18,8 +18,9 @@ on log-grid cases it is given the linear-grid twin of the same FRF (same
 noise seed); its poles are picked by ``select_closest_poles`` at the true
 frequencies - the most favourable selection it can get.  BLAS runs on one
 thread for every tool.  avc's time is the best of three calls after a first
-one (its IPOPT solver is cached by problem structure); the first call, which
-builds the CasADi solver, is listed separately.
+one (its IPOPT solver is cached by problem structure); the time of a first
+call, which also builds the CasADi solver, is listed separately (best of
+three with the cache cleared).
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # same single-thread BLAS f
 
 import io
 import math
-import time
 import warnings
 from contextlib import redirect_stderr
 
@@ -153,11 +153,8 @@ def main():
         n_modes = len(f_true)
         n_zeros = 2 * n_modes - 2
         results = {}
-        clear_solver_cache()
-        t_first = time.perf_counter()
         fa, za, fit_a, call_a = run_avc(f, h, n_modes, n_zeros)
-        clear_solver_cache()
-        t_first = time.perf_counter() - t_first
+        t_first = best_time(lambda: (clear_solver_cache(), call_a()))
         results["avc"] = (*mode_errors(fa, za, f_true, z_true), fit_a, best_time(call_a))
         fs, zs, fit_s, call_s = run_skrf(f, h, n_modes, grid)
         results["scikit-rf VF"] = (*mode_errors(fs, zs, f_true, z_true), fit_s, best_time(call_s))
@@ -170,24 +167,28 @@ def main():
             first = f"{1e3 * t_first:.0f}" if tool == "avc" else ""
             rows.append([f"{name}, {grid}, {100 * noise:g} % noise", tool, _fmt(ef), _fmt(ez),
                          f"{fit:.2f}", f"{1e3 * t:.0f}", first, f"{t / t_ref:.2f}"])
-        verdicts.append(_verdict(name, grid, results))
+        verdicts.append(_verdict(name, grid, results, t_first / t_ref))
         print(rows[-3:], verdicts[-1], flush=True)
     body = (__doc__.split("\n\n", 1)[1].strip() + "\n\n" +
             table(["case", "tool", "max wn error", "max zeta error", "Fit %", "time (ms)",
                    "first call (ms)", "time / scikit-rf"], rows) +
-            "\n\nAcceptance (issue 5): avc's errors no worse than the best peer's + "
-            "max(10 % of it, 1e-4); avc's time at most 2x scikit-rf's.\n\n" +
+            "\n\nAcceptance (issue 5): avc's errors at most the best peer's plus the larger of "
+            "10 % of it and 1e-4 (in brackets: avc's error over the best peer's); avc's time at "
+            "most 2x scikit-rf's (in brackets: the ratio, and the ratio of avc's first call, "
+            "which includes building the CasADi solver).\n\n" +
             table(["case", "wn ok", "zeta ok", "time ok"], verdicts))
     write_section("bench_identify", "Transfer-function estimation (avc.identify.tfest)", body)
 
 
-def _verdict(name, grid, results):
+def _verdict(name, grid, results, first_ratio):
     peers = [v for k, v in results.items() if k != "avc"]
     ok = []
     for i in (0, 1):
         best = min(p[i] for p in peers)
-        ok.append("yes" if results["avc"][i] <= max(1.1 * best, 1e-4) else "NO")
-    ok.append("yes" if results["avc"][3] <= 2 * results["scikit-rf VF"][3] else "NO")
+        ok.append(f"{'yes' if results['avc'][i] <= best + max(0.1 * best, 1e-4) else 'NO'} "
+                  f"({results['avc'][i] / best:.2f}x)")
+    ratio = results["avc"][3] / results["scikit-rf VF"][3]
+    ok.append(f"{'yes' if ratio <= 2 else 'NO'} ({ratio:.2f}x; first call {first_ratio:.2f}x)")
     return [f"{name}, {grid}", *ok]
 
 

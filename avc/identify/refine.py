@@ -133,6 +133,8 @@ def _symbols(n_pairs, n_real, n_u, n_basis, n_zeros, n_f):
 
     ``p = [scale, w, W, Re(W y)/|W y|, Im(W y)/|W y|, |W y|]``; the residual
     vector is ``W (y - G(j w)) / |W y|`` split into real and imaginary parts.
+    Its Jacobian is assembled from the closed-form partial derivatives of the
+    section terms (no automatic differentiation of the residual graph).
     """
     import casadi as ca
     n_x = 2 * n_pairs + n_real + n_u * n_basis
@@ -144,22 +146,42 @@ def _symbols(n_pairs, n_real, n_u, n_basis, n_zeros, n_f):
     weight = p[n_x + n_f:n_x + 2 * n_f]
     yr = p[n_x + 2 * n_f:n_x + 2 * n_f + n_u * n_f]
     yi = p[n_x + 2 * n_f + n_u * n_f:-1]
-    root_norm = p[-1]
+    factor = -weight / p[-1]
     x = _physical(z, scale, n_pairs, n_real, xp=ca)
+    dxdz = _physical_derivative(z, scale, n_pairs, n_real)
     sigma, omega = x[:n_pairs], x[n_pairs:2 * n_pairs]
     lam = x[2 * n_pairs:n_poles]
     theta = ca.reshape(x[n_poles:], n_basis, n_u).T
     con = markov_constraints([sigma[j] for j in range(n_pairs)], [omega[j] for j in range(n_pairs)],
                              [lam[k] for k in range(n_real)], n_poles, n_zeros, direct, xp=ca)
-    residuals, constraints = [], []
+    residuals, blocks, constraints = [], [], []
+    zero = ca.MX(n_f, n_basis)
     for i in range(n_u):
-        re, im = _response(theta[i, :], sigma, omega, lam, w, n_pairs, n_real, direct)
-        residuals += [yr[i * n_f:(i + 1) * n_f] - weight * re / root_norm,
-                      yi[i * n_f:(i + 1) * n_f] - weight * im / root_norm]
+        re, im, d_re, d_im = _response(theta[i, :], sigma, omega, lam, w, direct)
+        residuals += [yr[i * n_f:(i + 1) * n_f] + factor * re,
+                      yi[i * n_f:(i + 1) * n_f] + factor * im]
+        theta_cols = [zero] * n_u
+        theta_cols[i] = ca.horzcat(*d_re[n_poles:])
+        rows_re = ca.horzcat(*d_re[:n_poles], *theta_cols)
+        theta_cols[i] = ca.horzcat(*d_im[n_poles:])
+        rows_im = ca.horzcat(*d_im[:n_poles], *theta_cols)
+        blocks += [rows_re, rows_im]
         constraints += [sum(row[k] * theta[i, k] for k in range(n_basis)) for row in con]
     res = ca.vertcat(*residuals)
-    return {"z": z, "p": p, "res": res, "jac": ca.jacobian(res, z),
+    jac = ca.repmat(ca.vertcat(*[factor] * (2 * n_u)), 1, n_x) * ca.vertcat(*blocks) \
+        * ca.repmat(dxdz.T, 2 * n_u * n_f, 1)
+    return {"z": z, "p": p, "res": res, "jac": jac,
             "g": ca.vertcat(*constraints) if constraints else None, "n_g": len(constraints)}
+
+
+def _physical_derivative(z, scale, n_pairs, n_real):
+    """``dx/dz`` of :func:`_physical` (CasADi)."""
+    import casadi as ca
+    squared = np.zeros(scale.shape[0])
+    squared[:n_pairs] = 1.0
+    squared[2 * n_pairs:2 * n_pairs + n_real] = 1.0
+    mask = ca.DM(squared)
+    return scale * (mask * 2 * z + (1 - mask))
 
 
 def problem_functions(model: SectionModel, w, y, weight):
@@ -206,22 +228,51 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
     return ca.nlpsol("tfest_refine", "ipopt", nlp, opts)
 
 
-def _response(theta, sigma, omega, lam, w, n_pairs, n_real, direct):
-    """Real and imaginary parts of one input's response (CasADi expressions)."""
+def _response(theta, sigma, omega, lam, w, direct):
+    """One input's response at the points ``w`` and its partial derivatives (CasADi).
+
+    For a pair, ``T = (b + j a w) / D`` with ``D = omega^2 - w^2 + 2 j sigma w``:
+    ``dT/da = j w / D``, ``dT/db = 1 / D``, ``dT/dsigma = -2 j w T / D`` and
+    ``dT/domega = -2 omega T / D``; for a real pole ``T = c / (j w + lam)``:
+    ``dT/dc = 1 / (j w + lam)``, ``dT/dlam = -T / (j w + lam)``.
+
+    Returns
+    -------
+    re, im : MX
+        Real and imaginary parts of the response.
+    d_re, d_im : list of MX
+        Partial derivatives in the order ``sigma, omega, lam, theta``.
+    """
+    n_pairs, n_real = sigma.numel(), lam.numel()
     re, im = 0, 0
+    d_sigma, d_omega, d_lam, d_theta = [], [], [], []
     for j in range(n_pairs):
         a, b = theta[2 * j], theta[2 * j + 1]
-        dr = omega[j] ** 2 - w ** 2
-        di = 2 * sigma[j] * w
-        nr, ni = b, a * w
+        dr, di = omega[j] ** 2 - w ** 2, 2 * sigma[j] * w
         mag = dr ** 2 + di ** 2
-        re += (nr * dr + ni * di) / mag
-        im += (ni * dr - nr * di) / mag
+        inv = (dr / mag, -di / mag)                                   # 1 / D
+        term = _cmul((b, a * w), inv)
+        re, im = re + term[0], im + term[1]
+        t_over_d = _cmul(term, inv)
+        d_sigma.append(_cmul((0, -2 * w), t_over_d))
+        d_omega.append((-2 * omega[j] * t_over_d[0], -2 * omega[j] * t_over_d[1]))
+        d_theta += [_cmul((0, w), inv), inv]
     for k in range(n_real):
         c = theta[2 * n_pairs + k]
         mag = lam[k] ** 2 + w ** 2
-        re += c * lam[k] / mag
-        im += -c * w / mag
+        inv = (lam[k] / mag, -w / mag)                                # 1 / (j w + lam)
+        term = (c * inv[0], c * inv[1])
+        re, im = re + term[0], im + term[1]
+        t_over_d = _cmul(term, inv)
+        d_lam.append((-t_over_d[0], -t_over_d[1]))
+        d_theta.append(inv)
     if direct:
-        re += theta[-1]
-    return re, im
+        re = re + theta[-1]
+        d_theta.append((1 + 0 * w, 0 * w))
+    parts = d_sigma + d_omega + d_lam + d_theta
+    return re, im, [q[0] for q in parts], [q[1] for q in parts]
+
+
+def _cmul(u, v):
+    """Product of complex numbers given as (real, imaginary) pairs."""
+    return u[0] * v[0] - u[1] * v[1], u[0] * v[1] + u[1] * v[0]
