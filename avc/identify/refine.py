@@ -60,14 +60,19 @@ def _start(model: SectionModel):
     return z0, scale
 
 
+def _squared(n_x, n_pairs, n_real):
+    """1.0 for the parameters stored as squares (sigma and lam), 0.0 for the others."""
+    mask = np.zeros(n_x)
+    mask[:n_pairs] = 1.0
+    mask[2 * n_pairs:2 * n_pairs + n_real] = 1.0
+    return mask
+
+
 def _physical(z, scale, n_pairs, n_real, xp=np):
     """Physical parameters from scaled ones (squares keep sigma and lam >= 0)."""
-    squared = np.zeros(scale.shape[0], bool)
-    squared[:n_pairs] = True
-    squared[2 * n_pairs:2 * n_pairs + n_real] = True
-    if xp is np:
-        return scale * np.where(squared, z * z, z)
-    mask = xp.DM(squared.astype(float))
+    mask = _squared(scale.shape[0], n_pairs, n_real)
+    if xp is not np:
+        mask = xp.DM(mask)
     return scale * (mask * z * z + (1 - mask) * z)
 
 
@@ -105,7 +110,7 @@ def refine(model: SectionModel, w, y, weight, max_iter=100, tol=1e-12):
     n_pairs, n_real = len(model.omega), len(model.lam)
     n_u, n_basis = model.theta.shape
     z0, scale = _start(model)
-    params = _params(model, w, y, weight)
+    params = _params(scale, w, y, weight)
     key = (n_pairs, n_real, n_u, n_basis, model.n_zeros, len(w), int(max_iter), float(tol))
     solver = _CACHE.get(key)
     if solver is None:
@@ -177,10 +182,7 @@ def _symbols(n_pairs, n_real, n_u, n_basis, n_zeros, n_f):
 def _physical_derivative(z, scale, n_pairs, n_real):
     """``dx/dz`` of :func:`_physical` (CasADi)."""
     import casadi as ca
-    squared = np.zeros(scale.shape[0])
-    squared[:n_pairs] = 1.0
-    squared[2 * n_pairs:2 * n_pairs + n_real] = 1.0
-    mask = ca.DM(squared)
+    mask = ca.DM(_squared(scale.shape[0], n_pairs, n_real))
     return scale * (mask * 2 * z + (1 - mask))
 
 
@@ -194,7 +196,8 @@ def problem_functions(model: SectionModel, w, y, weight):
     import casadi as ca
     n_u, n_basis = model.theta.shape
     sym = _symbols(len(model.omega), len(model.lam), n_u, n_basis, model.n_zeros, len(w))
-    z0, params = _start(model)[0], _params(model, w, y, weight)
+    z0, scale = _start(model)
+    params = _params(scale, w, y, weight)
     jac = sym["jac"]
     return (ca.Function("residual", [sym["z"], sym["p"]], [sym["res"]]),
             ca.Function("residual_jacobian", [sym["z"], sym["p"]], [jac]),
@@ -202,8 +205,8 @@ def problem_functions(model: SectionModel, w, y, weight):
                         [2 * ca.mtimes(jac.T, jac)]), z0, params)
 
 
-def _params(model, w, y, weight):
-    scale = _start(model)[1]
+def _params(scale, w, y, weight):
+    """Parameter vector ``p`` of :func:`_symbols` for given scales and data."""
     root_norm = float(np.linalg.norm(weight * y)) or 1.0
     wy = weight * y / root_norm
     return np.concatenate([scale, w, weight, wy.real.ravel(), wy.imag.ravel(), [root_norm]])
