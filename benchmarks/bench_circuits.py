@@ -25,7 +25,7 @@ from avc.circuits.raw import read_raw
 from avc.circuits.rlc import rlc_design, rlc_netlist
 from avc.circuits.spice import write_spice
 from benchmarks._report import best_time, table, write_section
-from tests.circuits_helpers import rom_tf
+from tests.test_circuits_rom import rom_tf
 from tests.conftest import load_reference
 
 STEP = Tran(5e-6, 0.25)

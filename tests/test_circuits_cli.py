@@ -12,7 +12,7 @@ from avc.circuits.opamp import tl07x
 from avc.circuits.rlc import rlc_design, rlc_netlist
 from avc.circuits.spice import write_spice
 from avc.io.tfjson import write_tf_json
-from circuits_helpers import rom_tf
+from test_circuits_rom import rom_tf
 
 
 @pytest.fixture

@@ -11,7 +11,7 @@ from avc.circuits.ngspice import Tran, simulate
 from avc.circuits.opamp import IdealOpAmp, tl07x
 from avc.circuits.pd import pd_values
 from avc.circuits.rlc import rlc_design
-from circuits_helpers import rom_tf
+from test_circuits_rom import rom_tf
 
 STEP = Tran(5e-6, 0.25)          # Section 3.6.1: T_max = 5 us, T_f = 0.25 s
 

@@ -17,7 +17,7 @@ from avc.circuits.pd import pd_netlist, pd_values
 from avc.circuits.rlc import mode_table, rlc_design, rlc_netlist
 from avc.circuits.spice import write_spice
 from avc.errors import InvalidRequestError
-from circuits_helpers import rom_tf
+from test_circuits_rom import rom_tf
 
 GOLDEN = Path(__file__).parent / "data" / "circuits"
 BAD = ["a\nb", "x.control", "n'1", 'n"1', "n`ls`", "a b", ".endc", ""]

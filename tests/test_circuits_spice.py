@@ -15,7 +15,7 @@ from avc.circuits.raw import read_raw, select_plot
 from avc.circuits.rlc import rlc_design, rlc_netlist
 from avc.circuits.spice import write_spice
 from avc.errors import InvalidRequestError
-from circuits_helpers import rom_tf
+from test_circuits_rom import rom_tf
 
 BAND = AC(45.0, 2500.0, 200)          # Figure 64 / Section 3.4: 45 Hz - 2.5 kHz
 STEP = Tran(5e-6, 0.25)               # T_max = 5 us, T_f = 0.25 s (Section 3.6.1)
