@@ -12,6 +12,7 @@ Run: ``python -m benchmarks.bench_circuits``.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import tempfile
 from pathlib import Path
@@ -36,7 +37,6 @@ def _raw_files(net, folder):
     deck.write_text(write_spice(net, [STEP]))
     paths = {}
     for name, env in (("binary", {}), ("ascii", {"SPICE_ASCIIRAWFILE": "1"})):
-        import os
         subprocess.run(["ngspice", "-b", "-n", "-r", f"{name}.raw", "d.cir"], cwd=folder,
                        capture_output=True, check=True, env={**os.environ, **env})
         paths[name] = Path(folder, f"{name}.raw")
@@ -67,7 +67,8 @@ def main():
     body = ("Step response of the RLC equivalent of the thesis ROM (eq. 3.4), 0.25 s on a "
             "5 us grid (Section 3.6.1 settings), best of 3:\n\n"
             + table(["run", "time (ms)", "ratio to baseline"], rows)
-            + f"\n\nReading that run's raw file ({points} points, {vectors} vectors), best of 3:\n\n"
+            + f"\n\nReading that run's raw file ({points} points, {vectors} vectors), "
+            "best of 3:\n\n"
             + table(["format", "size (MB)", "time (ms)", "ratio to binary"], raw_rows))
     write_section("bench_circuits", "Circuits: ngspice runs and raw files", body)
     print(body)
