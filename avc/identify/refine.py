@@ -33,6 +33,8 @@ import numpy as np
 from avc.errors import ConvergenceError
 from avc.identify.rational import SectionModel, markov_constraints
 
+#: Largest pole magnitude allowed, in units of the highest data frequency.
+POLE_LIMIT = 1e3
 _CACHE: dict = {}
 _CACHE_SIZE = 16
 
@@ -121,16 +123,40 @@ def refine(model: SectionModel, w, y, weight, max_iter=100, tol=1e-12):
     n_con = n_u * max(model.n_poles - 1 - model.n_zeros, 0)
     sol = solver(x0=z0, p=params, lbg=np.zeros(n_con), ubg=np.zeros(n_con))
     stats = solver.stats()
+    if stats["return_status"] == "Diverging_Iterates":            # unneeded poles ran away
+        lbx, ubx = _pole_bounds(scale, n_pairs, n_real)
+        sol = solver(x0=np.clip(z0, lbx, ubx), p=params, lbx=lbx, ubx=ubx,
+                     lbg=np.zeros(n_con), ubg=np.zeros(n_con))
+        stats = solver.stats()
     if not stats["success"]:
         raise ConvergenceError(
             f"IPOPT refinement did not converge ({stats['return_status']}, "
             f"{stats['iter_count']} iterations); try other orders or more iterations")
     xs = _physical(np.asarray(sol["x"]).ravel(), scale, n_pairs, n_real)
-    refined = SectionModel(xs[:n_pairs], xs[n_pairs:2 * n_pairs],
+    refined = SectionModel(xs[:n_pairs], np.abs(xs[n_pairs:2 * n_pairs]),     # omega^2 matters
                            xs[2 * n_pairs:2 * n_pairs + n_real],
                            xs[2 * n_pairs + n_real:].reshape(n_u, n_basis), model.n_zeros)
     return refined, {"iterations": int(stats["iter_count"]), "status": stats["return_status"],
                      "objective": float(sol["f"])}
+
+
+def _pole_bounds(scale, n_pairs, n_real):
+    """Bounds on ``z`` keeping every pole within ``POLE_LIMIT`` times the top frequency.
+
+    Used only when an unbounded solve reports diverging iterates: poles that
+    the data do not need (too high an order) run off to infinity; with the
+    bounds they stop at the limit, far outside the band.
+    """
+    n_x = scale.shape[0]
+    lbx, ubx = np.full(n_x, -np.inf), np.full(n_x, np.inf)
+    root = np.sqrt(POLE_LIMIT / scale)
+    ubx[:n_pairs] = root[:n_pairs]
+    lbx[:n_pairs] = -root[:n_pairs]
+    ubx[n_pairs:2 * n_pairs] = POLE_LIMIT / scale[n_pairs:2 * n_pairs]
+    lbx[n_pairs:2 * n_pairs] = -ubx[n_pairs:2 * n_pairs]
+    sl = slice(2 * n_pairs, 2 * n_pairs + n_real)
+    ubx[sl], lbx[sl] = root[sl], -root[sl]
+    return lbx, ubx
 
 
 def _symbols(n_pairs, n_real, n_u, n_basis, n_zeros, n_f):
@@ -227,7 +253,7 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
             "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.acceptable_iter": 2,
-            "hess_lag": hess}
+            "ipopt.mu_init": 1e-8, "hess_lag": hess}
     return ca.nlpsol("tfest_refine", "ipopt", nlp, opts)
 
 
