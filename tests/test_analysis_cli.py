@@ -57,13 +57,23 @@ def test_tune_json(files, capsys):
     assert out["decay_rate"] > 19.9     # open-loop 2nd mode: zeta wn = 6.284e-3 * 3168.8 (Table 13)
 
 
-@pytest.mark.parametrize("name, expect", [("plate.toml", "avc.systems"),
-                                          ("rom.txt", "unknown SYSTEM"),
-                                          ("rom.csv", "fit the FRF first")])
-def test_bad_system_files(files, capsys, name, expect):
+def test_tune_csv(files, capsys):
+    """An FRF CSV is tuned directly (band-peak objective, Nyquist stability on the data)."""
+    assert main(["tune", str(files / "rom.csv"), "--kd-max", "0.1", "--band-min", "2000",
+                 "--band-max", "10000", "--tau-min", "1e-5", "--tau-max", "1e-3",
+                 "--delay", "2e-5"]) == 0
+    text = capsys.readouterr().out
+    assert "Nyquist, open loop assumed stable" in text and "Ms = 2" in text
+
+
+@pytest.mark.parametrize("cmd, name, expect", [("margins", "plate.toml", "avc.systems"),
+                                               ("tune", "plate.toml", "avc.systems"),
+                                               ("margins", "rom.txt", "unknown SYSTEM"),
+                                               ("tune", "rom.csv", "time simulation")])
+def test_bad_system_files(files, capsys, cmd, name, expect):
     (files / "plate.toml").write_text("[x]\n")
     (files / "rom.txt").write_text("1\n")
-    cmd = "tune" if name == "rom.csv" else "margins"
-    assert main([cmd, str(files / name)]) == 2
+    extra = ["--v-max", "1"] if name == "rom.csv" else []
+    assert main([cmd, str(files / name), *extra]) == 2
     err = capsys.readouterr().err
     assert expect in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

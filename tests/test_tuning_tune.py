@@ -141,3 +141,40 @@ def test_bad_plants_are_rejected():
         tune_pd(control.tf([1], [1, -1, 4]))
     with pytest.raises(InvalidRequestError, match="Ms_max"):
         tune_pd(control.tf([1], [1, 1, 4]), ms_max=0.9)
+
+
+@pytest.fixture(scope="module")
+def rom_frd(G):
+    w = np.logspace(np.log10(2 * np.pi * 10), np.log10(2 * np.pi * 5000), 3000)
+    return control.FrequencyResponseData(G(1j * w), w)
+
+
+def test_tune_on_measured_frd(G, rom_frd):
+    """Tuning on frequency data (band-peak objective, Nyquist stability): the controller meets
+    Ms <= 2 on the exact ROM (200 000 points, 0.5 % for the spline between data points) and is
+    stable on the ROM (closed-loop eigenvalues, which the tuner never saw)."""
+    opts = dict(ms_max=2.0, kp_bounds=(0, 1000), kd_bounds=(0, 0.1), band=BAND,
+                tau=(1e-5, 1e-3), delay=20e-6)
+    r = tune_pd(rom_frd, **opts)
+    assert r.decay_rate is None and r.checks[0].stable_eigenvalues is None
+    assert r.checks[0].stable_nyquist
+    assert _ms(G, r.controller) <= 2.0 * 1.005
+    assert _stable(G, r.controller)
+    assert any("end of the data" in a or "Ms" in a for a in r.active)
+
+
+def test_peak_objective_unprotected_goes_to_the_gain_bounds(G, reference):
+    """Like the hand-tuned 750 + 0.085 s (Section 3.5): minimising the band peak of y/d with an
+    ideal derivative drives both gains to their bounds, Ms stays about 1 on the ROM - and the
+    same gains are unstable on the synthetic plate."""
+    r = tune_pd(G, ms_max=2.0, kp_bounds=(0, 1000), kd_bounds=(0, 0.1), band=BAND,
+                objective="peak")
+    assert r.controller.kp == pytest.approx(1000) and r.controller.kd == pytest.approx(0.1)
+    assert r.checks[0].Ms == pytest.approx(1.0, abs=0.02)
+    plate = synthetic_plate(reference)
+    assert not _stable(plate, PDController(r.controller.kp, r.controller.kd, tau=1e-7))
+
+
+def test_measured_plants_refuse_actuator_limit(rom_frd):
+    with pytest.raises(InvalidRequestError, match="time simulation"):
+        tune_pd(rom_frd, v_max=1.0)

@@ -161,24 +161,19 @@ class LoopResponse:
         return (cz @ X).ravel() + D
 
     def _interp_frd(self, w):
-        wd, hd = self.omega_data, self.data
-        exact = np.searchsorted(wd, w)
-        out = np.empty(w.shape, complex)
-        for k, (x, i) in enumerate(zip(w, exact)):
-            if i < wd.size and wd[i] == x:
-                out[k] = hd[i]
-            else:
-                out[k] = self._spline(x)
-        return out
-
-    def _spline(self, x):
+        """Data where ``w`` hits a data frequency, else a cubic spline in log frequency."""
         from scipy.interpolate import CubicSpline
-        if not hasattr(self, "_cs"):
-            lw = np.log(self.omega_data[self.omega_data > 0])
-            h = self.data[self.omega_data > 0]
-            self._cs = (CubicSpline(lw, h.real), CubicSpline(lw, h.imag))
-        lx = np.log(x)
-        return complex(self._cs[0](lx), self._cs[1](lx))
+        wd, hd = self.omega_data, self.data
+        i = np.clip(np.searchsorted(wd, w), 0, wd.size - 1)
+        hit = wd[i] == w
+        out = np.empty(w.shape, complex)
+        out[hit] = hd[i[hit]]
+        if not np.all(hit):
+            if not hasattr(self, "_cs"):
+                pos = wd > 0
+                self._cs = CubicSpline(np.log(wd[pos]), hd[pos])
+            out[~hit] = self._cs(np.log(w[~hit]))
+        return out
 
     # -- helpers ----------------------------------------------------------
     def open_loop_rhp(self):

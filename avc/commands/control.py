@@ -29,8 +29,12 @@ def register(subparsers, common):
         description="Choose Kp, Kd (and optionally the derivative filter tau) for the fastest "
                     "decay of the modes in the settling band, subject to Ms <= --ms-max, "
                     "closed-loop stability, gain bounds and the optional limits; verified on "
-                    "an independent dense grid.  SYSTEM is a fit JSON from 'avc fit'.")
-    t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json)")
+                    "an independent dense grid.  SYSTEM is a fit JSON from 'avc fit' or an FRF "
+                    "CSV (then the objective is the band peak of the disturbance response, "
+                    "stability is read from the Nyquist count, the open loop assumed stable).")
+    t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json) or FRF CSV (.csv)")
+    t.add_argument("--objective", choices=("decay", "peak"), default="decay",
+                   help="slowest band decay rate (rational plants) or band peak of y/d")
     t.add_argument("--ms-max", type=float, default=2.0, help="sensitivity limit (default 2)")
     t.add_argument("--kp-min", type=float, default=0.0)
     t.add_argument("--kp-max", type=float, default=1000.0)
@@ -145,17 +149,11 @@ def _num(x):
 
 
 def run_tune(args) -> int:
-    import control
     from avc.cli import apply_option_overrides
     from avc.tuning import tune_pd
 
     apply_option_overrides(args)
     system = load_system(args.system)
-    if isinstance(system, control.FrequencyResponseData):
-        raise InvalidRequestError("avc tune needs a rational plant for its closed-loop "
-                                  "eigenvalues; fit the FRF first ('avc fit FRF --poles N -o "
-                                  "fit.json') and tune the fit; 'avc margins' analyses an FRF",
-                                  file=args.system)
     tau = args.tau
     if args.tau_min is not None or args.tau_max is not None:
         if args.tau_min is None or args.tau_max is None or tau is not None:
@@ -168,19 +166,31 @@ def run_tune(args) -> int:
         band = (args.band_min, args.band_max)
     r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
                 kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
-                v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band)
+                v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band,
+                objective=args.objective)
     if args.plot:
-        from avc.plots.control import plot_disturbance_response
-        plot_disturbance_response(system, r.controller, args.plot, amplitude=args.disturbance)
+        from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
+        if isinstance(r.checks[0].stable_eigenvalues, bool):
+            plot_disturbance_response(system, r.controller, args.plot, amplitude=args.disturbance)
+        else:
+            plot_closed_loop_bode(system, {"tuned PD": r.controller}, args.plot)
     if args.json:
         print(json.dumps(r.to_dict(), indent=2, default=float))
     else:
-        c = r.controller
-        filt = "ideal derivative" if c.tau is None else f"tau = {c.tau:.4g} s"
-        print(f"{args.system}: Kp = {c.kp:.6g}, Kd = {c.kd:.6g} s ({filt}, delay {c.delay:g} s)\n"
-              f"slowest decay in {r.band[0]:.5g}-{r.band[1]:.5g} rad/s: {r.decay_rate:.4g} 1/s "
-              f"(2 % modal settling {1e3 * r.settling_time:.3g} ms)\n"
-              f"active: {', '.join(r.active) or 'none'}\n"
-              + "\n".join(f"check: Ms = {ch.Ms:.4g} at {ch.w_ms:.6g} rad/s, stable "
-                          f"(eigenvalues and Nyquist)" for ch in r.checks))
+        print(_tune_text(args.system, r))
     return 0
+
+
+def _tune_text(source, r) -> str:
+    c = r.controller
+    filt = "ideal derivative" if c.tau is None else f"tau = {c.tau:.4g} s"
+    lines = [f"{source}: Kp = {c.kp:.6g}, Kd = {c.kd:.6g} s ({filt}, delay {c.delay:g} s)"]
+    if r.decay_rate is not None:
+        lines.append(f"slowest decay in {r.band[0]:.5g}-{r.band[1]:.5g} rad/s: "
+                     f"{r.decay_rate:.4g} 1/s (2 % modal settling {1e3 * r.settling_time:.3g} ms)")
+    lines.append(f"band peak of |y/d| relative to the open loop: {r.band_peak:.4g}")
+    lines.append(f"active: {', '.join(r.active) or 'none'}")
+    for ch in r.checks:
+        how = "eigenvalues and Nyquist" if ch.stable_eigenvalues else "Nyquist, open loop assumed stable"
+        lines.append(f"check: Ms = {ch.Ms:.4g} at {ch.w_ms:.6g} rad/s, stable ({how})")
+    return "\n".join(lines)

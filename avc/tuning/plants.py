@@ -8,8 +8,12 @@ from avc.errors import InvalidRequestError
 
 
 def prepare_plant(plant):
-    """Strictly proper SISO state space in a scaled modal realisation."""
+    """Strictly proper SISO state space in a scaled modal realisation (FRDs pass through)."""
     import control
+    if isinstance(plant, control.FrequencyResponseData):
+        if plant.ninputs != 1 or plant.noutputs != 1:
+            raise InvalidRequestError("tune_pd needs SISO plants")
+        return plant
     if isinstance(plant, control.TransferFunction):
         num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
         den = np.trim_zeros(np.asarray(plant.den[0][0], float), "f")

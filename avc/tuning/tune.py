@@ -18,6 +18,12 @@ differentiated by CasADi.  Constraints, on every plant:
   ``|W T| < 1`` for a multiplicative-uncertainty weight ``W``, and
   ``|L| < 1`` above a crossover limit.
 
+Measured plants (``FrequencyResponseData``) have no eigenvalues: for them
+(or with ``objective="peak"``) the objective is the peak of the disturbance
+response ``|G / (1 + C G)|`` over the settling band relative to the open
+loop, and closed-loop stability is established by the Nyquist count of the
+verification (open loop assumed stable).
+
 Every result is verified on an independent dense grid
 (:func:`avc.tuning.verify.verify_pd`); frequencies where the dense check
 finds a violation are added to the grid and the problem is solved again.
@@ -50,11 +56,13 @@ _LN50 = np.log(50.0)
 
 @dataclass
 class TuneResult:
-    """Tuned controller, its decay rate (worst plant) and the dense-grid checks."""
+    """Tuned controller, its worst-plant decay rate (None for measured plants), the worst
+    band peak of the disturbance response relative to the open loop, and the checks."""
 
     controller: PDController
-    decay_rate: float
-    settling_time: float
+    decay_rate: float | None
+    settling_time: float | None
+    band_peak: float
     checks: list
     active: list
     status: str
@@ -66,6 +74,7 @@ class TuneResult:
         c = self.controller
         return {"kp": c.kp, "kd": c.kd, "tau": c.tau, "delay": c.delay,
                 "decay_rate": self.decay_rate, "settling_time": self.settling_time,
+                "band_peak": self.band_peak,
                 "band_rad_s": list(self.band), "active": self.active, "status": self.status,
                 "rounds": self.rounds, "solve_time": self.solve_time,
                 "checks": [ch.to_dict() for ch in self.checks]}
@@ -96,8 +105,11 @@ def tune_pd(plants, **options) -> TuneResult:
     band : (float, float), optional
         Frequencies (rad/s) of the modes whose settling is optimised;
         default every oscillatory plant mode.
+    objective : {"decay", "peak"}
+        Slowest band decay rate (rational plants only) or band peak of the
+        disturbance response (the only choice for measured plants).
     x0 : sequence, optional
-        Start ``(Kp, Kd[, tau])``; default gains at 0.1 % of their ranges.
+        Start ``(Kp, Kd[, tau])``; default gains at 1e-5 of their ranges.
 
     Returns
     -------
@@ -120,9 +132,19 @@ class PDTuningProblem:
     def __init__(self, plants, *, ms_max=2.0, kp_bounds=(0.0, 1e3), kd_bounds=(0.0, 1.0),
                  tau=None, delay=0.0, pade_order=2, weight=None, wc_max=None, v_max=None,
                  disturbance=1.0, band=None, horizon=None, x0=None, max_rounds=4,
-                 peak_steps=800):
+                 peak_steps=800, objective="decay"):
         plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
         self.plants = [prepare_plant(p) for p in plants]
+        self.measured = _measured(self.plants)
+        if objective not in ("decay", "peak"):
+            raise InvalidRequestError(f"unknown objective {objective!r}; expected 'decay' or "
+                                      "'peak'", key="objective")
+        if self.measured and objective == "decay":
+            objective = "peak"
+        if self.measured and v_max is not None:
+            raise InvalidRequestError("a peak actuator limit needs a time simulation: give a "
+                                      "rational plant (fit the FRF first)", key="v_max")
+        self.objective = objective
         if not ms_max > 1:
             raise InvalidRequestError(f"Ms_max must exceed 1, got {ms_max}", key="ms_max")
         for name, (lo, hi) in (("kp_bounds", kp_bounds), ("kd_bounds", kd_bounds)):
@@ -133,14 +155,15 @@ class PDTuningProblem:
         self.tau = None if tau is None or self.tau_b is not None else float(tau)
         self.delay, self.pade_order = float(delay), int(pade_order)
         self.weight, self.wc_max, self.v_max, self.d0 = weight, wc_max, v_max, disturbance
-        wd = np.concatenate([np.abs(LoopResponse(p).poles.imag) for p in self.plants])
-        wd = wd[wd > 0]
+        wd = _resonances(self.plants)
         self.band = tuple(band) if band is not None else (0.9 * wd.min(), 1.1 * wd.max())
         self.horizon = horizon or max(1.5 * 2 * np.pi / wd.min(), 3 * 2 * np.pi / self.band[0])
         self.max_rounds, self.peak_steps = max_rounds, peak_steps
         self.x0 = x0
-        self.grids = [LoopResponse(p).grid(points_per_decade=40, per_resonance=31)
-                      for p in self.plants]
+        self.grids = [_nlp_grid(p) for p in self.plants]
+        self.peak0 = [float(np.max(np.abs(LoopResponse(p)(w[(w >= self.band[0])
+                                                             & (w <= self.band[1])]))))
+                      for p, w in zip(self.plants, self.grids)]
         self.v_eff = v_max
 
     # -- controller parametrisation --------------------------------------
@@ -204,53 +227,76 @@ class PDTuningProblem:
     def _start(self):
         if self.x0 is not None:
             return list(self.x0)
-        kp = self.kp_b[0] + 1e-3 * (self.kp_b[1] - self.kp_b[0])
-        kd = self.kd_b[0] + 1e-3 * (self.kd_b[1] - self.kd_b[0])
+        kp = self.kp_b[0] + 1e-5 * (self.kp_b[1] - self.kp_b[0])
+        kd = self.kd_b[0] + 1e-5 * (self.kd_b[1] - self.kd_b[0])
         return [kp, kd] + ([float(np.sqrt(self.tau_b[0] * self.tau_b[1]))] if self.tau_b else [])
 
-    def build(self, start):
-        """Assemble the NLP around the start point ``(Kp, Kd[, tau])``."""
-        import casadi as ca
+    def _gains(self, z):
+        """``(kp, kd, a = 1/tau or None, theta)`` as expressions of the scaled variables."""
         skp, skd, sa = self._scales()
-        nz = 3 if self.tau_b is not None else 2
-        z = ca.MX.sym("z", nz)
-        alpha = ca.MX.sym("alpha")
         kp, kd = z[0] * skp, z[1] * skd
         a = z[2] * sa if self.tau_b is not None else (None if self.tau is None else 1 / self.tau)
-        theta = [kp, kd] if a is None else [kp, kd * a, a]
-        pd0 = self.controller(start)
-        rate0 = min(band_decay_rate(p, pd0, self.band) for p in self.plants)
-        self.alpha_scale = rate0
-        x0, lbx, ubx, gs, lbg, ubg, tags = [], [], [], [], [], [], []
-        self._callbacks = []
-        x0 += [start[0] / skp, start[1] / skd] + ([1 / start[2] / sa] if nz == 3 else [])
-        lbx += [self.kp_b[0] / skp, self.kd_b[0] / skd]
-        ubx += [self.kp_b[1] / skp, self.kd_b[1] / skd]
-        if nz == 3:
+        return kp, kd, a, ([kp, kd] if a is None else [kp, kd * a, a])
+
+    def _variables(self, start):
+        """Start point and bounds of ``[z, alpha]`` (alpha: decay rate or log band peak)."""
+        skp, skd, sa = self._scales()
+        x0 = [start[0] / skp, start[1] / skd]
+        lbx = [self.kp_b[0] / skp, self.kd_b[0] / skd]
+        ubx = [self.kp_b[1] / skp, self.kd_b[1] / skd]
+        if self.tau_b is not None:
+            x0.append(1 / start[2] / sa)
             lbx.append(1 / self.tau_b[1] / sa)
             ubx.append(1 / self.tau_b[0] / sa)
-        x0.append(1.0)
-        lbx.append(-np.inf)
-        ubx.append(np.inf)
+        x0.append(1.0 if self.objective == "decay" else 0.0)
+        return np.array(x0, float), np.array(lbx + [-np.inf]), np.array(ubx + [np.inf])
 
-        def add(expr, lo, hi, tag):
-            gs.append(expr)
-            n = expr.shape[0]
-            lbg.extend([lo] * n)
-            ubg.extend([hi] * n)
-            tags.extend([tag] * n)
+    def build(self, start):
+        """Assemble the NLP around the start point ``(Kp, Kd[, tau])``.
 
-        for j, plant in enumerate(self.plants):
+        The grid constraints are built as one SX function (fast to evaluate);
+        eigenvalue callbacks and the actuator simulation are MX.
+        """
+        import casadi as ca
+        x0, lbx, ubx = self._variables(start)
+        nz = x0.size - 1
+        if self.objective == "decay":
+            pd0 = self.controller(start)
+            self.alpha_scale = min(band_decay_rate(p, pd0, self.band) for p in self.plants)
+        z, alpha = ca.MX.sym("z", nz), ca.MX.sym("alpha")
+        zs, alphas = ca.SX.sym("z", nz), ca.SX.sym("alpha")
+        sx, gs, lbg, ubg, tags = [], [], [], [], []
+        self._callbacks = []
+
+        def adder(target):
+            def add(expr, lo, hi, tag):
+                target.append(expr)
+                n = expr.shape[0]
+                lbg.extend([lo] * n)
+                ubg.extend([hi] * n)
+                tags.extend([tag] * n)
+            return add
+
+        kp, kd, a, _ = self._gains(zs)
+        for j in range(len(self.plants)):
+            self._frequency_constraints(j, kp, kd, a, adder(sx))
+            if self.objective == "peak":
+                self._band_peak_constraints(j, kp, kd, a, alphas, adder(sx))
+        gs.append(ca.Function("grid", [zs, alphas], [ca.vertcat(*sx)])(z, alpha))
+        _, _, _, theta = self._gains(z)
+        for j, plant in enumerate([] if self.measured else self.plants):
             A0, Es, C0, Fs, B = self._affine(plant)
-            self._frequency_constraints(j, kp, kd, a, add)
-            self._eigen_constraints(j, A0, Es, z, start, alpha, add)
+            if self.objective == "decay":
+                self._eigen_constraints(j, A0, Es, z, start, alpha, adder(gs))
+            else:
+                self._stability_constraint(j, A0, Es, z, start, adder(gs))
             if self.v_eff is not None:
                 A = ca.DM(A0) + sum(th * ca.DM(E) for th, E in zip(theta, Es))
                 cu = ca.DM(C0).T + sum(th * ca.DM(F).T for th, F in zip(theta, Fs))
-                self._peak_constraints(j, A, cu, B, add)
-        nlp = {"x": ca.vertcat(z, alpha), "f": -alpha, "g": ca.vertcat(*gs)}
-        return nlp, np.array(x0, float), np.array(lbx), np.array(ubx), np.array(lbg), \
-            np.array(ubg), tags
+                self._peak_constraints(j, A, cu, B, adder(gs))
+        f = -alpha if self.objective == "decay" else alpha
+        nlp = {"x": ca.vertcat(z, alpha), "f": f, "g": ca.vertcat(*gs)}
+        return nlp, x0, lbx, ubx, np.array(lbg), np.array(ubg), tags
 
     def _loop_terms(self, j, kp, kd, a, w):
         """Real and imaginary parts of ``L = C G exp(-j w T)`` on the grid (CasADi)."""
@@ -290,6 +336,27 @@ class PDTuningProblem:
             add(alpha - out[:k] / self.alpha_scale, -np.inf, 0.0, f"decay rate (plant {j})")
         add(out[k] / cb.scale, -np.inf, -1e-6, f"closed-loop stability (plant {j})")
 
+    def _band_peak_constraints(self, j, kp, kd, a, log_gamma, add):
+        """``|G S|^2 / peak0^2 <= exp(log_gamma)`` on the band points (epigraph of the peak)."""
+        import casadi as ca
+        w = self.grids[j]
+        idx = np.nonzero((w >= self.band[0]) & (w <= self.band[1]))[0]
+        lr, li = self._loop_terms(j, kp, kd, a, w[idx])
+        g2 = np.abs(LoopResponse(self.plants[j])(w[idx])) ** 2 / self.peak0[j] ** 2
+        add(ca.DM(g2) - ca.exp(log_gamma) * ((1 + lr) ** 2 + li ** 2), -np.inf, 0.0,
+            f"band peak (plant {j})")
+        if self.measured:
+            # the Nyquist count needs the loop to close inside the data: |L| <= 1/2 at its end
+            top = np.nonzero(w >= w[-1] * 0.98)[0]
+            lr, li = self._loop_terms(j, kp, kd, a, w[top])
+            add(lr ** 2 + li ** 2 - 0.25, -np.inf, 0.0, f"|L| <= 1/2 at the end of the data (plant {j})")
+
+    def _stability_constraint(self, j, A0, Es, z, start, add):
+        cb = eigen_callback(f"eig{j}", A0, Es, self._theta, self._theta_jacobian,
+                            self._z_scaled(start), (np.inf, np.inf))
+        self._callbacks.append(cb)
+        add(cb(z)[0] / cb.scale, -np.inf, -1e-6, f"closed-loop stability (plant {j})")
+
     def _peak_constraints(self, j, A, cu, B, add):
         import casadi as ca
         h = self.horizon / self.peak_steps
@@ -314,9 +381,11 @@ class PDTuningProblem:
     def _solve_once(self, start):
         import casadi as ca
         nlp, x0, lbx, ubx, lbg, ubg, tags = self.build(start)
+        # eigenvalue callbacks give first derivatives only: quasi-Newton Hessian with them
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.max_iter": 300, "ipopt.tol": 1e-7,
-                "ipopt.hessian_approximation": "limited-memory"}
+                "ipopt.bound_push": 1e-9, "ipopt.bound_frac": 1e-9,   # keep the stable start
+                "ipopt.hessian_approximation": "exact" if self.measured else "limited-memory"}
         solver = ca.nlpsol("tune_pd", "ipopt", nlp, opts)
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
@@ -332,9 +401,11 @@ class PDTuningProblem:
         t0 = time.perf_counter()
         start = self._start()
         self._check_start(start)
+        first = start
         for rnd in range(1, self.max_rounds + 1):
             z, g, lbg, ubg, tags, stats = self._solve_once(start)
-            if not stats["success"]:
+            feasible = np.all(g <= ubg + 1e-6) and np.all(g >= lbg - 1e-6)
+            if not (stats["success"] or (feasible and "Iterations" in stats["return_status"])):
                 raise InvalidRequestError(
                     "the limits cannot be met (IPOPT: " + stats["return_status"] + "); "
                     + _violated(g, lbg, ubg, tags))
@@ -343,17 +414,23 @@ class PDTuningProblem:
                                wc_max=self.wc_max, v_max=self.v_max, disturbance=self.d0,
                                horizon=self.horizon, band=self.band)
             if all(c.ok for c in checks):
-                rate = min(c.decay_rate for c in checks)
-                return TuneResult(pd, rate, _LN50 / rate, checks, _active(g, lbg, ubg, tags, z, self),
-                                  stats["return_status"], rnd, time.perf_counter() - t0, self.band)
+                rate = None if self.measured else min(c.decay_rate for c in checks)
+                peak = max(c.band_peak / p0 for c, p0 in zip(checks, self.peak0))
+                return TuneResult(pd, rate, None if rate is None else _LN50 / rate, peak, checks,
+                                  _active(g, lbg, ubg, tags, z, self), stats["return_status"],
+                                  rnd, time.perf_counter() - t0, self.band)
             self._refine(checks)
+            stable = all(c.stable_eigenvalues is not False and c.stable_nyquist for c in checks)
+            start = z if stable else first      # warm start from a stable iterate
         bad = "; ".join(v for c in checks for v in c.violations)
-        err = UnstableError if any(not (c.stable_eigenvalues and c.stable_nyquist)
+        err = UnstableError if any(c.stable_eigenvalues is False or not c.stable_nyquist
                                    for c in checks) else ConvergenceError
         raise err(f"tune_pd: the dense-grid verification still fails after "
                   f"{self.max_rounds} grid refinements: {bad}")
 
     def _check_start(self, start):
+        if self.measured:
+            return
         pd = self.controller(start)
         for j, p in enumerate(self.plants):
             if np.any(np.linalg.eigvals(closed_loop_matrices(p, pd)[0]).real >= 0):
@@ -368,6 +445,49 @@ class PDTuningProblem:
             if c.peak_actuator is not None and self.v_max is not None \
                     and c.peak_actuator > self.v_max:
                 self.v_eff = self.v_eff * self.v_max / c.peak_actuator
+
+
+def _nlp_grid(plant, max_points=600):
+    """The optimiser's grid: resonance-refined for models; for data, every point within 5 % of
+    a peak of |G| and an even subsample elsewhere (the dense verification adds what it needs)."""
+    resp = LoopResponse(plant)
+    if resp.kind != "frd":
+        return resp.grid(points_per_decade=40, per_resonance=31)
+    w, mag = resp.omega_data[resp.omega_data > 0], np.abs(resp.data[resp.omega_data > 0])
+    if w.size <= max_points:
+        return w
+    peaks = [w[i] for i in range(1, w.size - 1) if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
+    near = np.zeros(w.size, bool)
+    for wp in peaks:
+        near |= np.abs(w / wp - 1) <= 0.05
+    step = max(1, int(np.ceil((~near).sum() / max(max_points - near.sum(), 50))))
+    keep = near.copy()
+    keep[::step] = True
+    keep[-1] = True
+    return w[keep]
+
+
+def _measured(plants):
+    import control
+    frd = [isinstance(p, control.FrequencyResponseData) for p in plants]
+    if any(frd) and not all(frd):
+        raise InvalidRequestError("tune_pd takes either rational plants or measured FRDs, not both")
+    return all(frd)
+
+
+def _resonances(plants):
+    """Damped frequencies of the plant poles, or the peaks of measured |G|."""
+    if _measured(plants):
+        out = []
+        for p in plants:
+            r = LoopResponse(p)
+            w, mag = r.omega_data, np.abs(r.data)
+            out += [w[i] for i in range(1, w.size - 1) if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
+        if not out:
+            raise InvalidRequestError("the measured plant shows no resonance peak; give band=")
+        return np.array(out)
+    wd = np.concatenate([np.abs(LoopResponse(p).poles.imag) for p in plants])
+    return wd[wd > 0]
 
 
 def _violated(g, lbg, ubg, tags):
@@ -385,7 +505,7 @@ def _violated(g, lbg, ubg, tags):
 def _active(g, lbg, ubg, tags, z, prob):
     out = sorted({t for v, lo, hi, t in zip(g, lbg, ubg, tags)
                   if not t.startswith("eigenpair") and np.isfinite(hi) and lo != hi
-                  and abs(v - hi) <= 1e-5 * max(1.0, abs(hi))})
+                  and abs(v - hi) <= 1e-3 * max(1.0, abs(hi))})
     for name, val, (lo, hi) in (("Kp", z[0], prob.kp_b), ("Kd", z[1], prob.kd_b)):
         if np.isclose(val, hi, rtol=1e-6):
             out.append(f"{name} <= {hi:g}")

@@ -41,8 +41,22 @@ class ControlledLoop:
         return np.concatenate([self.plant.poles, extra])
 
 
+def _is_frd(plant):
+    import control
+    return isinstance(plant, control.FrequencyResponseData)
+
+
 def dense_grid(plants, points_per_decade=400, per_resonance=121):
-    """A grid independent of :meth:`LoopResponse.grid`: denser, other offsets."""
+    """A grid independent of :meth:`LoopResponse.grid`: denser, other offsets.
+
+    For measured plants: the data and 7 spline points in every data interval.
+    """
+    if all(_is_frd(p) for p in plants):
+        w = np.unique(np.concatenate([np.asarray(p.omega, float) for p in plants]))
+        w = w[w > 0]
+        t = np.linspace(0, 1, 9)[:-1]
+        return np.concatenate([(w[:-1, None] * (w[1:, None] / w[:-1, None]) ** t).ravel(),
+                               w[-1:]])
     poles = np.concatenate([LoopResponse(p).poles for p in plants])
     mags = np.abs(poles[np.abs(poles) > 0])
     lo, hi = mags.min() / 30, mags.max() * 300
@@ -69,12 +83,13 @@ class PlantCheck:
 
     Ms: float
     w_ms: float
-    stable_eigenvalues: bool
+    stable_eigenvalues: bool | None
     stable_nyquist: bool
     max_WT: float | None
     max_L_above_wc: float | None
     peak_actuator: float | None
     decay_rate: float | None
+    band_peak: float | None
     violations: list = field(default_factory=list)
     w_worst: list = field(default_factory=list)
 
@@ -99,15 +114,15 @@ def _check(plant, pd, w, ms_max, weight, wc_max, v_max, d0, horizon, band, rtol)
     resp = LoopResponse(loop)
     s = sensitivity_peaks(resp, omega=w)
     nyq = allmargin(resp, omega=w).stable
-    lam = np.linalg.eigvals(closed_loop_matrices(plant, pd)[0])
-    eig = bool(np.all(lam.real < 0))
+    measured = _is_frd(plant)
+    eig = None if measured else bool(np.all(
+        np.linalg.eigvals(closed_loop_matrices(plant, pd)[0]).real < 0))
     h = resp(w)
     bad = []
     if s.Ms > ms_max * (1 + rtol):
         bad.append(f"Ms = {s.Ms:.4g} > {ms_max:.4g} at {s.w_ms:.6g} rad/s")
-    if not (eig and nyq):
-        bad.append(f"closed loop unstable (eigenvalues: {'stable' if eig else 'unstable'}, "
-                   f"Nyquist: {'stable' if nyq else 'unstable'})")
+    if eig is False or not nyq:
+        bad.append(f"closed loop unstable (eigenvalues: {_word(eig)}, Nyquist: {_word(nyq)})")
     worst = [s.w_ms]
     wt = None
     if weight is not None:
@@ -124,13 +139,21 @@ def _check(plant, pd, w, ms_max, weight, wc_max, v_max, d0, horizon, band, rtol)
         if lc > 1 + rtol:
             bad.append(f"|L| = {lc:.4g} > 1 above the crossover limit {wc_max:.6g} rad/s")
     peak = None
-    if v_max is not None and eig:
+    if v_max is not None and eig:  # never for measured plants (eig is None)
         t = np.linspace(0, horizon, 4001)
         peak = float(np.max(np.abs(disturbance_response(plant, pd, t, d0)[2])))
         if peak > v_max * (1 + 1e-2):
             bad.append(f"peak actuator {peak:.4g} V > {v_max:.4g} V")
-    rate = band_decay_rate(plant, pd, band) if band is not None else None
-    return PlantCheck(s.Ms, s.w_ms, eig, nyq, wt, lc, peak, rate, bad, worst)
+    rate = band_decay_rate(plant, pd, band) if band is not None and not measured else None
+    bp = None
+    if band is not None:
+        inband = (w >= band[0]) & (w <= band[1])
+        bp = float(np.max(np.abs(loop.plant(w[inband]) / (1 + h[inband]))))
+    return PlantCheck(s.Ms, s.w_ms, eig, nyq, wt, lc, peak, rate, bp, bad, worst)
+
+
+def _word(flag):
+    return "n/a" if flag is None else ("stable" if flag else "unstable")
 
 
 def weight_response(weight, omega):
