@@ -117,3 +117,21 @@ def test_tf_json_invalid_json_names_line(tmp_path):
     with pytest.raises(DataFileError, match="invalid JSON") as info:
         read_tf_json(path)
     assert info.value.line == 3
+
+
+def test_reads_ascii_even_spaced_uff(tmp_path):
+    # A dataset 58 as measurement software writes it (ASCII, even abscissa, no x column):
+    # frequencies rebuilt from min and increment; ASCII keeps 12 significant digits.
+    import pyuff
+    f = np.linspace(1.0, 100.0, 100)
+    h = 1.0 / (1.0 + 1j * f)
+    dset = pyuff.prepare_58(func_type=4, rsp_node=1, rsp_dir=1, ref_node=1, ref_dir=1,
+                            ord_data_type=6, abscissa_spacing=1, abscissa_spec_data_type=18,
+                            ordinate_spec_data_type=0, orddenom_spec_data_type=0,
+                            z_axis_spec_data_type=0, data=h, x=f, id1="shaker",
+                            rsp_ent_name="tip", ref_ent_name="base")
+    path = tmp_path / "even.unv"
+    pyuff.UFF(str(path)).write_sets([dset], mode="add")
+    frd = read_frf(path)
+    assert np.allclose(frd.omega, 2 * math.pi * f, rtol=1e-12)
+    assert np.allclose(frd.frdata[0, 0], h, rtol=1e-10)
