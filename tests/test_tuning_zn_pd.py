@@ -106,8 +106,8 @@ def test_dc_gain_change_eq_2_82(G):
 
 def test_hand_tuned_pd_on_rom(G, reference):
     """Section 3.5: ideal 750 + 0.085 s on the ROM: stable, Ms about 1 (within 1 %), disturbance
-    DC gain ~1e-3 (Section 3.5: 'close to 1e-3'; here 1.3e-3), settling below 1 ms (2 % band
-    of the open-loop static deflection)."""
+    DC gain ~1e-3 (Section 3.5: 'close to 1e-3'; here 1.3e-3), 2 % settling below 1 ms
+    (here 0.43 ms; the open loop takes 222 ms)."""
     from avc.analysis import sensitivity_peaks
     hp = reference["rom"]["ziegler_nichols"]["hand_tuned_PD"]
     pd = PDController(hp["Kp"], hp["Kd"])
@@ -117,8 +117,7 @@ def test_hand_tuned_pd_on_rom(G, reference):
     t = np.linspace(0, 0.01, 20001)
     _, y, u = disturbance_response(G, pd, t)
     assert y[-1] == pytest.approx(1.3e-3, rel=0.05)
-    band = 0.02 * control.dcgain(G)
-    assert settling_time(t, y, band=band) < 1e-3
+    assert settling_time(t, y, percent=2) < 1e-3
 
 
 def test_ideal_derivative_needs_relative_degree_two():

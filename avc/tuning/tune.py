@@ -505,7 +505,7 @@ def _violated(g, lbg, ubg, tags):
 def _active(g, lbg, ubg, tags, z, prob):
     out = sorted({t for v, lo, hi, t in zip(g, lbg, ubg, tags)
                   if not t.startswith("eigenpair") and np.isfinite(hi) and lo != hi
-                  and abs(v - hi) <= 1e-3 * max(1.0, abs(hi))})
+                  and abs(v - hi) <= 1e-5 * max(1.0, abs(hi))})
     for name, val, (lo, hi) in (("Kp", z[0], prob.kp_b), ("Kd", z[1], prob.kd_b)):
         if np.isclose(val, hi, rtol=1e-6):
             out.append(f"{name} <= {hi:g}")
