@@ -215,7 +215,7 @@ def test_gauss_newton_derivatives_match_finite_differences(reference):
     # The Jacobian IPOPT's Hessian is built from, checked by central differences; at a
     # zero-residual point 2 J^T J is the exact Hessian of the objective.
     from avc.identify.refine import problem_functions
-    from avc.identify.tfest import _initial_model
+    from avc.identify.estimate import _initial_model
     truth = modal_tf([100.0, 700.0], [0.01, 0.02], [1.0, -0.5])
     w = np.geomspace(100.0, 3000.0, 80) * 2 * np.pi
     y = control.frd(truth, w).frdata[0]

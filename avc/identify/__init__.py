@@ -10,4 +10,4 @@ CasADi is imported only when a fit runs.
 from avc.identify.damping import (decay_envelope_damping, half_power_damping,  # noqa: F401
                                   rayleigh_fit, rayleigh_zeta)
 from avc.identify.modal import Mode, modal_table  # noqa: F401
-from avc.identify.tfest import TfestResult, select_order, tfest  # noqa: F401
+from avc.identify.estimate import TfestResult, select_order, tfest  # noqa: F401
