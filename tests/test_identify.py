@@ -194,6 +194,15 @@ def test_metrics_follow_section_2_3_2(reference):
                                     + n * (math.log(2 * math.pi) + 1), rel=1e-9)
 
 
+def test_metric_limits():
+    # Eq. 2.76: a perfect model scores 100 %, the data mean 0 %; an exact fit keeps AIC finite.
+    from avc.identify import metrics
+    y = np.array([1.0 + 2j, -0.5j, 3.0, 0.2 + 0.1j])
+    assert metrics.fit_percent(y, y)[0] == 100.0
+    assert metrics.fit_percent(y, np.full(4, y.mean()))[0] == pytest.approx(0.0, abs=1e-12)
+    assert np.isfinite(metrics.aic(np.zeros(4), 2)) and metrics.fpe(np.ones(4), 4) == math.inf
+
+
 @pytest.mark.slow
 def test_order_selection_picks_the_true_order(reference):
     # Eq. 3.4 (8 poles) with 1 % relative noise: with the relative-error weight (white

@@ -45,10 +45,15 @@ def fpe(errors, n_free):
 def aic(errors, n_free):
     """Akaike information criterion, ``N log(MSE) + 2 n_p + N (log(2 pi) + 1)``."""
     n = np.atleast_2d(errors).shape[1]
-    return n * math.log(mse(errors)) + 2 * n_free + n * (math.log(2 * math.pi) + 1)
+    return n * _log_mse(errors) + 2 * n_free + n * (math.log(2 * math.pi) + 1)
 
 
 def bic(errors, n_free):
     """Bayesian information criterion, ``N log(MSE) + n_p log(N) + N (log(2 pi) + 1)``."""
     n = np.atleast_2d(errors).shape[1]
-    return n * math.log(mse(errors)) + n_free * math.log(n) + n * (math.log(2 * math.pi) + 1)
+    return n * _log_mse(errors) + n_free * math.log(n) + n * (math.log(2 * math.pi) + 1)
+
+
+def _log_mse(errors):
+    """``log(MSE)``, finite for an exact fit (MSE floored at 1e-300)."""
+    return math.log(max(mse(errors), 1e-300))
