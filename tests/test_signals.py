@@ -130,3 +130,19 @@ def test_settling_time_and_mse():
     assert mse_about(s, equilibrium=0.0) == pytest.approx(0.5, rel=1e-3)
     with pytest.raises(InvalidRequestError):
         settling_time(t, x, -1.0)
+
+
+@pytest.mark.slow
+def test_records_to_modes_end_to_end():
+    # The thesis chain (Sections 2.6.2 and 3.4.1): stepped-sine records -> FRD -> tfest.  The
+    # modes of PLANT come back within 0.1 % in f, 2 % in zeta and 2 % in residue (40 samples per
+    # cycle: the simulated records carry the interpolation error of lsim, ~1 %).
+    from avc.identify import tfest
+    rng = np.random.default_rng(0)
+    freqs = np.unique(np.r_[np.geomspace(100.0, 2000.0, 16), 300.0 * np.linspace(0.96, 1.04, 5),
+                            900.0 * np.linspace(0.96, 1.04, 5)])
+    res = tfest(extract_frf([(f, *_record(f, rng, per_cycle=40)) for f in freqs]), 4)
+    for mode, (f, zeta, r) in zip(res.modes, [(300.0, 0.02, 1.0), (900.0, 0.02, -0.6)]):
+        assert mode.f_hz == pytest.approx(f, rel=1e-3)
+        assert mode.zeta == pytest.approx(zeta, rel=0.02)
+        assert mode.residue[0] == pytest.approx(r, rel=0.02)
