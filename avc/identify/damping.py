@@ -32,7 +32,9 @@ def decay_envelope_damping(t, u, min_ratio=0.1):
     per-cycle phases.  The crests above ``min_ratio`` times the largest are
     fitted by ``U0 exp(-a t)`` (log-linear regression weighted by the crest
     heights, which approximates the least-squares exponential fit), and
-    ``zeta = a / omega_n`` with ``omega_n = sqrt(a^2 + omega_d^2)``.
+    ``zeta = a / omega_n`` with ``omega_n = sqrt(a^2 + omega_d^2)``.  A record
+    holding several modes (a step response) is band-passed around the mode of
+    interest first (:func:`avc.signals.bandpass`), as Section 2.6.2.1 describes.
 
     Returns
     -------
