@@ -144,3 +144,13 @@ def test_time_metrics_closed_form():
     assert m["peak_actuator"] == pytest.approx(np.max(yy))
     with pytest.raises(InvalidRequestError):
         settling_time(t, y)
+
+
+def test_response_plots_are_written(G, tmp_path):
+    """Figures 70 and 71: the PNG files are written (atomically) and are non-trivial."""
+    from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
+    a = plot_disturbance_response(G, PDController(13.22, 5.75e-4, tau=1e-5), tmp_path / "a.png")
+    b = plot_closed_loop_bode(G, {"P": PDController(8.26, 0.0), "PD": PDController(13.22, 5.75e-4)},
+                              tmp_path / "b.png")
+    assert a.stat().st_size > 10_000 and b.stat().st_size > 10_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.png", "b.png"]
