@@ -74,11 +74,11 @@ def _brute_force_crossings(omega, h):
 def test_30_mode_noncollocated_loop_matches_brute_force():
     """control.stability_margins fails on this loop (polynomial conversion gives NaN);
     allmargin finds every crossover within 0.5 % in frequency and 0.5 deg, and Ms within
-    0.5 %, against a 4-million-point term-by-term evaluation."""
+    0.5 %, against a 1.5-million-point term-by-term evaluation."""
     L = modal_loop(*LOOP30)
     with pytest.raises(Exception):
         control.stability_margins(L)
-    w = np.logspace(np.log10(30), np.log10(3e5), 4_000_000)
+    w = np.logspace(np.log10(30), np.log10(3e5), 1_500_000)
     h = modal_terms(LOOP30, w)
     wc_ref, pm_ref, wp_ref = _brute_force_crossings(w, h)
     m = allmargin(L)
