@@ -76,7 +76,7 @@ def test_30_mode_noncollocated_loop_matches_brute_force():
     allmargin finds every crossover within 0.5 % in frequency and 0.5 deg, and Ms within
     0.5 %, against a 1.5-million-point term-by-term evaluation."""
     L = modal_loop(*LOOP30)
-    with pytest.raises(Exception):
+    with pytest.raises(np.linalg.LinAlgError):
         control.stability_margins(L)
     w = np.logspace(np.log10(30), np.log10(3e5), 1_500_000)
     h = modal_terms(LOOP30, w)
@@ -86,6 +86,8 @@ def test_30_mode_noncollocated_loop_matches_brute_force():
     np.testing.assert_allclose(m.pm_frequencies, wc_ref, rtol=5e-3)
     np.testing.assert_allclose(m.phase_margins, pm_ref, atol=0.5)
     np.testing.assert_allclose(m.gm_frequencies, wp_ref, rtol=5e-3)
+    gm_ref = 1 / np.abs(modal_terms(LOOP30, wp_ref))
+    np.testing.assert_allclose(m.gain_margins, gm_ref, rtol=5e-3)
     ms_ref = np.max(1 / np.abs(1 + h))
     s = sensitivity_peaks(L)
     assert s.Ms == pytest.approx(ms_ref, rel=5e-3)
@@ -119,6 +121,18 @@ def test_unstable_open_loop_counts_encirclements():
     assert m.gain_margins == pytest.approx([0.5])     # L(0) = -2: gain may drop to 1/2
     m = allmargin(control.tf([0.5], [1, -1]))          # Z = 1 + 0
     assert not m.stable and m.closed_loop_unstable_poles == 1 and m.encirclements == 0
+
+
+@pytest.mark.parametrize("den, stable", [([1, 1, 0], True), ([1, 1, 0, 0], False)])
+def test_nyquist_count_with_integrators(den, stable):
+    """Closed forms: 1/(s(s+1)) closes to s^2+s+1 (stable); 1/(s^2(s+1)) to s^3+s^2+1, which
+    has two right-half-plane roots (Routh).  The Nyquist count alone (protocol object, no
+    realisation) must agree, including the indentation around the integrators."""
+    G = control.tf([1], den)
+    m = allmargin(_Protocol(G))
+    assert m.stability_method == "nyquist" and m.stable is stable
+    assert m.closed_loop_unstable_poles == (0 if stable else 2)
+    assert allmargin(G).stable is stable
 
 
 def test_improper_loop_is_rejected():

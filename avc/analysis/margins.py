@@ -183,7 +183,8 @@ def _stability(resp, w, h, warnings):
     """(stable, method, P, N, Z) from eigenvalues when possible, else Nyquist."""
     p_ol, p_source = resp.open_loop_rhp()
     dc = _dc_value(resp)
-    n_cw = encirclements(w, h, dc)
+    n_int = 0 if resp.poles is None else int(np.sum(np.abs(resp.poles) < 1e-12))
+    n_cw = encirclements(w, h, dc, n_int)
     z_nyq = p_ol + n_cw
     if p_ol:
         warnings.append(f"open loop has {p_ol} pole(s) in the right half-plane: the margins alone "

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def encirclements(omega, response, dc=None) -> int:
+def encirclements(omega, response, dc=None, integrators=0) -> int:
     """Clockwise encirclements of -1 by ``L(j w)``, w from -inf to +inf.
 
     Parameters
@@ -25,6 +25,10 @@ def encirclements(omega, response, dc=None) -> int:
         ``L(j omega)``.
     dc : complex, optional
         ``L(0)`` when finite; prepended so the curve starts on the real axis.
+    integrators : int
+        Open-loop poles at ``s = 0``: the Nyquist contour passes them on a small
+        half-circle to the right, which ``L`` maps to ``integrators`` clockwise
+        half-turns at infinity.
 
     Returns
     -------
@@ -35,13 +39,14 @@ def encirclements(omega, response, dc=None) -> int:
     -----
     The curve for negative frequencies is the mirror image of the one for
     positive frequencies, so the winding number of ``1 + L`` is twice the
-    unwrapped phase change from ``w = 0`` to ``w = inf`` over ``2 pi``.
+    unwrapped phase change from ``w = 0`` to ``w = inf`` over ``2 pi``, less
+    ``integrators / 2`` for the indentation around the origin.
     """
     h = np.asarray(response, complex)
     if dc is not None:
         h = np.concatenate([[dc], h])
     phase = np.unwrap(np.angle(1.0 + h))
-    turns = 2.0 * (phase[-1] - phase[0]) / (2 * np.pi)
+    turns = (2.0 * (phase[-1] - phase[0]) - np.pi * integrators) / (2 * np.pi)
     return -int(np.round(turns))
 
 
