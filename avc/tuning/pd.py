@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from avc.errors import InvalidRequestError
+from avc.tuning.plants import as_statespace
 
 
 @dataclass(frozen=True)
@@ -97,17 +98,8 @@ class PDController:
 
 
 def _plant_ss(plant):
-    import control
-    if isinstance(plant, control.TransferFunction):
-        num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
-        if num.size > np.trim_zeros(np.asarray(plant.den[0][0], float), "f").size:
-            raise InvalidRequestError("the plant is improper (non-causal): a proper plant is needed")
-        plant = control.tf2ss(plant)
-    if not isinstance(plant, control.StateSpace):
-        raise InvalidRequestError(f"expected a python-control plant, got {type(plant).__name__}")
-    if plant.ninputs != 1 or plant.noutputs != 1:
-        raise InvalidRequestError("the plant must be SISO")
-    return [np.asarray(m, float) for m in (plant.A, plant.B, plant.C, plant.D)]
+    p = as_statespace(plant)
+    return [np.asarray(m, float) for m in (p.A, p.B, p.C, p.D)]
 
 
 def closed_loop_matrices(plant, controller: PDController):

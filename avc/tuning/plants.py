@@ -7,24 +7,30 @@ import numpy as np
 from avc.errors import InvalidRequestError
 
 
+def as_statespace(plant):
+    """A SISO ``control.StateSpace`` from a proper TransferFunction or StateSpace."""
+    import control
+    if isinstance(plant, control.TransferFunction):
+        num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
+        den = np.trim_zeros(np.asarray(plant.den[0][0], float), "f")
+        if num.size > den.size:
+            raise InvalidRequestError("the plant is improper (non-causal); a proper plant is needed")
+        plant = control.tf2ss(plant)
+    if not isinstance(plant, control.StateSpace):
+        raise InvalidRequestError(f"expected a python-control plant, got {type(plant).__name__}")
+    if plant.ninputs != 1 or plant.noutputs != 1:
+        raise InvalidRequestError("the plant must be SISO")
+    return plant
+
+
 def prepare_plant(plant):
     """Strictly proper SISO state space in a scaled modal realisation (FRDs pass through)."""
     import control
     if isinstance(plant, control.FrequencyResponseData):
         if plant.ninputs != 1 or plant.noutputs != 1:
-            raise InvalidRequestError("tune_pd needs SISO plants")
+            raise InvalidRequestError("the plant must be SISO")
         return plant
-    if isinstance(plant, control.TransferFunction):
-        num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
-        den = np.trim_zeros(np.asarray(plant.den[0][0], float), "f")
-        if num.size > den.size:
-            raise InvalidRequestError("the plant is improper (non-causal); tune_pd needs a "
-                                      "strictly proper plant")
-        plant = control.tf2ss(plant)
-    if not isinstance(plant, control.StateSpace):
-        raise InvalidRequestError(f"tune_pd needs python-control plants, got {type(plant).__name__}")
-    if plant.ninputs != 1 or plant.noutputs != 1:
-        raise InvalidRequestError("tune_pd needs SISO plants")
+    plant = as_statespace(plant)
     if np.any(np.asarray(plant.D) != 0):
         raise InvalidRequestError("the plant has a feedthrough D != 0; tune_pd needs a strictly "
                                   "proper plant (actuator voltage to sensor voltage)")
