@@ -103,8 +103,28 @@ class PlantCheck:
 
 def verify_pd(plants, controller, *, ms_max, weight=None, wc_max=None, v_max=None,
               disturbance=1.0, horizon=None, band=None, omega=None, rtol=1e-3):
-    """Check a PD design on every plant; return one :class:`PlantCheck` per plant."""
+    """Check a PD design on every plant; return one :class:`PlantCheck` per plant.
+
+    Parameters
+    ----------
+    plants : list of control.LTI or FrequencyResponseData
+    controller : PDController
+    ms_max : float
+        Sensitivity limit (relative tolerance ``rtol``).
+    weight, wc_max, v_max, disturbance : optional
+        The limits of :func:`avc.tuning.tune_pd` (``|W T| < 1``, ``|L| < 1`` above
+        ``wc_max``, peak actuator voltage for a step of ``disturbance`` V, 1 % tolerance).
+    horizon : float, optional
+        Simulated time for the actuator peak (default three periods of the slowest mode).
+    band : (float, float), optional
+        Settling band for the reported decay rate and band peak.
+    omega : array_like, optional
+        Grid; default :func:`dense_grid`.
+    """
     w = dense_grid(plants) if omega is None else np.asarray(omega, float)
+    if v_max is not None and horizon is None:
+        wd = np.concatenate([np.abs(LoopResponse(p).poles.imag) for p in plants])
+        horizon = 3 * 2 * np.pi / wd[wd > 0].min()
     return [_check(p, controller, w, ms_max, weight, wc_max, v_max, disturbance,
                    horizon, band, rtol) for p in plants]
 
