@@ -4,14 +4,15 @@ Decision variables: ``Kp``, ``Kd`` and optionally the derivative filter
 time constant ``tau``.  Objective: maximise ``alpha``, the decay rate
 ``-Re(lambda)`` of the slowest closed-loop mode whose frequency lies in the
 settling band (the modal 2 % settling time is ``ln(50) / alpha``), over all
-plants at once.  The closed-loop eigenpairs are decision variables tied to
-the gains by ``(A(K) - lambda I) v = 0`` and ``c^H v = 1``, so the objective
-and the stability constraint ``Re(lambda) < 0`` are smooth and exactly
-differentiated by CasADi.  Constraints, on every plant:
+plants at once, as an epigraph: ``alpha <= -Re(lambda_i)`` for each band
+mode.  The eigenvalues come from a CasADi callback on the closed-loop matrix
+(affine in the gains) with exact first derivatives from eigenvalue
+perturbation theory (:mod:`avc.tuning.eigen_callback`).  Constraints, on
+every plant:
 
 * ``|S(j w)| <= Ms_max`` on a resonance-refined grid (closed form in the
   gains; the delay enters as its exact phase on the grid);
-* every tracked closed-loop eigenvalue stable (delay as a Pade approximant);
+* closed-loop stability, spectral abscissa ``< 0`` (delay as a Pade approximant);
 * gain bounds (potentiometer and op-amp ranges);
 * optional peak actuator voltage for a disturbance step (Tustin simulation);
 * optional protection for what a ROM does not know above its band:
