@@ -1,9 +1,10 @@
-"""Plants for tuning: strictly proper, stable SISO state space in a scaled real modal form."""
+"""Plants for tuning: conversion to a scaled real modal form, measured plants, the NLP grid."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from avc.analysis.response import LoopResponse
 from avc.errors import InvalidRequestError
 
 
@@ -67,3 +68,46 @@ def real_modal_form(A, B, C):
         col += k
     Ti = np.linalg.inv(T)
     return Ti @ A @ T, Ti @ B, C @ T
+
+
+def nlp_grid(plant, max_points=600):
+    """The optimiser's grid: resonance-refined for models; for data, every point within 5 % of
+    a peak of |G| and an even subsample elsewhere (the dense verification adds what it needs)."""
+    resp = LoopResponse(plant)
+    if resp.kind != "frd":
+        return resp.grid(points_per_decade=40, per_resonance=31)
+    w, mag = resp.omega_data[resp.omega_data > 0], np.abs(resp.data[resp.omega_data > 0])
+    if w.size <= max_points:
+        return w
+    peaks = [w[i] for i in range(1, w.size - 1) if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
+    near = np.zeros(w.size, bool)
+    for wp in peaks:
+        near |= np.abs(w / wp - 1) <= 0.05
+    step = max(1, int(np.ceil((~near).sum() / max(max_points - near.sum(), 50))))
+    keep = near.copy()
+    keep[::step] = True
+    keep[-1] = True
+    return w[keep]
+
+
+def is_measured(plants):
+    import control
+    frd = [isinstance(p, control.FrequencyResponseData) for p in plants]
+    if any(frd) and not all(frd):
+        raise InvalidRequestError("tune_pd takes either rational plants or measured FRDs, not both")
+    return all(frd)
+
+
+def resonances(plants):
+    """Damped frequencies of the plant poles, or the peaks of measured |G|."""
+    if is_measured(plants):
+        out = []
+        for p in plants:
+            r = LoopResponse(p)
+            w, mag = r.omega_data, np.abs(r.data)
+            out += [w[i] for i in range(1, w.size - 1) if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
+        if not out:
+            raise InvalidRequestError("the measured plant shows no resonance peak; give band=")
+        return np.array(out)
+    wd = np.concatenate([np.abs(LoopResponse(p).poles.imag) for p in plants])
+    return wd[wd > 0]

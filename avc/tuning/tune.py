@@ -49,7 +49,7 @@ from avc.analysis.response import LoopResponse
 from avc.errors import ConvergenceError, InvalidRequestError, UnstableError
 from avc.tuning.eigen_callback import eigen_callback
 from avc.tuning.pd import PDController, closed_loop_matrices
-from avc.tuning.plants import prepare_plant
+from avc.tuning.plants import is_measured, nlp_grid, prepare_plant, resonances
 from avc.tuning.verify import band_decay_rate, verify_pd, weight_response
 
 _LN50 = np.log(50.0)
@@ -136,7 +136,7 @@ class PDTuningProblem:
                  peak_steps=800, objective="decay"):
         plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
         self.plants = [prepare_plant(p) for p in plants]
-        self.measured = _measured(self.plants)
+        self.measured = is_measured(self.plants)
         if objective not in ("decay", "peak"):
             raise InvalidRequestError(f"unknown objective {objective!r}; expected 'decay' or "
                                       "'peak'", key="objective")
@@ -156,12 +156,12 @@ class PDTuningProblem:
         self.tau = None if tau is None or self.tau_b is not None else float(tau)
         self.delay, self.pade_order = float(delay), int(pade_order)
         self.weight, self.wc_max, self.v_max, self.d0 = weight, wc_max, v_max, disturbance
-        wd = _resonances(self.plants)
+        wd = resonances(self.plants)
         self.band = tuple(band) if band is not None else (0.9 * wd.min(), 1.1 * wd.max())
         self.horizon = horizon or max(1.5 * 2 * np.pi / wd.min(), 3 * 2 * np.pi / self.band[0])
         self.max_rounds, self.peak_steps = max_rounds, peak_steps
         self.x0 = x0
-        self.grids = [_nlp_grid(p) for p in self.plants]
+        self.grids = [nlp_grid(p) for p in self.plants]
         self.peak0 = [float(np.max(np.abs(LoopResponse(p)(w[(w >= self.band[0])
                                                              & (w <= self.band[1])]))))
                       for p, w in zip(self.plants, self.grids)]
@@ -446,49 +446,6 @@ class PDTuningProblem:
             if c.peak_actuator is not None and self.v_max is not None \
                     and c.peak_actuator > self.v_max:
                 self.v_eff = self.v_eff * self.v_max / c.peak_actuator
-
-
-def _nlp_grid(plant, max_points=600):
-    """The optimiser's grid: resonance-refined for models; for data, every point within 5 % of
-    a peak of |G| and an even subsample elsewhere (the dense verification adds what it needs)."""
-    resp = LoopResponse(plant)
-    if resp.kind != "frd":
-        return resp.grid(points_per_decade=40, per_resonance=31)
-    w, mag = resp.omega_data[resp.omega_data > 0], np.abs(resp.data[resp.omega_data > 0])
-    if w.size <= max_points:
-        return w
-    peaks = [w[i] for i in range(1, w.size - 1) if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
-    near = np.zeros(w.size, bool)
-    for wp in peaks:
-        near |= np.abs(w / wp - 1) <= 0.05
-    step = max(1, int(np.ceil((~near).sum() / max(max_points - near.sum(), 50))))
-    keep = near.copy()
-    keep[::step] = True
-    keep[-1] = True
-    return w[keep]
-
-
-def _measured(plants):
-    import control
-    frd = [isinstance(p, control.FrequencyResponseData) for p in plants]
-    if any(frd) and not all(frd):
-        raise InvalidRequestError("tune_pd takes either rational plants or measured FRDs, not both")
-    return all(frd)
-
-
-def _resonances(plants):
-    """Damped frequencies of the plant poles, or the peaks of measured |G|."""
-    if _measured(plants):
-        out = []
-        for p in plants:
-            r = LoopResponse(p)
-            w, mag = r.omega_data, np.abs(r.data)
-            out += [w[i] for i in range(1, w.size - 1) if mag[i] > mag[i - 1] and mag[i] >= mag[i + 1]]
-        if not out:
-            raise InvalidRequestError("the measured plant shows no resonance peak; give band=")
-        return np.array(out)
-    wd = np.concatenate([np.abs(LoopResponse(p).poles.imag) for p in plants])
-    return wd[wd > 0]
 
 
 def _violated(g, lbg, ubg, tags):
