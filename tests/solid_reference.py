@@ -8,11 +8,14 @@ shift-invert.  The piezoelectric patches enter only through their
 short-circuit elastic constants c^E (no electric potential), so the model is
 the short-circuited plate that ``avc modal --electrodes short`` must match.
 
-The mesh is a tensor grid of axis-aligned boxes, so only a handful of distinct
-element matrices exist (one per element size and material).  Each is
-integrated by scikit-fem on one representative element and scattered with
-scikit-fem's global numbering; ``tests/test_solid_reference.py`` checks this
-against scikit-fem's own assembly of every element.
+The mesh is a tensor grid of axis-aligned boxes, so an element matrix depends
+on the element only through its edge lengths: nine directional reference
+matrices per material, integrated by scikit-fem on one element, give every
+element by scaling, and are scattered with scikit-fem's global numbering
+(``tests/test_solid_reference.py`` checks this against scikit-fem's own
+assembly of every element).  The mesh is graded toward the clamp, the patch
+ends and the free edges, where the 3D solution has boundary layers and edge
+singularities.
 
 Run ``python tests/solid_reference.py --converge`` to regenerate
 ``tests/data/solid_plate_reference.json`` (mesh-convergence study).
@@ -45,7 +48,6 @@ from skfem.helpers import dot
 HERE = Path(__file__).resolve().parent
 JSON_PATH = HERE / "data" / "solid_plate_reference.json"
 QUADRATURE_ORDER = 4          # 3 x 3 x 3 Gauss points: full integration of Hex2
-_KEY_DIGITS = 9               # rounding (in metres) used to match coordinates
 GRADING = 2.0                 # power of the mesh grading toward singular edges
 N_MODES = 8
 BOUNDARY_ZONE = 2e-3          # graded zones of +-2 mm (two plate thicknesses) around
@@ -194,7 +196,8 @@ class MeshSpec:
     The base mesh has ``max(min_cells, ceil(length / base_h))`` cells on every
     in-plane interval between break points and ``base_nz`` cells through each
     layer; a level multiplies every count (rounded to the nearest integer).
-    ``half`` keeps only z >= 0 (mid-plane symmetry: the flexural modes).
+    ``half`` keeps only z >= 0 (mid-plane symmetry: the flexural modes);
+    ``layer_cells`` fixes the cells per layer.
     """
 
     level: float
@@ -202,6 +205,7 @@ class MeshSpec:
     base_nz: int = 1
     half: bool = False
     min_cells: int = 1
+    layer_cells: int = 0     # cells per layer if > 0 (instead of level * base_nz)
 
     def cells(self, breaks) -> list[int]:
         lengths = np.diff(np.unique(breaks))
@@ -214,7 +218,7 @@ class MeshSpec:
 
     @property
     def nz(self) -> int:
-        return _round(self.level * self.base_nz)
+        return self.layer_cells or _round(self.level * self.base_nz)
 
 
 def build_mesh(lam: Laminate, spec: MeshSpec):
@@ -527,6 +531,9 @@ def richardson(h, f) -> dict:
 
 BASE_H = 12e-3                 # base mesh: 5 cells across, at most 12 mm along, 1 per layer
 MIN_CELLS = 2                  # base cells of every interval (2 per boundary zone)
+LAYER_CELLS = 3                # cells per layer of the in-plane study
+THICKNESS_LEVEL = 2            # in-plane level of the through-thickness study
+THICKNESS_CELLS = (1, 2, 3, 4)
 LEVELS = (1, 1.5, 2, 2.5, 3)   # refinement levels of the convergence study (half model)
 MODERATE_LEVEL = 2             # level recomputed by the slow test
 FULL_LEVEL = 2                 # full-thickness run listing every mode family
@@ -534,22 +541,14 @@ FULL_MODES = 12
 
 
 def convergence_study(lam: Laminate, log=print) -> dict:
-    """Refinement of every direction at once, with Richardson extrapolation.
+    """In-plane and through-thickness refinement, with Richardson extrapolation.
 
     The half model (mid-plane symmetry) carries every flexural mode: bending,
-    torsion and chordwise.  Each level multiplies the cells of every interval
-    and of every layer by the level number.  Following the grid-convergence
-    procedure of Celik et al. (2008) the representative size is
-    h = DOFs**(-1/3); the three finest meshes give the observed rate and the
-    limit of each bending frequency, and the error estimate is the larger of
-    the correction applied and the change of the limit when the triple is moved
-    one mesh coarser.  A full-thickness run lists the first modes of every
-    family (lateral and axial included).
-
-    References
-    ----------
-    Celik I. B. et al., "Procedure for estimation and reporting of uncertainty
-    due to discretization in CFD applications", J. Fluids Eng. 130 (2008) 078001.
+    torsion and chordwise.  In-plane: each level multiplies the cells of every
+    in-plane interval by the level number at ``LAYER_CELLS`` cells per layer;
+    through the thickness: 1 to 4 cells per layer at ``THICKNESS_LEVEL``.  The
+    two error parts are taken as additive (``extrapolate``).  A full-thickness
+    run lists the first modes of every family (lateral and axial included).
     """
     def run(spec, n_modes=N_MODES):
         r = modal_analysis(lam, spec, n_modes)
@@ -558,40 +557,111 @@ def convergence_study(lam: Laminate, log=print) -> dict:
             f"{r['assembly_s']} s + {r['solve_s']} s")
         return r
 
-    runs = [run(MeshSpec(m, BASE_H, half=True, min_cells=MIN_CELLS)) for m in LEVELS]
-    full = run(MeshSpec(FULL_LEVEL, BASE_H, half=False, min_cells=MIN_CELLS), FULL_MODES)
-    h = np.array([r["dofs"] for r in runs], float) ** (-1 / 3)
-    f = np.array([r["bending_hz"] for r in runs])
-    converged = []
-    for k in range(3):
+    def spec(level, nz, half=True):
+        return MeshSpec(level, BASE_H, half=half, min_cells=MIN_CELLS, layer_cells=nz)
+
+    runs = [run(spec(m, LAYER_CELLS)) for m in LEVELS]
+    thick = [next(r for r in runs if r["level"] == THICKNESS_LEVEL and r["nz_per_layer"] == n)
+             if n == LAYER_CELLS else run(spec(THICKNESS_LEVEL, n)) for n in THICKNESS_CELLS]
+    full = run(spec(FULL_LEVEL, LAYER_CELLS, half=False), FULL_MODES)
+    out = {"material_note": "PZT-5H short circuit: c^E of [materials.pzt5h], no potentials",
+           "element": "ElementVector(ElementHex2) 27-node, 3x3x3 Gauss",
+           "base_h_mm": BASE_H * 1e3, "min_cells": MIN_CELLS, "layer_cells": LAYER_CELLS,
+           "grading_power": GRADING, "boundary_zone_mm": BOUNDARY_ZONE * 1e3,
+           "runs": runs, "thickness_runs": thick, "full_model": full}
+    for label, count in (("bending", 3), ("torsion", 2)):
+        out[label] = extrapolate(runs, thick, label, count)
+    return out
+
+
+def _frequencies(runs, label, count):
+    return np.array([[m["f_hz"] for m in r["modes"] if m["label"] == label][:count]
+                     for r in runs])
+
+
+def extrapolate(runs, thick, label: str, count: int) -> list[dict]:
+    """Converged frequencies of the first ``count`` modes labelled ``label``.
+
+    In-plane part: h = 1 / level, limit and observed rate from the three
+    finest levels; through-thickness part: h = 1 / cells per layer, from the
+    three thickness runs, added as the shift of its limit from the run at
+    ``LAYER_CELLS``.  The error estimate adds the magnitudes of both
+    corrections and the change of the in-plane limit when its triple moves one
+    level coarser.
+    """
+    h = 1.0 / np.array([r["level"] for r in runs], float)
+    hz = 1.0 / np.array([r["nz_per_layer"] for r in thick], float)
+    f, fz = _frequencies(runs, label, count), _frequencies(thick, label, count)
+    at = [r["nz_per_layer"] for r in thick].index(LAYER_CELLS)
+    out = []
+    for k in range(count):
         fine = richardson(h[-3:], f[-3:, k])
         coarse = richardson(h[-4:-1], f[-4:-1, k])
-        error = max(fine["correction"], abs(fine["limit"] - coarse["limit"]))
-        converged.append({"mode": k + 1, "f_hz": fine["limit"], "error_hz": error,
-                          "rel_error": error / fine["limit"], "rate_fine": fine["rate"],
-                          "rate_coarse": coarse["rate"], "finest_hz": float(f[-1, k])})
-    return {"material_note": "PZT-5H short circuit: c^E of [materials.pzt5h], no potentials",
-            "element": "ElementVector(ElementHex2) 27-node, 3x3x3 Gauss",
-            "base_h_mm": BASE_H * 1e3, "min_cells": MIN_CELLS, "grading_power": GRADING,
-            "boundary_zone_mm": BOUNDARY_ZONE * 1e3,
-            "runs": runs, "full_model": full, "bending": converged}
+        z = richardson(hz[-3:], fz[-3:, k])
+        shift = z["limit"] - fz[at, k]
+        limit = fine["limit"] + shift
+        error = fine["correction"] + abs(fine["limit"] - coarse["limit"]) + abs(shift)
+        out.append({"mode": k + 1, "f_hz": limit, "error_hz": error,
+                    "rel_error": error / limit, "rate_fine": fine["rate"],
+                    "rate_coarse": coarse["rate"], "thickness_rate": z["rate"],
+                    "thickness_shift_hz": shift, "finest_hz": float(f[-1, k])})
+    return out
+
+
+def _table_rows(runs) -> list[str]:
+    rows = []
+    for r in runs:
+        b = [m["f_hz"] for m in r["modes"] if m["label"] == "bending"]
+        t = [m["f_hz"] for m in r["modes"] if m["label"] == "torsion"]
+        rows.append(f"| {r['level']} | {r['nz_per_layer']} | {r['dofs']} | {b[0]:.3f} | "
+                    f"{t[0]:.3f} | {b[1]:.3f} | {t[1]:.3f} | {b[2]:.3f} | {r['solve_s']} |")
+    return rows
+
+
+def markdown_table(study: dict) -> str:
+    """Convergence tables (markdown) of a stored study, for docs/validation-solid.md."""
+    head = ("| level | cells/layer | DOFs | bending 1 | torsion 1 | bending 2 | torsion 2 "
+            "| bending 3 | solve [s] |\n|---|---|---|---|---|---|---|---|---|\n")
+    fmt = {k: [f"{c['f_hz']:.2f} ± {c['error_hz']:.2f}" for c in study[k]]
+           for k in ("bending", "torsion")}
+    rate = {k: [f"{c['rate_fine']:.2f}" if c["rate_fine"] else "-" for c in study[k]]
+            for k in ("bending", "torsion")}
+    shift = {k: [f"{c['thickness_shift_hz']:+.3f}" for c in study[k]]
+             for k in ("bending", "torsion")}
+
+    def line(name, v):
+        return (f"| {name} | | | {v['bending'][0]} | {v['torsion'][0]} | {v['bending'][1]} "
+                f"| {v['torsion'][1]} | {v['bending'][2]} | |")
+
+    plane = _table_rows(study["runs"]) + [line("observed in-plane rate", rate)]
+    thick = _table_rows(study["thickness_runs"]) + [line("thickness shift [Hz]", shift)]
+    return (f"In-plane refinement ({study['layer_cells']} cells per layer), frequencies in Hz:"
+            f"\n\n{head}" + "\n".join(plane) + "\n\nThrough-thickness refinement:\n\n"
+            + head + "\n".join(thick) + "\n\nConverged (limit ± error estimate):\n\n"
+            + head + line("limit", fmt) + "\n")
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--converge", action="store_true",
                     help=f"run the convergence study and write {JSON_PATH.name}")
+    ap.add_argument("--table", action="store_true",
+                    help=f"print the convergence table of the stored {JSON_PATH.name}")
     ap.add_argument("--level", type=float, default=MODERATE_LEVEL)
     ap.add_argument("--full", action="store_true", help="full thickness (default: half model)")
     args = ap.parse_args(argv)
+    if args.table:
+        print(markdown_table(json.loads(JSON_PATH.read_text())), end="")
+        return 0
     lam = thesis_plate()
     if not args.converge:
-        spec = MeshSpec(args.level, BASE_H, half=not args.full, min_cells=MIN_CELLS)
+        spec = MeshSpec(args.level, BASE_H, half=not args.full, min_cells=MIN_CELLS,
+                        layer_cells=LAYER_CELLS)
         print(json.dumps(modal_analysis(lam, spec), indent=1))
         return 0
     study = convergence_study(lam)
     JSON_PATH.write_text(json.dumps(study, indent=1) + "\n")
-    print(json.dumps(study["bending"], indent=1))
+    print(json.dumps({k: study[k] for k in ("bending", "torsion")}, indent=1))
     return 0
 
 

@@ -76,8 +76,7 @@ def test_half_model_equals_full_model_for_flexural_modes(reference):
 
     Source: exact symmetry of the laminate about z = 0 (same c^E above and below);
     the half model uses the same cells, so tolerance 1e-7 relative (round-off of
-    the shift-invert solve of a stiffness with condition ~1e10).  Also the
-    full model's first in-plane (lateral) mode lies above the first eight.
+    the shift-invert solve of a stiffness with condition ~1e10).
     """
     lam = sr.thesis_plate(reference)
     half = sr.modal_analysis(lam, sr.MeshSpec(1, 20e-3, half=True), n_modes=4)
@@ -99,7 +98,7 @@ def test_richardson_recovers_a_known_rate():
 
 
 def test_stored_reference_is_consistent(stored):
-    """The stored study: monotone convergence from above and a small error estimate.
+    """The stored study: monotone convergence from above, a small error estimate, mode families.
 
     Conforming elements with exact integration give upper bounds of the exact
     frequencies (Rayleigh-Ritz), so every mesh lies above the extrapolated
@@ -116,6 +115,11 @@ def test_stored_reference_is_consistent(stored):
         assert b["rate_fine"] is not None and b["rate_fine"] > 0.5
     labels = [m["label"] for m in runs[-1]["modes"]]
     assert labels[:5] == ["bending", "torsion", "bending", "torsion", "bending"]
+    # the full-thickness model: no in-plane mode among the first eight, the
+    # first lateral (in-plane bending) one above them
+    full = [m["label"] for m in stored["full_model"]["modes"]]
+    assert not {"lateral", "axial"} & set(full[:8])
+    assert "lateral" in full[8:]
 
 
 @pytest.mark.slow
@@ -130,7 +134,7 @@ def test_moderate_mesh_reproduces_stored_study(stored, reference):
     lam = sr.thesis_plate(reference)
     row = next(r for r in stored["runs"] if r["level"] == sr.MODERATE_LEVEL)
     spec = sr.MeshSpec(sr.MODERATE_LEVEL, stored["base_h_mm"] * 1e-3, half=True,
-                       min_cells=stored["min_cells"])
+                       min_cells=stored["min_cells"], layer_cells=stored["layer_cells"])
     run = sr.modal_analysis(lam, spec)
     assert run["dofs"] == row["dofs"]
     assert [m["f_hz"] for m in run["modes"]] == pytest.approx(
