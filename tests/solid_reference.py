@@ -42,6 +42,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.optimize import brentq
 
+from avc.errors import NumericalError
 from skfem import BilinearForm, CellBasis, ElementHex2, ElementVector, MeshHex
 from skfem.helpers import dot
 
@@ -109,7 +110,8 @@ class Laminate:
 
 def load_reference() -> dict:
     """The thesis reference table (shared copy if present, else the test copy)."""
-    sys.path.insert(0, str(HERE))
+    if str(HERE) not in sys.path:
+        sys.path.insert(0, str(HERE))
     from conftest import load_reference as _load
     return _load()
 
@@ -391,7 +393,7 @@ def solve_modes(K, M, free: np.ndarray, n_modes: int):
     lam, vec = spla.eigsh(Kf, k=n_modes, M=Mf, sigma=0.0, which="LM", OPinv=op)
     order = np.argsort(lam)
     if np.any(lam <= 0):
-        raise RuntimeError("non-positive eigenvalue: the plate is not clamped")
+        raise NumericalError("non-positive eigenvalue: the plate is not clamped")
     modes = np.zeros((K.shape[0], n_modes))
     modes[free] = vec[:, order]
     return np.sqrt(lam[order]) / (2 * np.pi), modes

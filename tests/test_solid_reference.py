@@ -44,6 +44,23 @@ def test_assembly_matches_scikit_fem(reference):
     assert M.sum() / 3 == pytest.approx(mass, rel=1e-12)
 
 
+def test_stiffness_tensor_of_pzt5h(reference):
+    """Voigt -> tensor mapping of the c^E of [materials.pzt5h] (poling z).
+
+    Source: the definition sigma_ij = C_ijkl eps_kl with Voigt order xx, yy, zz,
+    yz, xz, xy (IEEE Std 176-1987); exact.  Also the thin-layer in-plane
+    plane-stress modulus c11 - c13^2 / c33, about 66 GPa (issue 3).
+    """
+    pz = reference["materials"]["pzt5h"]
+    c = {k: pz[f"{k}_GPa"] * 1e9 for k in ("c11", "c12", "c13", "c33", "c44", "c66")}
+    T = sr._tensor(sr.transverse_voigt(**c))
+    assert T[2, 2, 2, 2] == c["c33"] and T[0, 0, 2, 2] == c["c13"] == T[2, 2, 1, 1]
+    assert T[0, 0, 1, 1] == c["c12"] and T[1, 1, 1, 1] == c["c11"]
+    assert T[1, 2, 2, 1] == c["c44"] == T[0, 2, 0, 2] and T[0, 1, 1, 0] == c["c66"]
+    assert np.allclose(T, T.transpose(1, 0, 2, 3)) and np.allclose(T, T.transpose(2, 3, 0, 1))
+    assert (c["c11"] - c["c13"] ** 2 / c["c33"]) / 1e9 == pytest.approx(66.09, abs=0.01)
+
+
 def test_homogeneous_cantilever_matches_euler_bernoulli():
     """Isotropic plate with nu = 0: first two bending modes against Euler-Bernoulli.
 
