@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 
 import solid_reference as sr
 
@@ -137,6 +138,59 @@ def test_stored_reference_is_consistent(stored):
     full = [m["label"] for m in stored["full_model"]["modes"]]
     assert not {"lateral", "axial"} & set(full[:8])
     assert "lateral" in full[8:]
+
+
+def _stepped_beam_hz(lam, modulus, n=216, count=3):
+    """Euler-Bernoulli frequencies of the stepped cantilever (Hermite beam elements).
+
+    ``modulus(C)`` turns a 6x6 stiffness into the bending modulus of a layer.
+    """
+    width, length = lam.width, lam.length
+    blocks = lam.blocks
+    h = length / n
+    K = np.zeros((2 * n + 2,) * 2)
+    M = np.zeros_like(K)
+    for e in range(n):
+        yc = (e + 0.5) * h
+        here = [b for b in blocks if b.y0 < yc < b.y1]
+        EI = sum(modulus(lam.stiffness[b.material]) * width * (b.z1 ** 3 - b.z0 ** 3) / 3
+                 for b in here)
+        rA = sum(lam.density[b.material] * width * (b.z1 - b.z0) for b in here)
+        k = np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
+                      [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]])
+        m = np.array([[156, 22 * h, 54, -13 * h], [22 * h, 4 * h * h, 13 * h, -3 * h * h],
+                      [54, 13 * h, 156, -22 * h], [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
+        i = slice(2 * e, 2 * e + 4)
+        K[i, i] += EI / h ** 3 * k
+        M[i, i] += rA * h / 420 * m
+    w = scipy.linalg.eigh(K[2:, 2:], M[2:, 2:], eigvals_only=True)[:count]
+    return np.sqrt(w) / (2 * np.pi)
+
+
+def test_stored_bending_lies_between_beam_and_plate_bounds(stored, reference):
+    """The converged 3D bending frequencies lie between two Euler-Bernoulli estimates.
+
+    Source: laminated Euler-Bernoulli beam of the stepped section (Hermite
+    elements, converged), with each layer's bending modulus taken (a) in
+    uniaxial stress, 1/s_yy (the narrow-beam limit, softer), and (b) in
+    cylindrical bending, Q_yy = (C - C_:z C_z: / C_zz)_yy with eps_xx = 0 (the
+    wide-plate limit, stiffer).  A 60 mm wide plate lies between them (the
+    homogeneous test plate with nu = 0.307 sits 56 % of the way).  Shear
+    deformation only lowers the 3D values, so the lower bound is checked with
+    a 2 % allowance for modes 2 and 3 (shear correction ~ (mode * t / L)^2 * E/G).
+    """
+    lam = sr.thesis_plate(reference)
+
+    def uniaxial(C):
+        return 1.0 / np.linalg.inv(C)[1, 1]
+
+    def cylindrical(C):
+        return C[1, 1] - C[1, 2] ** 2 / C[2, 2]
+
+    soft, stiff = _stepped_beam_hz(lam, uniaxial), _stepped_beam_hz(lam, cylindrical)
+    solid = np.array([b["f_hz"] for b in stored["bending"]])
+    assert solid[0] > soft[0] and np.all(solid[1:] > 0.98 * soft[1:])
+    assert np.all(solid < stiff)
 
 
 @pytest.mark.slow
