@@ -18,25 +18,58 @@ from avc.errors import ConvergenceError, SingularMatrixError
 
 
 def _ordering(A) -> dict:
-    """SuperLU ordering: minimum degree on A^T + A for sparse FE matrices (on a refined LE box
-    section it factors 8x faster than the default COLAMD); COLAMD for the dense-block matrices of
-    high Taylor orders (hundreds of entries per row), where minimum degree fills in more."""
+    """SuperLU ordering: minimum degree on A^T + A with diagonal pivots for sparse FE matrices (on a
+    refined LE box section it factors 8x faster than the default COLAMD); COLAMD for the dense-block
+    matrices of high Taylor orders (hundreds of entries per row), where minimum degree fills in more.
+
+    Diagonal pivoting without row interchanges is safe here: a restrained stiffness matrix is
+    positive definite, and with potentials it is quasi-definite (K_uu positive, K_phiphi negative
+    definite), which has a stable LDL^T factorisation for every symmetric ordering (Vanderbei 1995).
+    Every solve is checked by its residual.
+    """
     if A.nnz / max(A.shape[0], 1) > 300:
         return {"permc_spec": "COLAMD"}
-    return {"permc_spec": "MMD_AT_PLUS_A", "options": {"SymmetricMode": True}}
+    return {"permc_spec": "MMD_AT_PLUS_A", "diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
 
 
-def factorize(A: sp.spmatrix, what: str):
-    """Sparse LU of ``A``; a singular matrix raises :class:`SingularMatrixError` naming ``what``."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", sla.MatrixRankWarning)
-        try:
-            lu = sla.splu(sp.csc_matrix(A), **_ordering(A))
-        except (RuntimeError, sla.MatrixRankWarning) as exc:
-            raise SingularMatrixError(f"{what} is singular ({exc}); is the structure restrained?") from None
-    if not np.all(np.isfinite(lu.U.diagonal())) or np.min(np.abs(lu.U.diagonal())) == 0:
-        raise SingularMatrixError(f"{what} is singular; is the structure restrained?")
-    return lu
+class ScaledLU:
+    """LU of the symmetrically scaled matrix D A D, D = |diag A|^-1/2.
+
+    Displacement and potential unknowns differ by some twenty orders of magnitude in
+    their stiffness scale (c ~ 1e11 Pa against eps ~ 1e-8 F/m); the scaling brings the
+    condition number of the piezoelectric saddle-point matrix from ~1e20 to that of
+    the physics, so that explicit and implicit condensation agree to round-off.
+    """
+
+    def __init__(self, A, what):
+        A = sp.csc_matrix(A)
+        diag = np.abs(A.diagonal())
+        if np.any(diag == 0) or not np.all(np.isfinite(diag)):
+            raise SingularMatrixError(f"{what} has a zero diagonal entry (an unconnected DOF?)")
+        self.d = 1.0 / np.sqrt(diag)
+        D = sp.diags(self.d)
+        B = sp.csc_matrix(D @ A @ D)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", sla.MatrixRankWarning)
+            try:
+                self.lu = sla.splu(B, **_ordering(B))
+            except (RuntimeError, sla.MatrixRankWarning) as exc:
+                raise SingularMatrixError(f"{what} is singular ({exc}); is the structure restrained?") from None
+        u = np.abs(self.lu.U.diagonal())
+        if not np.all(np.isfinite(u)) or u.min() <= 1e-14 * u.max():
+            raise SingularMatrixError(f"{what} is singular (pivot ratio {u.min() / u.max():.1e}); "
+                                      "is the structure restrained?")
+        self.shape = A.shape
+
+    def solve(self, b):
+        b = np.asarray(b)
+        d = self.d if b.ndim == 1 else self.d[:, None]
+        return d * self.lu.solve(d * b)
+
+
+def factorize(A: sp.spmatrix, what: str) -> ScaledLU:
+    """Sparse LU of ``A`` (scaled); a singular matrix raises :class:`SingularMatrixError` naming ``what``."""
+    return ScaledLU(A, what)
 
 
 def solve_static(K, F, fixed, fixed_values, what: str = "the stiffness matrix") -> np.ndarray:
@@ -107,8 +140,11 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
     shapes = np.zeros((n, n_modes))
     shapes[fu] = V
     if len(fp):
-        lu_pp = factorize(K[fp][:, fp], "the potential block K_phiphi")
-        shapes[fp] = -lu_pp.solve(np.asarray(K[fp][:, fu] @ V))
+        # potentials from the same factorisation: the shifted solve of [M v; 0] returns
+        # [v / (lam - sigma); -K_pp^-1 K_pu v / (lam - sigma)]
+        rhs = np.zeros((A.shape[0], n_modes))
+        rhs[:nu] = Muu @ V
+        shapes[fp] = lu.solve(rhs)[nu:] * (w - sigma)
     norms = np.sqrt(np.einsum("ij,ij->j", V, Muu @ V))
     shapes /= norms
     freqs = np.sqrt(np.maximum(w, 0.0)) / (2 * np.pi)

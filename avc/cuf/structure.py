@@ -89,11 +89,13 @@ def _beam_breaks(spec, regions, err):
 
 @dataclass
 class StaticResult:
-    """Static solution: full DOF vector, probe displacements [ux, uy, uz] (m) and potentials (V)."""
+    """Static solution: full DOF vector, probe displacements [ux, uy, uz] (m), probe potentials (V),
+    and each electrode's voltage (V) and charge (C)."""
 
     u: np.ndarray
     probes: dict = field(default_factory=dict)
     potentials: dict = field(default_factory=dict)
+    electrodes: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -133,6 +135,8 @@ class Structure:
         self.fixed_values = np.zeros(0)
         self.F = np.zeros(self.dofmap.n_dofs)
         self.probes: dict[str, sp.csr_matrix] = {}
+        self.regions: list[dict] = []
+        self.electrodes: dict = {}
 
     # -- problem size ---------------------------------------------------------------------
     @property
@@ -183,12 +187,30 @@ class Structure:
                              file=self.spec.get("_file"), key=key)
 
     # -- solutions ------------------------------------------------------------------------
-    def static(self) -> StaticResult:
-        """Solve K u = F on the free DOFs with the prescribed values (thesis eq. 2.3)."""
+    def electric(self, electrodes: str = "open", volts: dict | None = None):
+        """The electrical setup (ties, grounds, driven electrodes); see :mod:`avc.cuf.electrodes`."""
+        from avc.cuf.electrodes import electric_setup
+        return electric_setup(self, electrodes, volts)
+
+    def static(self, volts: dict | None = None, electrodes: str = "open") -> StaticResult:
+        """Solve K u = F (thesis eq. 2.3) with the loads, the prescribed values and electrode voltages.
+
+        ``volts`` maps electrode names to applied voltages (V); ``electrodes`` is the
+        electrical condition of the other electrodes (``open``, ``short`` or ``thesis``).
+        """
         from avc.cuf.solvers import solve_static
-        u = solve_static(self.K, self.F, self.fixed, self.fixed_values)
+        setup = self.electric(electrodes, volts)
+        Kr, Fr = setup.reduce(self.K), setup.T.T @ self.F
+        ur = solve_static(Kr, Fr, setup.fixed, setup.values)
+        u = setup.T @ ur
         disp, phi = self.probe_values(u)
-        return StaticResult(u, disp, phi)
+        reaction = Kr @ ur - Fr
+        elec = {}
+        for name, k in setup.readout.items():
+            dofs = [setup.electrode_dof[name]] if name in setup.electrode_dof else \
+                np.unique((setup.T[self.electrodes[name].dofs] @ np.arange(setup.T.shape[1])).astype(int))
+            elec[name] = {"V": float(ur[k]), "Q": float(-reaction[dofs].sum())}
+        return StaticResult(u, disp, phi, elec)
 
     def probe_values(self, u):
         """Probe displacements {name: [ux, uy, uz]} and potentials {name: phi} (piezo probes only)."""
@@ -200,16 +222,23 @@ class Structure:
                 phi[name] = float(vals[3])
         return disp, phi
 
-    def modal(self, n_modes: int | None = None) -> ModalResult:
+    def modal(self, n_modes: int | None = None, electrodes: str = "open") -> ModalResult:
         """The first ``n_modes`` natural modes (thesis eq. 2.7) with their kinds.
 
         Free potentials are condensed implicitly (eq. 2.58) inside the
-        shift-invert operator, so the matrices stay sparse.
+        shift-invert operator, so the matrices stay sparse; ``electrodes`` sets
+        the electrical condition (``open``, ``short`` or ``thesis``).
         """
         from avc.cuf.modes import classify
         from avc.cuf.solvers import solve_modal
         n = n_modes or self.spec["modal"]["modes"]
-        freqs, shapes = solve_modal(self.K, self.M, self.free, self.dofmap.mechanical, n)
+        setup = self.electric(electrodes)
+        Kr, Mr = setup.reduce(self.K), setup.reduce(self.M)
+        mask = np.ones(Kr.shape[0], bool)
+        mask[setup.fixed] = False
+        mech = np.unique(setup.T[self.dofmap.mechanical].indices)
+        freqs, shapes_r = solve_modal(Kr, Mr, np.flatnonzero(mask), mech, n)
+        shapes = setup.T @ shapes_r
         kinds, fractions = classify(self, shapes)
         return ModalResult(freqs, shapes, kinds, fractions)
 
@@ -245,8 +274,11 @@ def build_structure(spec: dict) -> Structure:
     beam = BeamMesh.from_breaks(BEAM_ELEMENTS[spec["beam"]["element"]], breaks, names)
     assembly = assemble(beam, sections, expansion, materials, spec["beam"]["integration"])
     structure = Structure(spec, assembly, beam, sections, expansion, materials)
+    structure.regions = regions
     _apply_bcs(structure, err)
     _apply_loads(structure)
+    from avc.cuf.electrodes import find_electrodes
+    structure.electrodes = find_electrodes(structure, regions)
     for i, p in enumerate(spec["probes"]):
         structure.probes[p["name"]] = structure.interpolation(p["at"], key=f"probes.{i}.at")
     return structure

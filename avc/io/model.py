@@ -113,6 +113,15 @@ _LOAD = Table({
     "force": Key("vec3", "Force [Fx, Fy, Fz].", dim="force"),
 }, doc="A point load, distributed to the DOFs by the shape and expansion functions at the point.")
 
+_ELECTRODE = Table({
+    "name": Key("str", "Electrode name, used by --volts and in outputs.", pattern=r"[A-Za-z0-9_]+"),
+    "layer": Key("str", "The layer (or section region) whose face is electroded."),
+    "face": Key("str", "Which face of the layer: `top` (largest z) or `bottom`.", choices=("top", "bottom")),
+    "role": Key("str", "`actuator`: driven by a voltage input (grounded when not driven); `sensor`: floating, "
+                       "its voltage is an output; `ground`: always 0 V.", default="sensor",
+                choices=("actuator", "sensor", "ground")),
+}, doc="An electroded face: one equipotential carried by one electric DOF (Section 2.2.6).")
+
 _PROBE = Table({
     "name": Key("str", "Probe name, used in reports and JSON.", pattern=r"[A-Za-z0-9_]+"),
     "at": Key("vec3", "Point [x, y, z] whose displacements are reported.", dim="length"),
@@ -171,6 +180,7 @@ SCHEMA = Table({
     "layers": Array(_LAYER, doc="laminate layers, bottom to top"),
     "bc": Array(_BC, doc="boundary conditions"),
     "loads": Array(_LOAD, doc="loads"),
+    "electrodes": Array(_ELECTRODE, doc="electroded faces of piezoelectric layers"),
     "probes": Array(_PROBE, doc="named output points"),
     "modal": Table({
         "modes": Key("int", "Number of modes computed by `avc modal` and `avc run`.", default=10, minimum=1),
@@ -249,6 +259,14 @@ def _cross_check(spec, err):
         err(f"no layer named {spec['geometry']['datum']!r}", "geometry.datum")
     if not spec["section"]["regions"] and not spec["layers"]:
         err("the section has no elements: give [[section.regions]] or [[layers]]", "section.regions")
+    region_names = names | {r["name"] for r in spec["section"]["regions"] if r["name"]}
+    electrodes = set()
+    for i, el in enumerate(spec["electrodes"]):
+        if el["layer"] not in region_names:
+            err(f"no layer or region named {el['layer']!r}", f"electrodes.{i}.layer")
+        if el["name"] in electrodes:
+            err(f"duplicate electrode name {el['name']!r}", f"electrodes.{i}.name")
+        electrodes.add(el["name"])
     probes = set()
     for i, p in enumerate(spec["probes"]):
         if p["name"] in probes:
