@@ -166,8 +166,6 @@ def section_groups(section: Section, expansion, materials: dict, points: Section
         S = np.einsum("q,aqs,cqt->acst", wq, fd, fd)
         S0 = np.einsum("q,qs,qt->st", wq, F, F)
         Q = derivative_moduli(mat)
-        S[np.abs(S) < 1e-14 * np.abs(S).max()] = 0.0      # exact zeros where symmetry cancels
-        S0[np.abs(S0) < 1e-14 * np.abs(S0).max()] = 0.0
         T = np.einsum("acpq,acst->acpqst", Q, S)
         if isinstance(expansion, TaylorExpansion):
             pids = np.arange(expansion.n_terms)
@@ -181,11 +179,15 @@ def section_groups(section: Section, expansion, materials: dict, points: Section
     out = []
     for (f, kind), items in groups.items():
         if kind == "taylor":
-            out.append(CellGroups(items[0][0][None], f, sum(i[1] for i in items)[None],
-                                  sum(i[2] for i in items)[None]))
+            g = CellGroups(items[0][0][None], f, sum(i[1] for i in items)[None], sum(i[2] for i in items)[None])
         else:
-            out.append(CellGroups(np.stack([i[0] for i in items]), f,
-                                  np.stack([i[1] for i in items]), np.stack([i[2] for i in items])))
+            g = CellGroups(np.stack([i[0] for i in items]), f,
+                           np.stack([i[1] for i in items]), np.stack([i[2] for i in items]))
+        # exact zeros where the section's symmetry cancels the integrals; the threshold is relative
+        # to each field pair's block (elastic and dielectric moduli differ by ~1e19)
+        g.T[np.abs(g.T) < 1e-13 * np.abs(g.T).max(axis=(0, 1, 2, 5, 6), keepdims=True)] = 0.0
+        g.T0[np.abs(g.T0) < 1e-13 * np.abs(g.T0).max()] = 0.0
+        out.append(g)
     return out
 
 
