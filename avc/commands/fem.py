@@ -38,7 +38,23 @@ def static_summary(structure, result) -> dict:
            "probes": result.probes}
     if result.potentials:
         out["potentials"] = result.potentials
+    if result.electrodes:
+        out["electrodes"] = result.electrodes
     return out
+
+
+def parse_volts(items) -> dict:
+    """``["actuator=1", ...]`` -> ``{"actuator": 1.0}``; clear error otherwise."""
+    volts = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            volts[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise InvalidRequestError(f"expected ELECTRODE=VOLTS, got {item!r}", key="--volts")
+    return volts
 
 
 def _print(summary: dict, as_json: bool, lines):
@@ -54,7 +70,7 @@ def run_modal(args) -> int:
     s = _structure(args)
     if args.modes is not None and args.modes < 1:
         raise InvalidRequestError(f"expected a positive number of modes, got {args.modes}", key="--modes")
-    r = s.modal(args.modes)
+    r = s.modal(args.modes, electrodes=args.electrodes)
     summary = modal_summary(s, r)
     if args.export:
         from avc.cuf.export import write_mesh
@@ -68,11 +84,13 @@ def run_modal(args) -> int:
 
 
 def run_static(args) -> int:
+    volts = parse_volts(args.volts)
     s = _structure(args)
-    r = s.static()
+    r = s.static(volts, electrodes=args.electrodes)
     summary = static_summary(s, r)
     _print(summary, args.json, [f"{summary['model']}: {s.n_nodes} nodes, {s.n_dofs} DOFs"] +
-           [f"{name:>16s}  ux {u[0]: .6e}  uy {u[1]: .6e}  uz {u[2]: .6e} m" for name, u in r.probes.items()])
+           [f"{name:>16s}  ux {u[0]: .6e}  uy {u[1]: .6e}  uz {u[2]: .6e} m" for name, u in r.probes.items()] +
+           [f"{name:>16s}  V {e['V']: .6e} V  Q {e['Q']: .6e} C" for name, e in r.electrodes.items()])
     return 0
 
 
@@ -91,6 +109,13 @@ def run_main(args) -> int:
     return 0
 
 
+def _electrode_option(p):
+    p.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
+                   help="electrical condition: open (sensors floating, undriven actuators grounded; default), "
+                        "short (every electrode grounded), thesis (every potential free but the grounded "
+                        "planes, sensor read at the centre node of its face)")
+
+
 def register(sub, common):
     p = sub.add_parser("modal", parents=[common], help="natural frequencies and mode kinds of a model",
                        description="Modal analysis (thesis eq. 2.7) of a model file.")
@@ -99,12 +124,16 @@ def register(sub, common):
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--export", metavar="FILE", help="write mesh and mode shapes (.vtu, .vtk, .msh)")
     p.add_argument("--plot", metavar="PNG", help="write a picture of the first mode shape")
+    _electrode_option(p)
     p.set_defaults(func=run_modal)
 
     p = sub.add_parser("static", parents=[common], help="static response to the model's loads",
                        description="Static analysis (thesis eq. 2.3): displacements at the probes.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML)")
     p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--volts", action="append", metavar="ELECTRODE=V", default=[],
+                   help="drive an electrode with a voltage (repeatable), e.g. --volts actuator=1")
+    _electrode_option(p)
     p.set_defaults(func=run_static)
 
     p = sub.add_parser("run", parents=[common], help="the main job: analyse a model and write a report folder",

@@ -88,6 +88,19 @@ def _input_matrix(part, rows):
     return np.column_stack(cols) if cols else np.zeros((len(rows), 0))
 
 
+def _refined_solve(A, B):
+    """A^-1 B (dense) refined twice with residuals in extended precision; returned in extended precision."""
+    if A.shape[0] == 0:
+        return np.zeros((0, B.shape[1]), np.longdouble)
+    import scipy.linalg as sla
+    lu = sla.lu_factor(A)
+    X = sla.lu_solve(lu, B).astype(np.longdouble)
+    A_ext, B_ext = A.astype(np.longdouble), B.astype(np.longdouble)
+    for _ in range(2):
+        X = X + sla.lu_solve(lu, (B_ext - A_ext @ X).astype(float))
+    return X
+
+
 class ExplicitCondensation:
     """Dense K_cond, G_act, G_sen and G_feed (small models only)."""
 
@@ -108,10 +121,12 @@ class ExplicitCondensation:
         Kpp = K[part.p][:, part.p].toarray() * np.outer(dp, dp)
         Kua = _input_matrix(part, part.u) * du[:, None]
         Kpa = _input_matrix(part, part.p) * dp[:, None]
-        X = np.linalg.solve(Kpp, np.hstack([Kup.T, Kpa])) if len(part.p) else np.zeros((0, len(part.u) + Kua.shape[1]))
+        X = _refined_solve(Kpp, np.hstack([Kup.T, Kpa]))
         Xu, Xa = X[:, :len(part.u)], X[:, len(part.u):]
-        self.K_cond = (Kuu - Kup @ Xu) / np.outer(du, du)
-        self.G_act = -(Kua - Kup @ Xa) / du[:, None]
+        Kup_ext = Kup.astype(np.longdouble)
+        self.K_cond = ((Kuu - Kup_ext @ Xu) / np.outer(du, du)).astype(float)
+        self.G_act = (-(Kua - Kup_ext @ Xa) / du[:, None]).astype(float)
+        Xu, Xa = Xu.astype(float), Xa.astype(float)
         self.G_sen = -Xu * dp[:, None] / du[None, :]
         self.G_feed = -Xa * dp[:, None]
         self.M = part.M[part.u][:, part.u].toarray()
@@ -135,8 +150,10 @@ class ExplicitCondensation:
         relative accuracy, which a full dense eigensolver loses on ill-conditioned plates.
         """
         import scipy.sparse.linalg as ssla
-        w, V = ssla.eigsh(self.K_cond, k=n, M=self.M, sigma=0.0, which="LM", tol=1e-12)
-        return w, V
+        d = 1.0 / np.sqrt(np.abs(np.diag(self.K_cond)))        # Jacobi scaling, as for the solves
+        w, V = ssla.eigsh(self.K_cond * np.outer(d, d), k=n, M=self.M * np.outer(d, d), sigma=0.0,
+                          which="LM", tol=1e-10)
+        return w, V * d[:, None]
 
 
 class ImplicitCondensation:

@@ -1,0 +1,215 @@
+"""Frequency response of sparse systems to ``control.FrequencyResponseData``.
+
+Two methods, both using the system's own damping:
+
+``exact``
+    One sparse complex LU of ``-w^2 M + i w D + K`` per frequency (thesis eq. 2.72
+    without condensing).  The matrix is scaled symmetrically by ``|diag K|^-1/2``
+    (displacement and potential unknowns differ by ~20 orders of magnitude in
+    stiffness); its fill-reducing ordering is computed once, at the first
+    frequency, and reused: scipy's SuperLU cannot reuse the symbolic factorisation
+    itself, so each later frequency is factorised in the fixed order (the numeric
+    factorisation, which dominates, is repeated).  A low-rank damping term is added
+    through the Woodbury identity.  Every solve is checked by its residual.
+``fast``
+    Modal superposition with residual flexibility and inertia of the truncated
+    modes (:mod:`avc.systems.modal`).  Modes are kept up to ``cutoff`` times the
+    highest frequency; the result checks itself against exact solves at ``check``
+    frequencies (by default the top of the band and the point next to the highest
+    resonance in the band) and adds modes until they agree within ``tol``.
+
+References
+----------
+Thesis eqs. 2.66 and 2.69-2.72; Craig and Kurdila (2006), Sec. 11.4.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from avc.errors import ConvergenceError, InvalidRequestError, SingularMatrixError
+
+METHODS = ("exact", "fast")
+
+
+@dataclass
+class FastCheck:
+    """Self-check of the fast method: frequencies (rad/s), worst relative magnitude error,
+    worst phase error (deg), number of modes used."""
+
+    omega: np.ndarray
+    magnitude_error: float
+    phase_error_deg: float
+    n_modes: int
+
+
+def _is_symmetric(A) -> bool:
+    scale = abs(A).max() if A.nnz else 0.0
+    return scale == 0.0 or abs(A - A.T).max() <= 1e-12 * scale
+
+
+def _second_order(sys):
+    from avc.systems.descriptor import DescriptorSystem
+    return sys.to_second_order() if isinstance(sys, DescriptorSystem) else sys
+
+
+class SweepSolver:
+    """Solves ``(s^2 M + s D + K + s U diag(z) U^T) X = B`` for many ``s``.
+
+    The symmetric scaling and the fill-reducing ordering are computed once.
+    """
+
+    def __init__(self, sys):
+        self.sys = sys
+        diag = np.abs(sys.K.diagonal())
+        ok = np.isfinite(diag) & (diag > 0)
+        self.d = np.where(ok, 1.0 / np.sqrt(np.where(ok, diag, 1.0)), 1.0)
+        self.Dsc = sp.diags(self.d)
+        self.symmetric = all(_is_symmetric(A) for A in (sys.K, sys.M, sys.D))
+        self.iperm = None
+        self.rhs = sys.B if sys.D_lowrank is None else np.hstack([sys.B, sys.D_lowrank[0]])
+
+    def _factor(self, A):
+        opts = dict(diag_pivot_thresh=0.1, options={"SymmetricMode": True}) if self.symmetric else {}
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", sla.MatrixRankWarning)
+            try:
+                if self.iperm is None:
+                    lu = sla.splu(A, permc_spec="MMD_AT_PLUS_A" if self.symmetric else "COLAMD", **opts)
+                    self.iperm = np.argsort(lu.perm_c)
+                    return lu
+                q = self.iperm
+                Ap = A[q][:, q] if self.symmetric else A[:, q]
+                return sla.splu(sp.csc_matrix(Ap), permc_spec="NATURAL", **opts)
+            except (RuntimeError, sla.MatrixRankWarning) as exc:
+                raise SingularMatrixError(f"the dynamic matrix is singular ({exc})") from None
+
+    def _solve_once(self, s, b):
+        A = sp.csc_matrix(self.Dsc @ self.sys.dynamic_matrix(s) @ self.Dsc)
+        first = self.iperm is None
+        lu = self._factor(A)
+        y = self.d[:, None] * b
+        if first:
+            return self.d[:, None] * lu.solve(y.astype(complex))
+        q = self.iperm
+        x = np.empty_like(y, dtype=complex)
+        if self.symmetric:
+            x[q] = lu.solve(y[q].astype(complex))
+        else:
+            x[q] = lu.solve(y.astype(complex))
+        return self.d[:, None] * x
+
+    def solve(self, s: complex) -> np.ndarray:
+        """X(s) with the residual checked (relative to B)."""
+        sys = self.sys
+        X = self._solve_once(s, self.rhs)
+        if sys.D_lowrank is not None:
+            m = sys.B.shape[1]
+            U, z = sys.D_lowrank
+            XB, XU = X[:, :m], X[:, m:]
+            C = s * z
+            small = np.eye(len(z)) + C[:, None] * (U.T @ XU)
+            X = XB - XU @ np.linalg.solve(small, C[:, None] * (U.T @ XB))
+        A = sys.dynamic_matrix(s)
+        res = A @ X - sys.B
+        if sys.D_lowrank is not None:
+            U, z = sys.D_lowrank
+            res = res + s * (U * z) @ (U.T @ X)
+        scale = np.linalg.norm(sys.B) + 1e-300
+        if not np.all(np.isfinite(X)) or np.linalg.norm(res) > 1e-6 * scale:
+            raise SingularMatrixError(f"frequency-response solve at s = {s:.4g} is inaccurate "
+                                      f"(relative residual {np.linalg.norm(res) / scale:.1e})")
+        return X
+
+    def response(self, s: complex) -> np.ndarray:
+        sys = self.sys
+        X = self.solve(s)
+        return sys.C_d @ X + s * (sys.C_v @ X) + sys.F
+
+
+def exact_response(sys, omega) -> np.ndarray:
+    """Transfer matrix (p, m, len(omega)) by one sparse complex solve per frequency."""
+    solver = SweepSolver(_second_order(sys))
+    return np.stack([solver.response(1j * w) for w in np.atleast_1d(omega)], axis=-1)
+
+
+def _errors(H, H_ref):
+    mag = np.max(np.abs(np.abs(H) - np.abs(H_ref)) / np.abs(H_ref))
+    ph = np.max(np.abs(np.degrees(np.angle(H / H_ref))))
+    return float(mag), float(ph)
+
+
+def check_frequencies(model, omega) -> np.ndarray:
+    """Top of the band and the band point nearest 1 % above the highest in-band resonance."""
+    w = np.sort(np.atleast_1d(omega))
+    pts = [w[-1]]
+    inband = model.omega[(model.omega >= w[0]) & (model.omega <= w[-1])]
+    if len(inband):
+        pts.append(w[np.argmin(np.abs(w - 1.01 * inband[-1]))])
+    return np.unique(pts)
+
+
+def fast_response(sys, omega, n_modes=None, cutoff: float = 4.0, check: bool = True, tol: float = 5e-3):
+    """Modal response with residual terms; returns (H, model, FastCheck or None)."""
+    sys = _second_order(sys)
+    omega = np.atleast_1d(np.asarray(omega, float))
+    n_max = len(sys.massive) - 1
+    n = min(n_modes or 20, n_max)
+    for _attempt in range(6):
+        model = sys.modal(n)
+        if n_modes is None and model.omega[-1] < cutoff * omega.max() and n < n_max:
+            n = min(2 * n, n_max)
+            continue
+        H = model.response(omega)
+        if not check:
+            return H, model, None
+        wc = check_frequencies(model, omega)
+        mag, ph = _errors(model.response(wc), exact_response(sys, wc))
+        result = FastCheck(wc, mag, ph, n)
+        if (mag <= tol and ph <= np.degrees(tol)) or n >= n_max:
+            break
+        n = min(2 * n, n_max)
+    else:
+        raise ConvergenceError(f"modal frequency response does not reach {tol:.1e} with {n} modes")
+    if mag > tol or ph > np.degrees(tol):
+        raise ConvergenceError(f"modal frequency response differs from the exact one by {mag:.1e} "
+                               f"(magnitude) with all {n} modes")
+    return H, model, result
+
+
+def frequency_response(sys, omega, method: str = "exact", **kw):
+    """``control.FrequencyResponseData`` of ``sys`` at ``omega`` (rad/s).
+
+    Parameters
+    ----------
+    sys : SecondOrderSystem or DescriptorSystem
+    omega : array of rad/s
+    method : ``"exact"`` or ``"fast"``
+    **kw : for ``fast``: ``n_modes``, ``cutoff``, ``check``, ``tol`` (see :func:`fast_response`).
+
+    Returns
+    -------
+    control.FrequencyResponseData
+        With the fast method, its attribute ``check`` holds the :class:`FastCheck`.
+    """
+    import control
+    omega = np.atleast_1d(np.asarray(omega, float))
+    if method not in METHODS:
+        raise InvalidRequestError(f"method {method!r}: expected one of {', '.join(METHODS)}", key="method")
+    if np.any(omega < 0) or np.any(np.diff(omega) <= 0):
+        raise InvalidRequestError("frequencies must be non-negative and strictly increasing")
+    check = None
+    if method == "exact":
+        if kw:
+            raise InvalidRequestError(f"the exact method takes no options ({', '.join(kw)})")
+        H = exact_response(sys, omega)
+    else:
+        H, _model, check = fast_response(sys, omega, **kw)
+    frd = control.frd(H, omega, inputs=sys.inputs, outputs=sys.outputs)
+    frd.check = check
+    return frd
