@@ -31,8 +31,9 @@ def run_report(model: Path, overrides, out: Path, progress: bool = True) -> str:
     t0 = _step("modal analysis", progress)
     modal = s.modal()
     t_modal = time.perf_counter() - t0
-    t0 = _step("static analysis", progress)
-    static = s.static()
+    drive = {name: 1.0 for name, e in s.electrodes.items() if e.role == "actuator"}
+    t0 = _step("static analysis" + (f" ({', '.join(drive)} at 1 V)" if drive else ""), progress)
+    static = s.static(drive)
     t_static = time.perf_counter() - t0
     _step("mode-shape pictures and mesh export", progress)
     figures = []
@@ -51,8 +52,11 @@ def run_report(model: Path, overrides, out: Path, progress: bool = True) -> str:
              f"Model file: `{model.name}` ({s.n_nodes} nodes, {s.n_dofs} DOFs).", "",
              "## Modal analysis", "", "| mode | f (Hz) | kind |", "|---|---|---|"]
     lines += [f"| {i + 1} | {f:.4f} | {k} |" for i, (f, k) in enumerate(zip(modal.frequencies_hz, modal.kinds))]
-    lines += ["", "## Static response (probes)", "", "| probe | ux (m) | uy (m) | uz (m) |", "|---|---|---|---|"]
+    lines += ["", "## Static response" + (" to 1 V on " + ", ".join(drive) if drive else "") + " (probes)", "", "| probe | ux (m) | uy (m) | uz (m) |", "|---|---|---|---|"]
     lines += [f"| {n} | {u[0]:.4e} | {u[1]:.4e} | {u[2]:.4e} |" for n, u in static.probes.items()]
+    if static.electrodes:
+        lines += ["", "| electrode | V (V) | Q (C) |", "|---|---|---|"]
+        lines += [f"| {n} | {e['V']:.4e} | {e['Q']:.4e} |" for n, e in static.electrodes.items()]
     lines += ["", "## Mode shapes", ""] + [f"![{f}]({f})" for f in figures]
     lines += ["", "Mesh and mode shapes for ParaView: `modes.vtu`.", ""]
     atomic_write(out / "report.md", "\n".join(lines))

@@ -8,7 +8,7 @@ from avc.io.files import atomic_path
 from avc.plots import pyplot
 
 
-def plot_mode(structure, shape, path, title="", scale=0.15):
+def plot_mode(structure, shape, path, title="", scale=0.2):
     """3D view of a deformed mode shape (outer lattice points, coloured by displacement).
 
     ``scale`` is the largest displacement as a fraction of the structure's size.
@@ -30,6 +30,7 @@ def plot_mode(structure, shape, path, title="", scale=0.15):
     ax.set_xlim(mid[0] - half, mid[0] + half)
     ax.set_ylim(mid[1] - half, mid[1] + half)
     ax.set_zlim(mid[2] - half, mid[2] + half)
+    ax.view_init(elev=18, azim=-20)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
