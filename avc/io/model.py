@@ -242,17 +242,24 @@ def validate_model(raw: dict, file=None, text: str | None = None, overrides=()) 
 
 def _cross_check(spec, err):
     mats = spec["materials"]
-    for group in ("regions",):
-        for i, r in enumerate(spec["section"][group]):
-            if r["material"] not in mats:
-                err(f"unknown material {r['material']!r}; defined: {', '.join(mats)}", f"section.{group}.{i}.material")
-    names = set()
+
+    def material(item, key):
+        if item["material"] not in mats:
+            err(f"unknown material {item['material']!r}; defined: {', '.join(mats)}", f"{key}.material")
+
+    def unique(items, group, what):
+        seen = set()
+        for i, item in enumerate(items):
+            if item["name"] in seen:
+                err(f"duplicate {what} name {item['name']!r}", f"{group}.{i}.name")
+            seen.add(item["name"])
+        return seen
+
+    for i, r in enumerate(spec["section"]["regions"]):
+        material(r, f"section.regions.{i}")
+    names = unique(spec["layers"], "layers", "layer")
     for i, layer in enumerate(spec["layers"]):
-        if layer["material"] not in mats:
-            err(f"unknown material {layer['material']!r}; defined: {', '.join(mats)}", f"layers.{i}.material")
-        if layer["name"] in names:
-            err(f"duplicate layer name {layer['name']!r}", f"layers.{i}.name")
-        names.add(layer["name"])
+        material(layer, f"layers.{i}")
         if layer["x"] is None and spec["geometry"]["width"] is None:
             err("a layer without `x` needs geometry.width", f"layers.{i}.x")
     if spec["geometry"]["datum"] and spec["geometry"]["datum"] not in names:
@@ -260,18 +267,11 @@ def _cross_check(spec, err):
     if not spec["section"]["regions"] and not spec["layers"]:
         err("the section has no elements: give [[section.regions]] or [[layers]]", "section.regions")
     region_names = names | {r["name"] for r in spec["section"]["regions"] if r["name"]}
-    electrodes = set()
+    unique(spec["electrodes"], "electrodes", "electrode")
     for i, el in enumerate(spec["electrodes"]):
         if el["layer"] not in region_names:
             err(f"no layer or region named {el['layer']!r}", f"electrodes.{i}.layer")
-        if el["name"] in electrodes:
-            err(f"duplicate electrode name {el['name']!r}", f"electrodes.{i}.name")
-        electrodes.add(el["name"])
-    probes = set()
-    for i, p in enumerate(spec["probes"]):
-        if p["name"] in probes:
-            err(f"duplicate probe name {p['name']!r}", f"probes.{i}.name")
-        probes.add(p["name"])
+    unique(spec["probes"], "probes", "probe")
     for i, bc in enumerate(spec["bc"]):
         if all(bc["where"][a] is None for a in "xyz"):
             err("select nodes with at least one of x, y, z", f"bc.{i}.where")
