@@ -186,11 +186,9 @@ def test_explicit_and_implicit_condensation_agree(mode):
     r = s.static({"actuator": 1.0}, electrodes=mode)
     for name, row in part.outputs.items():
         assert abs(r.electrodes[name]["V"] - pi[row]) <= 1e-8 * abs(pi[row])
-    # frequencies: 1e-7, the double-precision limit of this pencil (lambda_max / lambda_min ~ 1e9,
-    # so an eps-sized backward error moves lambda_1 by ~1e-8..1e-7; both eigensolvers scatter so)
     w, _ = ExplicitCondensation(partition(s, inputs=[], electrodes=mode)).modes(4)
     f = s.modal(4, electrodes=mode).frequencies_hz
-    assert np.abs(np.sqrt(w) / (2 * np.pi) / f - 1).max() < 1e-7
+    assert np.abs(np.sqrt(w) / (2 * np.pi) / f - 1).max() < 1e-8
 
 
 BAD_PIEZO = [

@@ -145,7 +145,23 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
         rhs = np.zeros((A.shape[0], n_modes))
         rhs[:nu] = Muu @ V
         shapes[fp] = lu.solve(rhs)[nu:] * (w - sigma)
+    w = rayleigh_quotients(K[free][:, free], Muu, shapes[free], shapes[fu])
     norms = np.sqrt(np.einsum("ij,ij->j", V, Muu @ V))
     shapes /= norms
     freqs = np.sqrt(np.maximum(w, 0.0)) / (2 * np.pi)
     return freqs, shapes
+
+
+def rayleigh_quotients(K, M, Q, U) -> np.ndarray:
+    """lambda_k = q_k^T K q_k / u_k^T M u_k evaluated in extended precision.
+
+    ``q`` holds the displacements and the condensed potentials (the quadratic form is
+    stationary in both, so vector errors enter squared).  Summed in double, ``q^T K q``
+    loses ~eps * lambda_max / lambda_1 ~ 1e-7 to cancellation on thin piezo plates; the
+    Lanczos Ritz values scatter as much with the shift.  Extended precision removes both.
+    """
+    Ke = K.astype(np.longdouble)
+    Qe, Ue = Q.astype(np.longdouble), U.astype(np.longdouble)
+    num = np.einsum("ij,ij->j", Qe, Ke @ Qe)
+    den = np.einsum("ij,ij->j", Ue, M.astype(np.longdouble) @ Ue)
+    return (num / den).astype(float)

@@ -124,7 +124,8 @@ class ExplicitCondensation:
         X = _refined_solve(Kpp, np.hstack([Kup.T, Kpa]))
         Xu, Xa = X[:, :len(part.u)], X[:, len(part.u):]
         Kup_ext = Kup.astype(np.longdouble)
-        self.K_cond = ((Kuu - Kup_ext @ Xu) / np.outer(du, du)).astype(float)
+        self._K_cond_ext = (Kuu - Kup_ext @ Xu) / np.outer(du, du)
+        self.K_cond = self._K_cond_ext.astype(float)
         self.G_act = (-(Kua - Kup_ext @ Xa) / du[:, None]).astype(float)
         Xu, Xa = Xu.astype(float), Xa.astype(float)
         self.G_sen = -Xu * dp[:, None] / du[None, :]
@@ -146,14 +147,19 @@ class ExplicitCondensation:
     def modes(self, n: int):
         """Lowest ``n`` eigenvalues omega^2 and shapes of K_cond u = omega^2 M u.
 
-        Dense shift-invert Lanczos (a dense LU of K_cond): small eigenvalues keep their
-        relative accuracy, which a full dense eigensolver loses on ill-conditioned plates.
+        Dense shift-invert Lanczos on the Jacobi-scaled pencil for the vectors, then Rayleigh
+        quotients with K_cond kept in extended precision (see
+        :func:`avc.cuf.solvers.rayleigh_quotients`).
         """
         import scipy.sparse.linalg as ssla
         d = 1.0 / np.sqrt(np.abs(np.diag(self.K_cond)))        # Jacobi scaling, as for the solves
-        w, V = ssla.eigsh(self.K_cond * np.outer(d, d), k=n, M=self.M * np.outer(d, d), sigma=0.0,
-                          which="LM", tol=1e-10)
-        return w, V * d[:, None]
+        _w, V = ssla.eigsh(self.K_cond * np.outer(d, d), k=n, M=self.M * np.outer(d, d), sigma=0.0,
+                           which="LM", tol=1e-10)
+        V = V * d[:, None]
+        Ve = V.astype(np.longdouble)
+        w = (np.einsum("ij,ij->j", Ve, self._K_cond_ext @ Ve) /
+             np.einsum("ij,ij->j", Ve, self.M.astype(np.longdouble) @ Ve)).astype(float)
+        return w, V
 
 
 class ImplicitCondensation:
