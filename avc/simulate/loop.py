@@ -1,0 +1,140 @@
+"""The discrete closed loop: sensor -> low-pass -> PD -> saturation -> actuator.
+
+At sample ``k``: the controller's command ``u(k)`` (from sensor samples up
+to ``k - 1``, :class:`~avc.simulate.discrete.DiscretePD`), the actuator voltage
+``V(k) = sat(u(k) + d(k))``, the outputs ``y(k)`` with ``V(k)`` applied, then
+the plant advances one sample with the inputs held.  Before running, the
+closed-loop eigenvalues of the *linear* sampled loop (a ZOH-exact modal
+reduction of the plant, the filter and the PD law, saturation ignored) are
+checked: an eigenvalue on or outside the unit circle raises
+:class:`~avc.errors.UnstableError`.
+
+References
+----------
+.. [1] Thesis, Section 3.6.3, eqs. 3.15-3.17 and Figure 92 (8 V step on the
+   actuator, 10,000 steps of 20 us).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from avc.errors import InvalidRequestError, UnstableError
+
+
+@dataclass
+class LoopResult:
+    """Sampled records of a loop run (SI units); ``outputs`` has one column per plant output."""
+
+    t: np.ndarray
+    outputs: np.ndarray
+    actuator: np.ndarray
+    output_names: list
+    states: np.ndarray | None = None
+
+    def output(self, name) -> np.ndarray:
+        return self.outputs[:, self.output_names.index(name)]
+
+
+def closed_loop_poles(model, controller, sensor="sensor", actuator="actuator") -> np.ndarray:
+    """Eigenvalues of the linear sampled loop around a :class:`StateSpacePlant` ``model``."""
+    import control
+    i, j = model.ports.sensor_index(sensor), model.ports.input_index(actuator)
+    if not np.isclose(model.ts, controller.ts):
+        raise InvalidRequestError(f"plant sampled at {model.ts} s, controller at {controller.ts} s", key="dt")
+    P = control.StateSpace(model.Ad, model.Bd[:, [j]], model.C[[i]], model.D[[i]][:, [j]], model.ts)
+    # y = P (d + u), u = K y with K = -C(z) G_f(z): positive feedback of K
+    cl = control.feedback(P, control.ss(controller.transfer_function()), sign=+1)
+    return np.linalg.eigvals(cl.A)
+
+
+def check_stable(model, controller, sensor="sensor", actuator="actuator", margin=1e-9):
+    """Raise :class:`UnstableError` if the sampled loop has a pole with ``|z| >= 1``."""
+    z = closed_loop_poles(model, controller, sensor, actuator)
+    worst = z[np.argmax(np.abs(z))]
+    if abs(worst) >= 1 - margin:
+        f = abs(np.angle(worst)) / (2 * np.pi * controller.ts)
+        raise UnstableError(
+            f"the sampled loop is unstable at Ts = {controller.ts:g} s (Kp = {controller.kp:g}, "
+            f"Kd = {controller.kd:g}, {controller.law} PD law): closed-loop pole |z| = {abs(worst):.6f} "
+            f"near {f:.0f} Hz; reduce the time step or the gains")
+    return z
+
+
+def _signal(value, n, what):
+    """A constant, or an array of ``n`` samples."""
+    arr = np.asarray(value, float)
+    if arr.ndim == 0:
+        return np.full(n, float(arr))
+    if arr.shape != (n,):
+        raise InvalidRequestError(f"{what} must be a constant or {n} samples, got shape {arr.shape}", key=what)
+    return arr
+
+
+def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, sensor="sensor",
+                  actuator="actuator", inputs=None, x0=0.0, v0=0.0, record_states=False, check=True):
+    """Run the sampled loop (or the open loop, ``controller=None``) for ``n_steps`` samples.
+
+    Parameters
+    ----------
+    plant : SecondOrderPlant or StateSpacePlant
+    controller : DiscretePD, optional
+    disturbance : float or array (n_steps + 1,)
+        Voltage added to the actuator command (default: the thesis's 8 V step at t = 0).
+    sensor, actuator : str
+        The controller reads output ``sensor`` (a sensor electrode) and drives input ``actuator``.
+    inputs : dict, optional
+        Other inputs (e.g. a base-acceleration column) by name: constant or samples.
+    x0, v0 : float or array
+        Initial displacements and velocities (e.g. a mode shape; full-order plant only).
+    record_states : bool
+        Also return the plant state at every sample (memory: n_states x n_steps).
+    check : bool
+        Check the linear sampled loop's eigenvalues first.
+
+    Returns
+    -------
+    LoopResult
+    """
+    ports = plant.ports
+    j = ports.input_index(actuator)
+    if controller is not None:
+        i = ports.sensor_index(sensor)
+        if not np.isclose(plant.ts, controller.ts):
+            raise InvalidRequestError(f"plant sampled at {plant.ts} s, controller at {controller.ts} s", key="dt")
+        if check:
+            check_stable(plant.linear_model(), controller, sensor, actuator)
+        controller.reset()
+    n = int(n_steps) + 1
+    d = _signal(disturbance, n, "disturbance")
+    others = {ports.input_index(k): _signal(v, n, k) for k, v in (inputs or {}).items()}
+    if j in others:
+        raise InvalidRequestError(f"{actuator!r} is the controlled input; use `disturbance` for it", key="inputs")
+    y_all = np.empty((n, len(ports.outputs)))
+    volts = np.empty(n)
+    states = None
+    w = np.zeros(len(ports.inputs))
+    for k in range(n):
+        if controller is None:
+            w[j] = d[k]
+        else:
+            w[j] = controller.saturate(controller.command() + d[k])
+        for col, sig in others.items():
+            w[col] = sig[k]
+        if k == 0:
+            plant.reset(w, x0, v0)
+            if record_states:
+                states = np.empty((n, plant.state.size))
+        y = plant.output(w)
+        y_all[k], volts[k] = y, w[j]
+        if record_states:
+            states[k] = plant.state
+        if controller is not None:
+            controller.measure(y[i])
+        if k < n - 1:
+            plant.advance(w)
+    if not np.all(np.isfinite(y_all)):
+        raise UnstableError("the simulated response is not finite")
+    return LoopResult(np.arange(n) * plant.ts, y_all, volts, list(ports.outputs), states)
