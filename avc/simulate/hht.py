@@ -9,9 +9,13 @@ The step is eq. 2.11 with the Newmark relations 2.12-2.13 solved for the
 displacement increment, which is eq. 2.14 multiplied by ``1 / (beta h^2)``: the
 step matrix ``K_eff = M / (beta h^2) + (1 - alpha) gamma / (beta h) D +
 (1 - alpha) K`` (``M_1 / (beta h^2)`` of eq. 2.15) is factorised once and
-reused for every step.  With ``beta = (1 - alpha)^2 / 4`` and ``gamma = 1/2 +
+reused for every step.  With ``beta = (1 + alpha)^2 / 4`` and ``gamma = 1/2 +
 alpha`` the method is second-order accurate and unconditionally stable for
-``alpha`` in ``[0, 1/3]``; ``alpha = 0`` is the trapezoidal Newmark method.
+``alpha`` in ``[0, 1/3]`` [2]; ``alpha = 0`` is the trapezoidal Newmark method.
+Section 2.1.3.2 prints ``beta = (1 - alpha)^2 / 4``: Hilber's value with the sign
+of ``alpha`` flipped only in ``beta`` (the thesis weights the old step by
+``alpha``, Hilber by ``-alpha``).  That choice is available as
+``convention="printed"``; it is conditionally stable for ``alpha > 0``.
 
 References
 ----------
@@ -32,11 +36,22 @@ from avc.cuf.solvers import factorize
 from avc.errors import InvalidRequestError
 
 
-def hht_parameters(alpha: float) -> tuple[float, float]:
-    """``(beta, gamma) = ((1 - alpha)^2 / 4, 1/2 + alpha)`` (Section 2.1.3.2)."""
+def hht_parameters(alpha: float, convention: str = "hilber") -> tuple[float, float]:
+    """Newmark ``(beta, gamma)`` of HHT-alpha.
+
+    ``"hilber"``: ``((1 + alpha)^2 / 4, 1/2 + alpha)``, the values of Hilber et al. (their
+    ``alpha`` is minus the thesis's), unconditionally stable for ``alpha`` in ``[0, 1/3]``.
+    ``"printed"``: ``((1 - alpha)^2 / 4, 1/2 + alpha)`` as printed in Section 2.1.3.2; for
+    ``alpha > 0`` it breaks Newmark's condition ``2 beta >= gamma`` and is only
+    conditionally stable (it grows for ``omega h`` above a few units).
+    """
     if not 0.0 <= alpha <= 1.0 / 3.0 + 1e-15:
         raise InvalidRequestError(f"HHT alpha must lie in [0, 1/3], got {alpha!r}", key="alpha")
-    return (1.0 - alpha) ** 2 / 4.0, 0.5 + alpha
+    if convention not in ("hilber", "printed"):
+        raise InvalidRequestError(f"unknown HHT convention {convention!r}; expected 'hilber' or 'printed'",
+                                  key="convention")
+    sign = 1.0 if convention == "hilber" else -1.0
+    return (1.0 + sign * alpha) ** 2 / 4.0, 0.5 + alpha
 
 
 @dataclass
@@ -64,13 +79,15 @@ class HHTIntegrator:
         Time step (s).
     alpha : float
         HHT parameter in ``[0, 1/3]``; 0 is Newmark's trapezoidal rule.
+    convention : {"hilber", "printed"}
+        ``beta`` of :func:`hht_parameters`.
 
     References
     ----------
     Thesis eqs. 2.11-2.15.
     """
 
-    def __init__(self, M, D, K, h: float, alpha: float = 0.0):
+    def __init__(self, M, D, K, h: float, alpha: float = 0.0, convention: str = "hilber"):
         if not (np.isfinite(h) and h > 0):
             raise InvalidRequestError(f"the time step must be positive, got {h!r}", key="dt")
         self.M, self.D, self.K = (sp.csr_matrix(A, dtype=float) for A in (M, D, K))
@@ -78,7 +95,7 @@ class HHTIntegrator:
         if self.M.shape != (n, n) or self.D.shape != (n, n):
             raise InvalidRequestError("M, D and K must be square matrices of the same size")
         self.h, self.alpha = float(h), float(alpha)
-        self.beta, self.gamma = hht_parameters(alpha)
+        self.beta, self.gamma = hht_parameters(alpha, convention)
         self.algebraic = _zero_rows(self.M) & _zero_rows(self.D)
         alg = np.flatnonzero(self.algebraic)
         if alg.size and (abs(self.M[:, alg]).sum() > 0 or abs(self.D[:, alg]).sum() > 0):
@@ -138,7 +155,7 @@ class HHTIntegrator:
         return s
 
 
-def integrate(M, D, K, h, loads, x0=0.0, v0=0.0, alpha=0.0, outputs=None):
+def integrate(M, D, K, h, loads, x0=0.0, v0=0.0, alpha=0.0, outputs=None, convention="hilber"):
     """HHT-alpha response to point-sampled loads.
 
     Parameters
@@ -153,7 +170,7 @@ def integrate(M, D, K, h, loads, x0=0.0, v0=0.0, alpha=0.0, outputs=None):
     array (n_steps + 1, p)
     """
     loads = np.asarray(loads, float)
-    hht = HHTIntegrator(M, D, K, h, alpha)
+    hht = HHTIntegrator(M, D, K, h, alpha, convention)
     C = sp.identity(hht.n, format="csr") if outputs is None else sp.csr_matrix(outputs)
     s = hht.consistent(x0, v0, loads[0])
     out = np.empty((loads.shape[0], C.shape[0]))

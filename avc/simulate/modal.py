@@ -72,10 +72,19 @@ class ModalModel:
         return control.StateSpace(*self.state_matrices())
 
     def second_order(self):
-        """Sparse ``(M, D, K, B)`` of the modal equations (for the HHT-alpha integrator)."""
-        r = self.n_modes
-        return (sp.identity(r, format="csr"), sp.csr_matrix(self.damping),
-                sp.diags(self.omega ** 2, format="csr"), self.Bm)
+        """Sparse ``(M, D, K, B, C)`` of the modal equations for the HHT-alpha integrator.
+
+        The feedthrough ``Ds`` becomes one algebraic unknown per output (``s = Ds w``, a
+        zero row of ``M`` and ``D``), so that ``y = Cm q + s``.
+        """
+        r, p = self.n_modes, self.Cm.shape[0]
+        zero = sp.csr_matrix((p, p))
+        M = sp.block_diag([sp.identity(r), zero], format="csr")
+        D = sp.block_diag([sp.csr_matrix(self.damping), zero], format="csr")
+        K = sp.block_diag([sp.diags(self.omega ** 2), sp.identity(p)], format="csr")
+        B = np.vstack([self.Bm, self.Ds])
+        C = np.hstack([self.Cm, np.eye(p)])
+        return M, D, K, B, C
 
 
 def modal_reduction(M, D, K, B, C, n_modes: int, static_correction: bool = True) -> ModalModel:
