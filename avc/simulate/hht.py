@@ -133,6 +133,19 @@ class HHTIntegrator:
         a[al] = 0.0
         return HHTState(x, v, a)
 
+    def acceleration_jump(self, B) -> np.ndarray:
+        """``M_1^-1 B`` (eq. 2.15): the change of acceleration for a unit jump of each load column.
+
+        A load held over each step (ZOH) jumps at the step boundaries; adding
+        ``M_1^-1 (f_new - f_old)`` to the acceleration there (as ``M^-1`` would do
+        exactly, with an ``O(h)`` relative error that enters the displacements at
+        ``O(h^3)``) keeps the method second order for piecewise-constant loads.
+        """
+        B = B.toarray() if sp.issparse(B) else np.asarray(B, float).reshape(self.n, -1)
+        J = self.lu.solve(B) / (self.beta * self.h ** 2)
+        J[self.algebraic] = 0.0
+        return J
+
     def step(self, s: HHTState, f_new, f_old=None) -> HHTState:
         """Advance ``s`` by one step in place.
 

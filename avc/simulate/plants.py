@@ -119,6 +119,7 @@ class SecondOrderPlant:
         C = sp.csr_matrix(C)
         self._C_full = C
         self.C_eff, self.D_ft = self._output_maps(C)
+        self._J = self.hht.acceleration_jump(self.B)
         self._model = None
         self.s = None
 
@@ -137,13 +138,18 @@ class SecondOrderPlant:
         return C_eff, D_ft
 
     def reset(self, w0, x0=0.0, v0=0.0):
-        self._f = self.B @ np.asarray(w0, float)
-        self.s = self.hht.consistent(x0, v0, self._f)
+        self._w = np.array(w0, float)
+        self.s = self.hht.consistent(x0, v0, self.B @ self._w)
 
     def output(self, w):
         return self.C_eff @ self.s.x + self.D_ft @ w
 
     def advance(self, w):
+        """One sample with ``w`` held; a change of ``w`` at the sample instant updates the acceleration."""
+        dw = w - self._w
+        if np.any(dw):
+            self.s.a += self._J @ dw
+            self._w = np.array(w, float)
         f = self.B @ w
         for _ in range(self.substeps):
             self.hht.step(self.s, f)

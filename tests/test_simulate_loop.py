@@ -1,0 +1,119 @@
+"""The sampled loop (eqs. 3.15-3.17) against python-control, HHT-alpha's order, saturation, bad input."""
+
+import control
+import numpy as np
+import pytest
+
+from avc.errors import InvalidRequestError, UnstableError
+from avc.simulate import (DiscretePD, ModalModel, Ports, SecondOrderPlant, StateSpacePlant, lowpass_zoh,
+                          simulate_loop)
+
+TS = 20e-6
+PORTS = Ports(["actuator"], ["sensor", "tip"], {"sensor"})
+# gains stable around the plant below at 20 us (closed-loop |z|max 0.99987 and 0.99989)
+STABLE = {"backward": (2.0, 2e-4), "thesis": (0.0, 1e-4)}
+
+
+def _model():
+    """Three collocated modes (100, 500, 1400 Hz, zeta 1 %) with a static correction feedthrough."""
+    w = 2 * np.pi * np.array([100.0, 500.0, 1400.0])
+    Cm = np.vstack([0.03 * w ** 2, [1e-6, 2e-7, 1e-8]])
+    return ModalModel(w, np.diag(0.02 * w), np.ones((3, 1)), Cm, np.array([[-0.01], [0.0]]))
+
+
+def _control_reference(plant, pd, d):
+    """Sensor, tip and actuator of the same sampled loop by python-control: y = P (d + u), u = K y."""
+    K = control.ss(pd.transfer_function())
+    Ps = control.ss(plant.Ad, plant.Bd, plant.C[[0]], plant.D[[0]], plant.ts)
+    Pt = control.ss(plant.Ad, plant.Bd, plant.C[[1]], plant.D[[1]], plant.ts)
+    T = np.arange(d.size) * plant.ts
+    V = control.forced_response(control.feedback(control.ss([], [], [], [[1.0]], plant.ts), K * Ps, sign=+1),
+                                T, d).outputs
+    return (control.forced_response(Ps, T, V).outputs, control.forced_response(Pt, T, V).outputs, V)
+
+
+def test_filter_of_eq_3_16():
+    # eq. 3.16: ZOH of 4000 pi / (s + 4000 pi) at 20 us is 0.22 / (z - 0.78) (printed to 2 digits)
+    a, b = lowpass_zoh(2000.0, 20e-6)
+    assert a == pytest.approx(np.exp(-0.08 * np.pi), rel=1e-15)
+    assert round(a, 2) == 0.78 and round(b, 2) == 0.22
+
+
+@pytest.mark.parametrize("law", ["thesis", "backward"])
+def test_loop_equals_python_control(law):
+    # the hand-written loop (filter, PD law, delays) around the ZOH-exact plant equals python-control's
+    # discrete closed loop of the same sampled system; tolerance 1e-6 relative to the peak
+    plant = StateSpacePlant.from_modal(_model(), TS, PORTS)
+    pd = DiscretePD(*STABLE[law], TS, law=law, rails=(-1e9, 1e9))
+    n = 3000
+    d = np.full(n + 1, 8.0)
+    res = simulate_loop(plant, pd, n, disturbance=d)
+    ys, yt, V = _control_reference(plant, pd, d)
+    for mine, ref in ((res.output("sensor"), ys), (res.output("tip"), yt), (res.actuator, V)):
+        assert np.max(np.abs(mine - ref)) < 1e-6 * np.max(np.abs(ref))
+    assert np.max(np.abs(res.actuator - 8.0)) > 0.1     # the controller did act
+
+
+def test_pd_laws_differ_as_stated():
+    # eq. 3.17 as printed: C(z) = Kp z^-1 - Kd (1 - z^-1) z^-1 / Ts; backward: Kp + Kd (1 - z^-1) / Ts
+    # (the filter b / (z - a) of eq. 3.16 in front, sign -1 of e = -y); checked at z = e^{j w Ts}, tol 1e-12
+    a, b = lowpass_zoh(2000.0, TS)
+    z = np.exp(1j * 2 * np.pi * 700.0 * TS)
+    kp, kd = 3.0, 2e-4
+    gf = b / (z - a)
+    for law, c in (("thesis", kp / z - kd / TS * (1 - 1 / z) / z), ("backward", kp + kd / TS * (1 - 1 / z))):
+        tf = DiscretePD(kp, kd, TS, law=law).transfer_function()
+        assert complex(tf(z)) == pytest.approx(-c * gf, rel=1e-12)
+
+
+def test_hht_difference_is_second_order():
+    # full-order HHT-alpha (static correction as algebraic unknowns) in the same loop against the ZOH-exact
+    # loop: the difference shrinks at second order as the integrator step is halved (slope 2 +- 0.15)
+    model = _model()
+    exact = simulate_loop(StateSpacePlant.from_modal(model, TS, PORTS), DiscretePD(*STABLE["backward"], TS, "backward"),
+                          2000).output("sensor")
+    errs = []
+    for sub in (1, 2, 4, 8):
+        plant = SecondOrderPlant(*model.second_order(), TS, PORTS, alpha=0.1, substeps=sub, check_modes=3)
+        y = simulate_loop(plant, DiscretePD(*STABLE["backward"], TS, "backward"), 2000, check=False).output("sensor")
+        errs.append(np.max(np.abs(y - exact)) / np.max(np.abs(exact)))
+    slope = np.polyfit(np.log([1, 2, 4, 8]), np.log(errs), 1)[0]
+    assert -2.15 < slope < -1.85, errs
+    assert errs[0] < 0.1      # 5 % at 20 us with alpha = 0.1 (phase error at omega h = 0.18 over 56 cycles)
+
+
+def test_saturation_keeps_the_loop_bounded():
+    # a linearly unstable gain (P = 20, |z|max 1.03) with the +-12 V rails: the actuator never leaves the rails
+    # and the sensor stays within the BIBO bound 12 V * l1-norm of the sampled plant's impulse response
+    plant = StateSpacePlant.from_modal(_model(), TS, PORTS)
+    pd = DiscretePD(20.0, 0.0, TS, "backward")
+    with pytest.raises(UnstableError):
+        simulate_loop(plant, pd, 100)
+    res = simulate_loop(plant, pd, 20000, check=False)
+    assert np.max(np.abs(res.actuator)) <= 12.0
+    assert np.isclose(np.max(np.abs(res.actuator)), 12.0)        # saturation was active
+    x, l1 = plant.Bd[:, 0].copy(), abs(plant.D[0, 0])
+    for _ in range(60000):
+        l1 += abs(plant.C[0] @ x)
+        x = plant.Ad @ x
+    assert np.max(np.abs(res.output("sensor"))) <= 12.0 * l1
+
+
+def test_bad_input():
+    plant = StateSpacePlant.from_modal(_model(), TS, PORTS)
+    # filter corner above Nyquist: 2 kHz at 300 us (Nyquist 1.67 kHz)
+    with pytest.raises(InvalidRequestError, match="too large for the 2000 Hz low-pass"):
+        DiscretePD(1.0, 0.0, 300e-6)
+    # a step too large for the sampled PD: stable at 20 us, unstable at 60 us (|z|max 1.0058)
+    slow = StateSpacePlant.from_modal(_model(), 60e-6, PORTS)
+    with pytest.raises(UnstableError, match="Ts = 6e-05"):
+        simulate_loop(slow, DiscretePD(*STABLE["backward"], 60e-6, "backward"), 10)
+    # a controller on an output that is not a sensor electrode, or on a missing actuator
+    with pytest.raises(InvalidRequestError, match="not a sensor electrode"):
+        simulate_loop(plant, DiscretePD(1.0, 0.0, TS), 10, sensor="tip")
+    with pytest.raises(InvalidRequestError, match="no input"):
+        simulate_loop(plant, DiscretePD(1.0, 0.0, TS), 10, actuator="sensor")
+    with pytest.raises(InvalidRequestError, match="unknown PD law"):
+        DiscretePD(1.0, 0.0, TS, law="forward")
+    with pytest.raises(InvalidRequestError, match="sampled at"):
+        simulate_loop(plant, DiscretePD(1.0, 0.0, 10e-6), 10)
