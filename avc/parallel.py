@@ -1,0 +1,70 @@
+"""One helper for every sweep: dask.distributed, local by default, a cluster on request.
+
+    from avc.parallel import sweep
+    results = sweep(f1_of_thickness, [0.9e-3, 1.0e-3, 1.1e-3], n_workers=2)
+
+``sweep`` maps a picklable function over items and returns the results in
+the items' order, with a progress bar (tqdm) while they arrive.  With
+``scheduler="tcp://host:8786"`` it runs on that cluster; otherwise it starts a
+local cluster of ``n_workers`` processes (one thread each: the FEM's sparse
+solvers and BLAS are not thread-parallel in a useful way on 2 cores) and
+shuts it down afterwards.  ``n_workers=0`` runs in this process (debugging).
+A failed item raises :class:`avc.errors.AvcError` naming it, after the
+others were cancelled.
+"""
+
+from __future__ import annotations
+
+import os
+
+from avc.errors import AvcError
+
+
+class SweepError(AvcError):
+    """An item of a sweep failed."""
+
+
+def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = None,
+          progress: bool = True, desc: str = "sweep") -> list:
+    """``[fn(item) for item in items]`` through dask.distributed (see the module docstring)."""
+    items = list(items)
+    if n_workers == 0 and scheduler is None:
+        return [_call(fn, i, item) for i, item in enumerate(_progress(items, progress, desc))]
+    from dask.distributed import Client, LocalCluster, as_completed
+    cluster = None
+    if scheduler is None:
+        n = n_workers or max(1, min(len(items), os.cpu_count() or 1))
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=40)
+    client = Client(scheduler if scheduler else cluster)
+    try:
+        futures = [client.submit(_call, fn, i, item, pure=False) for i, item in enumerate(items)]
+        index = {f.key: i for i, f in enumerate(futures)}
+        results = [None] * len(items)
+        done = as_completed(futures)
+        for fut in _progress(done, progress, desc, total=len(items)):
+            if fut.status == "error":
+                exc = fut.exception()
+                for other in futures:
+                    other.cancel()
+                raise exc
+            results[index[fut.key]] = fut.result()
+        return results
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _call(fn, i, item):
+    try:
+        return fn(item)
+    except Exception as exc:      # noqa: BLE001 - re-raised with the failing item named
+        raise SweepError(f"sweep item {i} ({item!r}) failed: {type(exc).__name__}: {exc}") from exc
+
+
+def _progress(iterable, enabled, desc, total=None):
+    if not enabled:
+        return iterable
+    from tqdm import tqdm
+    return tqdm(iterable, desc=desc, total=total, leave=False)
