@@ -110,3 +110,35 @@ def test_failed_run_leaves_no_report(tmp_path, capsys):
     (out / "keep.txt").write_text("earlier results")
     assert main(["run", str(bad), "--out", str(out), "--quiet"]) == 2
     assert (out / "keep.txt").read_text() == "earlier results"
+
+
+def test_stiff_spring_clamp_tends_to_the_fixed_clamp():
+    """An elastic foundation on y = 0 lowers the frequencies, and tends to the fixed clamp as k grows."""
+    fixed = load_structure("models/thesis_plate.toml").modal(6).first("bending", 3)
+    prev = np.zeros(3)
+    for k in (1e12, 1e14, 1e17):
+        s = load_structure("models/thesis_plate.toml", [("bc.0.type", "spring"), ("bc.0.stiffness", k)])
+        f = s.modal(6).first("bending", 3)
+        assert np.all(f < fixed * (1 + 1e-9)) and np.all(f > prev)
+        prev = f
+    assert np.all(np.abs(prev / fixed - 1) < 1e-3)
+
+
+def test_tip_mass_on_a_cantilever(tmp_path):
+    """Euler-Bernoulli cantilever with a tip mass M = 2 m_beam: 1 + cos(bL) cosh(bL)
+    + (M / m) bL (cos(bL) sinh(bL) - sin(bL) cosh(bL)) = 0 (Blevins); 1 % (shear, rotary inertia)."""
+    from scipy.optimize import brentq
+    import sys
+    sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
+    from test_cuf_structure import cantilever
+    from avc.cuf import classical
+    path = cantilever(tmp_path, nu=0.0, elements=10)
+    m_beam = 2700.0 * 0.05**2 * 1.0
+    s = load_structure(path, [("masses", [{"at": [0.0, 1.0, 0.0], "mass": 2 * m_beam}])])
+    props = classical.section_properties(next(iter(s.sections.values())), s.materials)
+    ratio = 2.0
+    g = lambda b: 1 + np.cos(b) * np.cosh(b) + ratio * b * (np.cos(b) * np.sinh(b) - np.sin(b) * np.cosh(b))
+    bl = brentq(g, 0.3, 1.8)
+    f_exact = bl**2 / (2 * np.pi) * np.sqrt(props.EI_x / props.rhoA)
+    f = s.modal(4).first("bending", 1)[0]
+    assert abs(f / f_exact - 1) < 0.01, (f, f_exact)

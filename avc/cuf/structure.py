@@ -276,6 +276,7 @@ def build_structure(spec: dict) -> Structure:
     structure = Structure(spec, assembly, beam, sections, expansion, materials)
     structure.regions = regions
     _apply_bcs(structure, err)
+    _apply_masses(structure)
     _apply_loads(structure)
     from avc.cuf.electrodes import find_electrodes
     structure.electrodes = find_electrodes(structure, regions)
@@ -289,6 +290,9 @@ def _apply_bcs(structure: Structure, err):
     fixed, values = [], []
     for i, bc in enumerate(structure.spec["bc"]):
         w = bc["where"]
+        if bc["type"] == "spring":
+            _add_spring(structure, bc, i, err)
+            continue
         if dm.taylor and (w["x"] is not None or w["z"] is not None):
             err("a Taylor expansion has no section nodes: select whole planes (y only), "
                 "or use section.expansion = 'LE' for point sets", f"bc.{i}.where")
@@ -311,6 +315,37 @@ def _apply_bcs(structure: Structure, err):
         uniq, first = np.unique(all_fixed[order], return_index=True)
         structure.fixed = uniq
         structure.fixed_values = all_vals[order][first]
+
+
+def _add_spring(structure: Structure, bc, i, err):
+    """K += k int_A F_s F_tau dA on the selected fields at the beam node of the plane y = bc.where.y."""
+    beam, asm, dm = structure.beam, structure.assembly, structure.dofmap
+    y0 = bc["where"]["y"]
+    k_node = np.flatnonzero(np.abs(beam.y - y0) <= bc["tol"])
+    if len(k_node) == 0:
+        err(f"no beam node at y = {y0:g} m: a spring needs a cross-section plane of the mesh", f"bc.{i}.where")
+    b = int(np.flatnonzero((beam.conn == k_node[0]).any(axis=1))[0])
+    rows, cols, vals = [], [], []
+    for cell in structure.sections[beam.section[b]].cells:
+        pts, w = cell.quadrature(2 * max(cell.etype.order, getattr(structure.expansion, "order", 0)))
+        _X, det, *_ = cell.map(pts)
+        _Xp, F = asm.cell_functions(cell, pts)
+        S0 = np.einsum("q,qs,qt->st", w * det, F, F) * bc["stiffness"]
+        nodes = asm.nodes(np.full(F.shape[1], k_node[0]), asm.cell_pids(cell))
+        for name in bc["fields"]:
+            d = dm.dofs(nodes, FIELDS.index(name))
+            rows.append(np.repeat(d, len(d)))
+            cols.append(np.tile(d, len(d)))
+            vals.append(S0.ravel())
+    n = structure.n_dofs
+    structure.K = (structure.K + sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                               shape=(n, n))).tocsr()
+
+
+def _apply_masses(structure: Structure):
+    for i, m in enumerate(structure.spec["masses"]):
+        P = structure.interpolation(m["at"], key=f"masses.{i}.at")[list(MECHANICAL)]
+        structure.M = (structure.M + m["mass"] * (P.T @ P)).tocsr()
 
 
 def _apply_loads(structure: Structure):

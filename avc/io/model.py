@@ -99,11 +99,15 @@ _WHERE = Table({
        "(a plane, a line or a point set).")
 
 _BC = Table({
-    "type": Key("str", "`fixed`: the selected fields are zero; `prescribed`: they take `value`.",
-                default="fixed", choices=("fixed", "prescribed")),
+    "type": Key("str", "`fixed`: the selected fields are zero; `prescribed`: they take `value`; `spring`: "
+                       "an elastic foundation of `stiffness` per unit area on a cross-section plane (select it "
+                       "with `y` only), e.g. a compliant clamp.",
+                default="fixed", choices=("fixed", "prescribed", "spring")),
     "where": _WHERE,
     "fields": Key("strs", "Fields constrained.", default=["ux", "uy", "uz"], choices=FIELD_NAMES),
     "value": Key("float", "Prescribed value (m for displacements, V for the potential).", default=0.0),
+    "stiffness": Key("float", "Spring stiffness per unit area of the plane, N/m^3 (type `spring`).", default=0.0,
+                     minimum=0.0),
     "tol": Key("float", "Coordinate matching tolerance.", dim="length", default=1e-9, exclusive_minimum=0),
 }, doc="Boundary condition on a set of nodes. Constrained DOFs are eliminated exactly.")
 
@@ -121,6 +125,11 @@ _ELECTRODE = Table({
                        "its voltage is an output; `ground`: always 0 V.", default="sensor",
                 choices=("actuator", "sensor", "ground")),
 }, doc="An electroded face: one equipotential carried by one electric DOF (Section 2.2.6).")
+
+_MASS = Table({
+    "at": Key("vec3", "Point [x, y, z] of the added mass.", dim="length"),
+    "mass": Key("float", "Mass, kg (a wire, a reflective tape, an accelerometer).", exclusive_minimum=0),
+}, doc="A point mass added to the mass matrix through the shape and expansion functions at the point.")
 
 _PROBE = Table({
     "name": Key("str", "Probe name, used in reports and JSON.", pattern=r"[A-Za-z0-9_]+"),
@@ -180,6 +189,7 @@ SCHEMA = Table({
     "layers": Array(_LAYER, doc="laminate layers, bottom to top"),
     "bc": Array(_BC, doc="boundary conditions"),
     "loads": Array(_LOAD, doc="loads"),
+    "masses": Array(_MASS, doc="added point masses"),
     "electrodes": Array(_ELECTRODE, doc="electroded faces of piezoelectric layers"),
     "probes": Array(_PROBE, doc="named output points"),
     "modal": Table({
@@ -275,6 +285,12 @@ def _cross_check(spec, err):
     for i, bc in enumerate(spec["bc"]):
         if all(bc["where"][a] is None for a in "xyz"):
             err("select nodes with at least one of x, y, z", f"bc.{i}.where")
+        if bc["type"] == "spring":
+            w = bc["where"]
+            if w["x"] is not None or w["z"] is not None or isinstance(w["y"], list):
+                err("a spring acts on one cross-section plane: give `where = { y = ... }` only", f"bc.{i}.where")
+            if "phi" in bc["fields"]:
+                err("springs act on displacement fields only", f"bc.{i}.fields")
 
 
 def _apply_override(raw, key, value, file):
