@@ -134,3 +134,17 @@ def test_parameters_and_bad_input():
         hht_parameters(0.4)
     with pytest.raises(InvalidRequestError, match="time step"):
         HHTIntegrator(sp.eye(1), sp.eye(1), sp.eye(1), -1.0)
+
+
+def test_rayleigh_tuple_equals_matrix():
+    # D = (alpha_M, beta_K) is alpha_M M + beta_K K_dd applied with two products: same steps to round-off (1e-12)
+    c, W2 = 3.0, W ** 2
+    M = sp.diags([1.0, 2.0, 0.0])
+    K = sp.csr_matrix(np.array([[W2 + 1, -1.0, -c], [-1.0, 2.0, 0.5], [-c, 0.5, 1.0]]))
+    D = 0.3 * M + 1e-3 * sp.csr_matrix(np.array([[W2 + 1, -1.0, 0], [-1.0, 2.0, 0], [0, 0, 0]]))
+    loads = np.zeros((2001, 3))
+    loads[:, 1] = 1.0
+    for alpha in (0.0, 0.2):
+        a = integrate(M, (0.3, 1e-3), K, 1e-3, loads, alpha=alpha)
+        b = integrate(M, D, K, 1e-3, loads, alpha=alpha)
+        assert np.max(np.abs(a - b)) < 1e-12 * np.max(np.abs(b))

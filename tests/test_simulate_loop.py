@@ -11,7 +11,7 @@ from avc.simulate import (DiscretePD, ModalModel, Ports, SecondOrderPlant, State
 TS = 20e-6
 PORTS = Ports(["actuator"], ["sensor", "tip"], {"sensor"})
 # gains stable around the plant below at 20 us (closed-loop |z|max 0.99987 and 0.99989)
-STABLE = {"backward": (2.0, 2e-4), "thesis": (0.0, 1e-4)}
+STABLE = {"backward": (1.0, 2e-4), "thesis": (0.5, 1e-4)}
 
 
 def _model():
@@ -24,8 +24,10 @@ def _model():
 def _control_reference(plant, pd, d):
     """Sensor, tip and actuator of the same sampled loop by python-control: y = P (d + u), u = K y."""
     K = control.ss(pd.transfer_function())
-    Ps = control.ss(plant.Ad, plant.Bd, plant.C[[0]], plant.D[[0]], plant.ts)
-    Pt = control.ss(plant.Ad, plant.Bd, plant.C[[1]], plant.D[[1]], plant.ts)
+    # the loop samples the outputs before the new input acts: D sees the previous input (z^-1 D)
+    delay = control.ss(control.TransferFunction([1.0], [1.0, 0.0], plant.ts))
+    Ps, Pt = (control.ss(plant.Ad, plant.Bd, plant.C[[r]], 0 * plant.D[[r]], plant.ts)
+              + plant.D[r, 0] * delay for r in (0, 1))
     T = np.arange(d.size) * plant.ts
     V = control.forced_response(control.feedback(control.ss([], [], [], [[1.0]], plant.ts), K * Ps, sign=+1),
                                 T, d).outputs
@@ -104,7 +106,7 @@ def test_bad_input():
     # filter corner above Nyquist: 2 kHz at 300 us (Nyquist 1.67 kHz)
     with pytest.raises(InvalidRequestError, match="too large for the 2000 Hz low-pass"):
         DiscretePD(1.0, 0.0, 300e-6)
-    # a step too large for the sampled PD: stable at 20 us, unstable at 60 us (|z|max 1.0058)
+    # a step too large for the sampled PD: stable at 20 us, unstable at 60 us (|z|max 1.0059)
     slow = StateSpacePlant.from_modal(_model(), 60e-6, PORTS)
     with pytest.raises(UnstableError, match="Ts = 6e-05"):
         simulate_loop(slow, DiscretePD(*STABLE["backward"], 60e-6, "backward"), 10)

@@ -67,6 +67,12 @@ def _zero_rows(A) -> np.ndarray:
     return np.diff(sp.csr_matrix(A).indptr) == 0
 
 
+def _restrict(A, keep):
+    """``A`` with the rows and columns outside ``keep`` zeroed."""
+    P = sp.diags(keep.astype(float))
+    return sp.csr_matrix(P @ A @ P)
+
+
 class HHTIntegrator:
     """Constant-step HHT-alpha over sparse ``M``, ``D``, ``K`` (one factorisation).
 
@@ -74,7 +80,9 @@ class HHTIntegrator:
     ----------
     M, D, K : sparse (n, n)
         Mass, damping and stiffness; rows (and columns) of ``M`` and ``D`` that are
-        zero mark algebraic unknowns.
+        zero mark algebraic unknowns.  ``D`` may be a tuple ``(alpha_M, beta_K)``:
+        Rayleigh damping ``alpha_M M + beta_K K_dd`` on the differential unknowns
+        (eq. 2.60), applied with one sparse product fewer per step.
     h : float
         Time step (s).
     alpha : float
@@ -90,8 +98,12 @@ class HHTIntegrator:
     def __init__(self, M, D, K, h: float, alpha: float = 0.0, convention: str = "hilber"):
         if not (np.isfinite(h) and h > 0):
             raise InvalidRequestError(f"the time step must be positive, got {h!r}", key="dt")
-        self.M, self.D, self.K = (sp.csr_matrix(A, dtype=float) for A in (M, D, K))
+        self.M, self.K = sp.csr_matrix(M, dtype=float), sp.csr_matrix(K, dtype=float)
         n = self.K.shape[0]
+        self.rayleigh = tuple(float(c) for c in D) if isinstance(D, tuple) else None
+        if self.rayleigh is not None:
+            D = self.rayleigh[0] * self.M + self.rayleigh[1] * _restrict(self.K, ~_zero_rows(self.M))
+        self.D = sp.csr_matrix(D, dtype=float)
         if self.M.shape != (n, n) or self.D.shape != (n, n):
             raise InvalidRequestError("M, D and K must be square matrices of the same size")
         self.h, self.alpha = float(h), float(alpha)
@@ -102,6 +114,7 @@ class HHTIntegrator:
             raise InvalidRequestError("algebraic unknowns (zero rows of M and D) must also have zero "
                                       "columns in M and D")
         self.differential = np.flatnonzero(~self.algebraic)
+        self._K_alg = self.K[alg]
         b, g, a = self.beta, self.gamma, self.alpha
         self.c_m = (1.0 / (b * h), 1.0 / (2 * b) - 1.0)              # M (c v + c' a)
         self.c_d = ((1 - a) * (1 - g / b) + a, (1 - a) * h * (1 - g / (2 * b)))  # D (c v + c' a)
@@ -154,8 +167,15 @@ class HHTIntegrator:
         """
         a_, h = self.alpha, self.h
         f = f_new if f_old is None or a_ == 0 else (1 - a_) * f_new + a_ * f_old
-        rhs = f - self.K @ s.x + self.M @ (self.c_m[0] * s.v + self.c_m[1] * s.a) \
-            - self.D @ (self.c_d[0] * s.v + self.c_d[1] * s.a)
+        w = self.c_d[0] * s.v + self.c_d[1] * s.a
+        if self.rayleigh is None:
+            rhs = f - self.K @ s.x + self.M @ (self.c_m[0] * s.v + self.c_m[1] * s.a) - self.D @ w
+        else:
+            # D w = a_M M w + b_K K_dd w, with K_dd w = K w less its algebraic rows (w is zero there):
+            # two large products instead of three
+            am, bk = self.rayleigh
+            rhs = f - self.K @ (s.x + bk * w) + self.M @ (self.c_m[0] * s.v + self.c_m[1] * s.a - am * w)
+            rhs[self.algebraic] += bk * (self._K_alg @ w)
         dx = self.lu.solve(rhs)
         b, g = self.beta, self.gamma
         a_next = dx / (b * h * h) - s.v / (b * h) - (1 / (2 * b) - 1) * s.a

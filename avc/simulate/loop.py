@@ -1,9 +1,11 @@
 """The discrete closed loop: sensor -> low-pass -> PD -> saturation -> actuator.
 
-At sample ``k``: the controller's command ``u(k)`` (from sensor samples up
-to ``k - 1``, :class:`~avc.simulate.discrete.DiscretePD`), the actuator voltage
-``V(k) = sat(u(k) + d(k))``, the outputs ``y(k)`` with ``V(k)`` applied, then
-the plant advances one sample with the inputs held.  Before running, the
+At sample ``k``: the outputs ``y(k)`` are sampled (before the new actuator
+voltage acts: a feedthrough term sees ``V(k - 1)``, as an ADC sampling ahead of
+the DAC update), the controller's command ``u(k)`` comes from the sensor
+samples up to ``k - 1`` (:class:`~avc.simulate.discrete.DiscretePD`), the
+actuator voltage is ``V(k) = sat(u(k) + d(k))``, and the plant advances one
+sample with the inputs held.  The loop starts at rest (``V(-1) = 0``).  Before running, the
 closed-loop eigenvalues of the *linear* sampled loop (a ZOH-exact modal
 reduction of the plant, the filter and the PD law, saturation ignored) are
 checked: an eigenvalue on or outside the unit circle raises
@@ -44,10 +46,20 @@ def closed_loop_poles(model, controller, sensor="sensor", actuator="actuator") -
     i, j = model.ports.sensor_index(sensor), model.ports.input_index(actuator)
     if not np.isclose(model.ts, controller.ts):
         raise InvalidRequestError(f"plant sampled at {model.ts} s, controller at {controller.ts} s", key="dt")
-    P = control.StateSpace(model.Ad, model.Bd[:, [j]], model.C[[i]], model.D[[i]][:, [j]], model.ts)
+    P = _sampled(model, i, j)
     # y = P (d + u), u = K y with K = -C(z) G_f(z): positive feedback of K
     cl = control.feedback(P, control.ss(controller.transfer_function()), sign=+1)
     return np.linalg.eigvals(cl.A)
+
+
+def _sampled(model, i, j):
+    """Input ``j`` to output ``i`` as sampled by the loop: the feedthrough sees the previous input."""
+    import control
+    n = model.Ad.shape[0]
+    A = np.block([[model.Ad, model.Bd[:, [j]]], [np.zeros((1, n + 1))]])
+    B = np.vstack([np.zeros((n, 1)), [[1.0]]])
+    C = np.hstack([model.C[[i]], model.D[[i]][:, [j]]])
+    return control.StateSpace(A, B, C, np.zeros((1, 1)), model.ts)
 
 
 def check_stable(model, controller, sensor="sensor", actuator="actuator", margin=1e-9):
@@ -116,6 +128,7 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
     volts = np.empty(n)
     states = None
     w = np.zeros(len(ports.inputs))
+    w_prev = w.copy()
     for k in range(n):
         if controller is None:
             w[j] = d[k]
@@ -127,8 +140,9 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
             plant.reset(w, x0, v0)
             if record_states:
                 states = np.empty((n, plant.state.size))
-        y = plant.output(w)
+        y = plant.output(w_prev)
         y_all[k], volts[k] = y, w[j]
+        w_prev[:] = w
         if record_states:
             states[k] = plant.state
         if controller is not None:

@@ -42,9 +42,12 @@ class SecondOrderMatrices:
     C: sp.csr_matrix
     ports: Ports
 
+    rayleigh: tuple | None = None
+
     def plant(self, ts, alpha=0.0, substeps=1, check_modes=20) -> SecondOrderPlant:
         """Full-order HHT-alpha plant sampled at ``ts``."""
-        return SecondOrderPlant(self.M, self.D, self.K, self.B, self.C, ts, self.ports, alpha, substeps,
+        D = self.D if self.rayleigh is None else self.rayleigh
+        return SecondOrderPlant(self.M, D, self.K, self.B, self.C, ts, self.ports, alpha, substeps,
                                 check_modes)
 
     def modal(self, n_modes, static_correction=True):
@@ -90,4 +93,4 @@ def piezo_matrices(structure, part, rayleigh=RAYLEIGH_TABLE_11, probes=(("tip", 
         dc = C[:len(part.outputs)] @ factorize(K, "the stiffness matrix").solve(B[:, 0])
         C = sp.diags(np.r_[np.where(dc < 0, -1.0, 1.0), np.ones(len(probes))]) @ C
     ports = Ports(list(part.inputs), names, set(part.outputs))
-    return SecondOrderMatrices(M, D, K, B, sp.csr_matrix(C), ports)
+    return SecondOrderMatrices(M, D, K, B, sp.csr_matrix(C), ports, tuple(rayleigh))
