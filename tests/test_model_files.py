@@ -82,6 +82,9 @@ BAD = [
     ("point outside", GOOD.replace("at_mm = [10.0, 100.0, 1.0]\nforce", "at_mm = [30.0, 100.0, 1.0]\nforce"),
      "loads.0.at", "outside the structure"),
     ("not a number", GOOD.replace("nu = 0.3", 'nu = "0.3"'), "materials.al.nu", "expected a number"),
+    ("non-conforming section", GOOD.replace('thickness_mm = 2.0\n', 'thickness_mm = 2.0\nnx = 2\n') +
+     '[[layers]]\nname = "skin"\nmaterial = "al"\nthickness_mm = 0.5\nnx = 3\n', "section.regions",
+     "non-conforming section mesh"),
 ]
 
 

@@ -128,6 +128,26 @@ class Section:
         pts = np.vstack([c.coords for c in self.cells])
         return pts.min(axis=0), pts.max(axis=0)
 
+    def hanging_node(self, tol: float = 1e-9):
+        """A node of one cell lying inside an edge of another cell without being one of its nodes
+        (a non-conforming Lagrange mesh), as ((x, z), cell region, other region), or None."""
+        pts = np.unique(np.round(np.vstack([c.coords for c in self.cells]) / tol).astype(np.int64), axis=0) * tol
+        for cell in self.cells:
+            corners = cell.coords[cell.etype.corners]
+            own = cell.coords
+            for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+                d = b - a
+                length = np.hypot(*d)
+                t = (pts - a) @ d / length**2
+                dist = np.abs((pts[:, 0] - a[0]) * d[1] - (pts[:, 1] - a[1]) * d[0]) / length
+                on_edge = (dist < tol) & (t > tol / length) & (t < 1 - tol / length)
+                for p in pts[on_edge]:
+                    if np.min(np.hypot(*(own - p).T)) > tol:
+                        other = next(c.region for c in self.cells
+                                     if np.min(np.hypot(*(c.coords - p).T)) <= tol)
+                        return tuple(p), cell.region, other
+        return None
+
     def locate(self, x: float, z: float):
         """(cell index, natural coordinates) of the first cell containing (x, z), or None."""
         for i, cell in enumerate(self.cells):

@@ -270,6 +270,12 @@ def build_structure(spec: dict) -> Structure:
                 cells.extend(mesh_rectangle(r["x"], r["z"], r["nx"], r["nz"], r["element"], r["material"],
                                             r["name"]))
             sections[name] = Section(name, cells)
+            hang = sections[name].hanging_node() if expansion.name == "LE" else None
+            if hang:
+                (hx, hz), reg, other = hang
+                err(f"non-conforming section mesh: a node of {other!r} at (x, z) = ({hx:g}, {hz:g}) m lies "
+                    f"inside an edge of {reg!r}; give both regions matching divisions (nx, nz, element)",
+                    "section.regions")
         names.append(name)
     beam = BeamMesh.from_breaks(BEAM_ELEMENTS[spec["beam"]["element"]], breaks, names)
     assembly = assemble(beam, sections, expansion, materials, spec["beam"]["integration"])
