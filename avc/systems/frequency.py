@@ -158,8 +158,8 @@ def fast_response(sys, omega, n_modes=None, cutoff: float = 4.0, check: bool = T
     """Modal response with residual terms; returns (H, model, FastCheck or None)."""
     sys = _second_order(sys)
     omega = np.atleast_1d(np.asarray(omega, float))
-    n_max = len(sys.massive) - 1
-    n = min(n_modes or 20, n_max)
+    n = min(n_modes or 20, len(sys.massive) - 1)
+    n_max = min(len(sys.massive) - 1, 8 * n)
     for _attempt in range(6):
         model = sys.modal(n)
         if n_modes is None and model.omega[-1] < cutoff * omega.max() and n < n_max:

@@ -4,15 +4,21 @@ With the mass-normalised modes ``Phi`` of ``K phi = omega^2 M phi`` (algebraic
 unknowns condensed inside the shift-invert solve, thesis eq. 2.58), the system
 becomes ``eta'' + D_m eta' + Omega^2 eta = Phi^T B u`` with the modal damping
 matrix ``D_m = Phi^T D Phi`` (diagonal only for a damping proportional to M and to
-the condensed stiffness).  The truncated modes enter through the residual terms
+the condensed stiffness).  The truncated modes ``t`` enter quasi-statically through the residual
+flexibility ``R = K^-1 - Phi Omega^-2 Phi^T`` (one factorisation of K):
 
-    R_0 = K^-1 B - Phi Omega^-2 Phi^T B,
-    R_1 = K^-1 M K^-1 B - Phi Omega^-4 Phi^T B,
+    Phi_t eta_t ~ Q_0 - i w W eta + w^2 K^-1 M Q_0 - i w R D Q_0,
+    Q_0 = R B,  W = R D Phi,
 
-so that ``q(i w) ~ Phi (Omega^2 - w^2 + i w D_m)^-1 Phi^T B + R_0 + w^2 R_1``: the
-first two terms of the expansion of each truncated mode ``1/(w_t^2 - w^2)`` in
-powers of ``(w/w_t)^2``.  The error of a truncated mode's term is then of relative
-order ``(w/w_t)^4`` (and of its damping), which
+and, put back into the kept modes' equations,
+
+    (Omega^2 - w^2 + i w D_m + w^2 Phi^T D W) eta = Phi^T B - i w Phi^T D Q_0.
+
+``W`` and ``Phi^T D W`` vanish for damping proportional to M and K (the ``K_cond``
+reading of :mod:`avc.systems.damping`); for ``alpha M + beta K_uu`` they carry the
+coupling of the kept modes to the truncated ones through the damping.  The error
+left is of relative order ``(w/w_t)^4``, ``(w/w_t)^2 zeta_t`` and ``zeta_t^2`` for
+each truncated mode's contribution, which
 :func:`avc.systems.frequency.frequency_response` checks against exact solves.
 
 References
@@ -37,21 +43,19 @@ class ModalModel:
     """A modal model: frequencies, shapes, modal damping and residual terms.
 
     ``omega`` in rad/s; ``Phi`` (n, k) mass-normalised over all unknowns (algebraic
-    ones included); ``D_m`` (k, k); ``B_m = Phi^T B``; ``C_d_m``, ``C_v_m`` the
-    output matrices on the modes; ``R0``, ``R1`` the residual terms on the outputs
-    (displacement part, velocity part) as (p, m) arrays.
+    ones included); ``D_m = Phi^T D Phi`` (k, k); ``B_m = Phi^T B``; ``S = Phi^T D W``
+    and ``B_c = Phi^T D Q_0`` the damping coupling to the truncated modes; ``C_d``,
+    ``C_v`` the output matrices, ``Phi``, ``W`` and the residual vectors ``Q0``,
+    ``Q1 = K^-1 M Q0``, ``QD = R D Q0`` are kept through them (``*_d``, ``*_v``).
     """
 
     omega: np.ndarray
     Phi: np.ndarray
     D_m: np.ndarray
     B_m: np.ndarray
-    C_d_m: np.ndarray
-    C_v_m: np.ndarray
-    R0_d: np.ndarray
-    R0_v: np.ndarray
-    R1_d: np.ndarray
-    R1_v: np.ndarray
+    S: np.ndarray
+    B_c: np.ndarray
+    out: dict
     F: np.ndarray
     inputs: list
     outputs: list
@@ -66,34 +70,51 @@ class ModalModel:
         return np.diag(self.D_m) / (2 * self.omega)
 
     def response(self, w: np.ndarray, residual: bool = True) -> np.ndarray:
-        """Transfer matrix (p, m, len(w)) at the angular frequencies ``w`` (rad/s)."""
+        """Transfer matrix (p, m, len(w)) at the angular frequencies ``w`` (rad/s).
+
+        ``residual=False``: plain modal superposition of the kept modes.
+        """
         w = np.atleast_1d(np.asarray(w, float))
         k = len(self.omega)
-        Z = (np.diag(self.omega ** 2)[None] - (w ** 2)[:, None, None] * np.eye(k)[None]
-             + 1j * w[:, None, None] * self.D_m[None])
-        eta = np.linalg.solve(Z, np.broadcast_to(self.B_m, (len(w),) + self.B_m.shape))
         iw = 1j * w[:, None, None]
-        H = np.einsum("pk,wkm->wpm", self.C_d_m, eta) + iw * np.einsum("pk,wkm->wpm", self.C_v_m, eta)
-        H = H + self.F[None]
+        w2 = (w ** 2)[:, None, None]
+        Z = np.diag(self.omega ** 2)[None] - w2 * np.eye(k)[None] + iw * self.D_m[None]
+        Bw = np.broadcast_to(self.B_m, (len(w),) + self.B_m.shape)
+        o = self.out
         if residual:
-            w2 = (w ** 2)[:, None, None]
-            H = H + (self.R0_d[None] + w2 * self.R1_d[None]) + iw * (self.R0_v[None] + w2 * self.R1_v[None])
+            Z = Z + w2 * self.S[None]
+            Bw = Bw - iw * self.B_c[None]
+        eta = np.linalg.solve(Z, Bw)
+        H = self.F[None] + np.zeros((len(w),) + self.F.shape, complex)
+        for part, factor in (("d", 1.0), ("v", iw)):
+            Cq = o[f"Phi_{part}"][None] - (iw * o[f"W_{part}"][None] if residual else 0.0)
+            H = H + factor * (Cq @ eta)
+            if residual:
+                H = H + factor * (o[f"Q0_{part}"][None] + w2 * o[f"Q1_{part}"][None] - iw * o[f"QD_{part}"][None])
         return np.moveaxis(H, 0, -1)
 
     def to_statespace(self, static_correction: bool = True):
         """``control.StateSpace`` with states [eta, eta'] (2k states).
 
         With ``static_correction`` the truncated modes' static contribution to the
-        displacement outputs (``R_0``) becomes the feedthrough, so that the reduced
-        model is exact at s = 0.
+        displacement outputs (``C_d Q_0``) becomes the feedthrough, so that the
+        reduced model is exact at s = 0.
         """
         import control
         k = len(self.omega)
         A = np.block([[np.zeros((k, k)), np.eye(k)], [-np.diag(self.omega ** 2), -self.D_m]])
         B = np.vstack([np.zeros_like(self.B_m), self.B_m])
-        C = np.hstack([self.C_d_m, self.C_v_m])
-        D = self.F + (self.R0_d if static_correction else 0.0)
+        C = np.hstack([self.out["Phi_d"], self.out["Phi_v"]])
+        D = self.F + (self.out["Q0_d"] if static_correction else 0.0)
         return control.ss(A, B, C, D, inputs=self.inputs, outputs=self.outputs)
+
+
+def _apply_D(sys, X):
+    DX = sys.D @ X
+    if sys.D_lowrank is not None:
+        U, z = sys.D_lowrank
+        DX = DX + (U * z) @ (U.T @ X)
+    return DX
 
 
 def modal_model(sys, n_modes: int, sigma: float | None = None) -> ModalModel:
@@ -103,18 +124,18 @@ def modal_model(sys, n_modes: int, sigma: float | None = None) -> ModalModel:
         raise InvalidRequestError(f"n_modes = {n_modes}: expected 1 to {len(massive) - 1} for this model")
     freqs, Phi = solve_modal(sys.K, sys.M, np.arange(sys.n), massive, n_modes, sigma)
     omega = 2 * np.pi * freqs
-    D_m = Phi.T @ (sys.D @ Phi)
-    if sys.D_lowrank is not None:
-        U, z = sys.D_lowrank
-        UP = U.T @ Phi
-        D_m = D_m + (UP.T * z) @ UP
+    DPhi = _apply_D(sys, Phi)
+    D_m = Phi.T @ DPhi
     D_m = (D_m + D_m.T) / 2
     B_m = Phi.T @ sys.B
     lu = factorize(sys.K, "the stiffness matrix")
-    X0 = lu.solve(sys.B)
-    X1 = lu.solve(sys.M @ X0)
-    Q0 = X0 - Phi @ (B_m / omega[:, None] ** 2)
-    Q1 = X1 - Phi @ (B_m / omega[:, None] ** 4)
-    return ModalModel(omega, Phi, D_m, B_m, sys.C_d @ Phi, sys.C_v @ Phi,
-                      sys.C_d @ Q0, sys.C_v @ Q0, sys.C_d @ Q1, sys.C_v @ Q1, sys.F,
-                      sys.inputs, sys.outputs)
+
+    def residual(V):                      # R V = K^-1 V - Phi Omega^-2 Phi^T V
+        return lu.solve(V) - Phi @ ((Phi.T @ V) / omega[:, None] ** 2)
+
+    Q0 = residual(sys.B)
+    W = residual(DPhi)
+    DQ0 = _apply_D(sys, Q0)
+    vecs = dict(Phi=Phi, W=W, Q0=Q0, Q1=lu.solve(sys.M @ Q0), QD=residual(DQ0))
+    out = {f"{name}_{part}": C @ V for name, V in vecs.items() for part, C in (("d", sys.C_d), ("v", sys.C_v))}
+    return ModalModel(omega, Phi, D_m, B_m, DPhi.T @ W, Phi.T @ DQ0, out, sys.F, sys.inputs, sys.outputs)

@@ -10,9 +10,10 @@ Inputs: the voltages of the driven electrodes (V), then optionally the base
 (clamp) acceleration along one axis (m/s^2).  With base motion the displacements
 are relative to the moving base: a rigid translation strains nothing, so the base
 enters as the inertia load ``-M r a_b`` with ``r`` the unit translation.
-Outputs: the voltages of the open-circuit electrodes (V), then, for each probe,
-its displacement ``ux, uy, uz`` (m, relative to the base) and velocity
-``vx, vy, vz`` (m/s).
+Signal names: inputs ``<electrode>`` (V) and ``base_a<axis>``; outputs
+``<electrode>`` (V, the open-circuit electrodes), then for each probe
+``<probe>_ux``, ``_uy``, ``_uz`` (m, relative to the base) and ``<probe>_vx``,
+``_vy``, ``_vz`` (m/s).
 
 References
 ----------
@@ -82,13 +83,13 @@ class PiezoPlant:
 
     def _inputs(self):
         B = -_input_matrix(self.part, self.idx)
-        names = [f"{n}.V" for n in self.part.inputs]
+        names = list(self.part.inputs)
         if self.base is not None:
             Muu = self.part.M[self.part.u][:, self.part.u]
             b = np.zeros(len(self.idx))
             b[:self.nu] = -(Muu @ self._r())
             B = np.column_stack([B, b])
-            names.append(f"base.a{self.base}")
+            names.append(f"base_a{self.base}")
         return B, names
 
     def _outputs(self):
@@ -97,14 +98,14 @@ class PiezoPlant:
         for s in self.sensors:
             rows_d.append(sp.csr_matrix(([1.0], ([0], [self.nu + self.part.outputs[s]])), shape=(1, n)))
             rows_v.append(sp.csr_matrix((1, n)))
-            names.append(f"{s}.V")
+            names.append(s)
         T = self.part.setup.T
         zero = sp.csr_matrix((3, n))
         for name, P in self.structure.probes.items():
             Pq = sp.csr_matrix((P[:3] @ T)[:, self.idx])
             rows_d += [Pq, zero]
             rows_v += [zero, Pq]
-            names += [f"{name}.u{a}" for a in AXES] + [f"{name}.v{a}" for a in AXES]
+            names += [f"{name}_u{a}" for a in AXES] + [f"{name}_v{a}" for a in AXES]
         return sp.vstack(rows_d).tocsr(), sp.vstack(rows_v).tocsr(), names
 
     def _build(self) -> SecondOrderSystem:
@@ -161,15 +162,14 @@ class PiezoPlant:
         F = np.zeros((len(self.sensors), B.shape[1]))
         F[:, :ex.G_feed.shape[1]] = S @ ex.G_feed
         sys = SecondOrderSystem(sp.csr_matrix(ex.M), None, sp.csr_matrix(ex.K_cond), B, C_d=C, F=F,
-                                inputs=self.system.inputs, outputs=[f"{s}.V" for s in self.sensors])
+                                inputs=self.system.inputs, outputs=list(self.sensors))
         K_uu = self.part.K[self.part.u][:, self.part.u]
         return self._damp(sys, K_uu)
 
     def G_g(self, omega, method: str = "exact", **kw):
         """Global transfer function (eq. 2.72) from the electrode voltages to the sensor voltages,
         as a ``control.FrequencyResponseData`` at ``omega`` (rad/s)."""
-        return self.select(inputs=[f"{n}.V" for n in self.part.inputs],
-                           outputs=[f"{s}.V" for s in self.sensors]).frequency_response(omega, method, **kw)
+        return self.select(self.part.inputs, self.sensors).frequency_response(omega, method, **kw)
 
     def select(self, inputs=None, outputs=None) -> SecondOrderSystem:
         """The plant's system restricted to the named inputs and outputs."""
@@ -186,7 +186,8 @@ def _positions(names, wanted, what):
         return list(range(len(names)))
     out = []
     for w in wanted:
-        matches = [i for i, n in enumerate(names) if n == w or n.split(".")[0] == w]
+        matches = [i for i, n in enumerate(names) if n == w] or \
+            [i for i, n in enumerate(names) if n.startswith(f"{w}_")]
         if not matches:
             raise InvalidRequestError(f"no {what} {w!r}; the plant has {', '.join(names)}", key=what)
         out.extend(matches)

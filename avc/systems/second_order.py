@@ -70,6 +70,8 @@ class SecondOrderSystem:
         m = self.B.shape[1]
         if C_d is None and C_v is None:
             raise InvalidRequestError("a second-order system needs C_d or C_v (its outputs)")
+        C_d, C_v = (None if C is None else sp.csr_matrix(np.atleast_2d(C) if not sp.issparse(C) else C, dtype=float)
+                    for C in (C_d, C_v))
         p = (C_d if C_d is not None else C_v).shape[0]
         self.C_d = _sparse(C_d, (p, n), "C_d")
         self.C_v = _sparse(C_v, (p, n), "C_v")
