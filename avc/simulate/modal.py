@@ -53,6 +53,7 @@ class ModalModel:
     Bm: np.ndarray
     Cm: np.ndarray
     Ds: np.ndarray
+    shapes: np.ndarray | None = None    # (n, r) mass-normalised mode shapes, when reduced from matrices
 
     @property
     def n_modes(self) -> int:
@@ -121,4 +122,4 @@ def modal_reduction(M, D, K, B, C, n_modes: int, static_correction: bool = True)
     if static_correction:
         static = factorize(K, "the stiffness matrix").solve(B)
         Ds = np.asarray(C @ static) - Cm @ (Bm / omega[:, None] ** 2)
-    return ModalModel(omega, Z, Bm, Cm, Ds)
+    return ModalModel(omega, Z, Bm, Cm, Ds, Phi)
