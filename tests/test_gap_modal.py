@@ -1,0 +1,51 @@
+"""Gap diagnosis on modal tables (first part of issue 9): effects, prediction, attribution.
+
+Blind cases: "measurements" from the 1701-DOF thesis plate (Table 24 mesh 3) with a hidden effect and
+0.2 % noise, diagnosed on a coarser 1215-DOF model (a model-form difference), fitted on bending
+modes 1-2 and torsion 1, checked on bending 3 and torsion 2.
+"""
+
+import numpy as np
+import pytest
+
+from avc.errors import InvalidRequestError
+from avc.gap.attribution import Measured, rank
+from avc.gap.effects import REGISTRY, apply_effects
+from avc.gap.predict import Predictor
+
+PLATE = "models/thesis_plate.toml"
+COARSE = [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2), ("beam.element", "B4")]
+TRUTH = [("beam.breaks_mm", [0, 8, 28, 48, 68, 88, 108]), ("section.nx", 3)]
+MODES = [("bending", 3), ("torsion", 2)]
+
+
+def test_effect_bounds_are_enforced():
+    with pytest.raises(InvalidRequestError, match="outside the physical bounds"):
+        apply_effects({}, [(REGISTRY["bond_layer"], {"thickness": 1e-3, "E": 3e9})])
+
+
+def test_bond_layer_moves_the_grounded_planes():
+    p = Predictor(PLATE, COARSE, modes=MODES)
+    raw = apply_effects(p.raw, [(REGISTRY["bond_layer"], {"thickness": 0.07e-3, "E": 3e9})])
+    names = [la["name"] for la in raw["layers"]]
+    assert names == ["sensor", "bond_bottom", "substrate", "bond_top", "actuator"]
+    ground = next(bc for bc in raw["bc"] if bc.get("fields") == ["phi"])
+    assert np.allclose(ground["where"]["z"], [-0.57e-3, 0.57e-3])
+    f0 = p.predict([]).f_hz
+    f = p.predict([(REGISTRY["bond_layer"], {"thickness": 0.07e-3, "E": 1e9})]).f_hz
+    assert np.all(f < f0)                    # a compliant bond softens every mode
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("effect,values", [("clamp_compliance", {"stiffness": 3e13}),
+                                           ("tip_mass", {"mass": 1.5e-3})])
+def test_blind_single_effect_is_found(effect, values):
+    rng = np.random.default_rng(7)
+    truth = Predictor(PLATE, TRUTH, modes=MODES).predict([(REGISTRY[effect], values)])
+    meas = Measured(truth.f_hz * (1 + 0.002 * rng.standard_normal(truth.f_hz.size)))
+    base, results = rank(Predictor(PLATE, COARSE, modes=MODES), meas, fit_idx=[0, 1, 3], hold_idx=[2, 4])
+    best = results[0]
+    assert best.candidate == (effect,) and best.significant
+    assert best.f_error_hold < 0.3 * base.f_error_hold           # the held-out gap shrinks by > 70 %
+    (name, fitted), = best.values[effect].items()
+    assert abs(np.log(fitted / values[name])) < np.log(1.5)       # within a factor 1.5 of the hidden value
