@@ -6,10 +6,13 @@ Two methods, both using the system's own damping:
     One sparse complex LU of ``-w^2 M + i w D + K`` per frequency (thesis eq. 2.72
     without condensing).  The matrix is scaled symmetrically by ``|diag K|^-1/2``
     (displacement and potential unknowns differ by ~20 orders of magnitude in
-    stiffness); its fill-reducing ordering is computed once, at the first
-    frequency, and reused: scipy's SuperLU cannot reuse the symbolic factorisation
-    itself, so each later frequency is factorised in the fixed order (the numeric
-    factorisation, which dominates, is repeated).  A low-rank damping term is added
+    stiffness; an unsymmetric pencil, e.g. a descriptor system's, is equilibrated by
+    rows and columns instead); its fill-reducing ordering (minimum degree on A + A^T) is computed
+    once, at the first frequency, and reused with diagonal pivots: scipy's SuperLU
+    cannot reuse the symbolic factorisation itself, so each later frequency is
+    factorised in the fixed order (the numeric factorisation, which dominates, is
+    repeated).  A solve whose residual exceeds 1e-8 is redone with partial
+    pivoting.  A low-rank damping term is added
     through the Woodbury identity.  Every solve is checked by its residual.
 ``fast``
     Modal superposition with residual flexibility and inertia of the truncated
@@ -69,45 +72,45 @@ class SweepSolver:
         diag = np.abs(sys.K.diagonal())
         ok = np.isfinite(diag) & (diag > 0)
         self.d = np.where(ok, 1.0 / np.sqrt(np.where(ok, diag, 1.0)), 1.0)
-        self.Dsc = sp.diags(self.d)
         self.symmetric = all(_is_symmetric(A) for A in (sys.K, sys.M, sys.D))
         self.iperm = None
         self.rhs = sys.B if sys.D_lowrank is None else np.hstack([sys.B, sys.D_lowrank[0]])
 
-    def _factor(self, A):
-        opts = dict(diag_pivot_thresh=0.1, options={"SymmetricMode": True}) if self.symmetric else {}
+    def _factor(self, A, robust: bool):
+        """A solve function for the scaled matrix A: diagonal pivots in the reused
+        symmetric ordering, or (``robust``) partial pivoting with a fresh COLAMD ordering."""
         with warnings.catch_warnings():
             warnings.simplefilter("error", sla.MatrixRankWarning)
             try:
+                if robust or not self.symmetric:
+                    return sla.splu(A, permc_spec="COLAMD").solve
+                opts = dict(diag_pivot_thresh=0.0, options={"SymmetricMode": True})
                 if self.iperm is None:
-                    lu = sla.splu(A, permc_spec="MMD_AT_PLUS_A" if self.symmetric else "COLAMD", **opts)
+                    lu = sla.splu(A, permc_spec="MMD_AT_PLUS_A", **opts)
                     self.iperm = np.argsort(lu.perm_c)
-                    return lu
+                    return lu.solve
                 q = self.iperm
-                Ap = A[q][:, q] if self.symmetric else A[:, q]
-                return sla.splu(sp.csc_matrix(Ap), permc_spec="NATURAL", **opts)
+                lu = sla.splu(sp.csc_matrix(A[q][:, q]), permc_spec="NATURAL", **opts)
             except (RuntimeError, sla.MatrixRankWarning) as exc:
                 raise SingularMatrixError(f"the dynamic matrix is singular ({exc})") from None
 
-    def _solve_once(self, s, b):
-        A = sp.csc_matrix(self.Dsc @ self.sys.dynamic_matrix(s) @ self.Dsc)
-        first = self.iperm is None
-        lu = self._factor(A)
-        y = self.d[:, None] * b
-        if first:
-            return self.d[:, None] * lu.solve(y.astype(complex))
-        q = self.iperm
-        x = np.empty_like(y, dtype=complex)
-        if self.symmetric:
-            x[q] = lu.solve(y[q].astype(complex))
-        else:
-            x[q] = lu.solve(y.astype(complex))
-        return self.d[:, None] * x
+        def solve(y):
+            x = np.empty_like(y)
+            x[q] = lu.solve(y[q])
+            return x
+        return solve
 
-    def solve(self, s: complex) -> np.ndarray:
-        """X(s) with the residual checked (relative to B)."""
+    def _solve_once(self, s, robust):
+        A = self.sys.dynamic_matrix(s)
+        if self.symmetric:
+            r = c = self.d
+        else:               # row then column equilibration of the (unsymmetric) pencil
+            r = 1.0 / np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
+            c = 1.0 / np.maximum(abs(sp.diags(r) @ A).max(axis=0).toarray().ravel(), 1e-300)
+        A = sp.csc_matrix(sp.diags(r) @ A @ sp.diags(c))
+        y = (r[:, None] * self.rhs).astype(complex)
+        X = c[:, None] * self._factor(A, robust)(y)
         sys = self.sys
-        X = self._solve_once(s, self.rhs)
         if sys.D_lowrank is not None:
             m = sys.B.shape[1]
             U, z = sys.D_lowrank
@@ -115,15 +118,27 @@ class SweepSolver:
             C = s * z
             small = np.eye(len(z)) + C[:, None] * (U.T @ XU)
             X = XB - XU @ np.linalg.solve(small, C[:, None] * (U.T @ XB))
-        A = sys.dynamic_matrix(s)
-        res = A @ X - sys.B
+        return X
+
+    def _residual(self, s, X):
+        sys = self.sys
+        res = sys.dynamic_matrix(s) @ X - sys.B
         if sys.D_lowrank is not None:
             U, z = sys.D_lowrank
             res = res + s * (U * z) @ (U.T @ X)
-        scale = np.linalg.norm(sys.B) + 1e-300
-        if not np.all(np.isfinite(X)) or np.linalg.norm(res) > 1e-6 * scale:
+        r = np.linalg.norm(self.d[:, None] * res) / (np.linalg.norm(self.d[:, None] * sys.B) + 1e-300)
+        return r if np.all(np.isfinite(X)) else np.inf
+
+    def solve(self, s: complex) -> np.ndarray:
+        """X(s), checked by its (scaled) residual; diagonal pivoting falls back to partial pivoting."""
+        X = self._solve_once(s, robust=False)
+        r = self._residual(s, X)
+        if r > 1e-8:
+            X = self._solve_once(s, robust=True)
+            r = self._residual(s, X)
+        if r > 1e-6:
             raise SingularMatrixError(f"frequency-response solve at s = {s:.4g} is inaccurate "
-                                      f"(relative residual {np.linalg.norm(res) / scale:.1e})")
+                                      f"(relative residual {r:.1e})")
         return X
 
     def response(self, s: complex) -> np.ndarray:
@@ -154,7 +169,7 @@ def check_frequencies(model, omega) -> np.ndarray:
     return np.unique(pts)
 
 
-def fast_response(sys, omega, n_modes=None, cutoff: float = 4.0, check: bool = True, tol: float = 5e-3):
+def fast_response(sys, omega, n_modes=None, cutoff: float = 3.0, check: bool = True, tol: float = 5e-3):
     """Modal response with residual terms; returns (H, model, FastCheck or None)."""
     sys = _second_order(sys)
     omega = np.atleast_1d(np.asarray(omega, float))
