@@ -20,7 +20,8 @@ frequencies - the most favourable selection it can get.  BLAS runs on one
 thread for every tool.  avc's time is the best of three calls after a first
 one (its IPOPT solver is cached by problem structure); the time of a first
 call, which also builds the CasADi solver, is listed separately (best of
-three with the cache cleared).
+three with the cache cleared).  A user fitting one FRF pays the first-call
+time, so the acceptance judges both ratios against scikit-rf's time.
 """
 
 from __future__ import annotations
@@ -174,9 +175,9 @@ def main():
                    "first call (ms)", "time / scikit-rf"], rows) +
             "\n\nAcceptance (issue 5): avc's errors at most the best peer's plus the larger of "
             "10 % of it and 1e-4 (in brackets: avc's error over the best peer's); avc's time at "
-            "most 2x scikit-rf's (in brackets: the ratio, and the ratio of avc's first call, "
-            "which includes building the CasADi solver).\n\n" +
-            table(["case", "wn ok", "zeta ok", "time ok"], verdicts))
+            "most 2x scikit-rf's, both for a first call in a process (which includes building "
+            "the CasADi solver) and for a repeated call (in brackets: the ratios).\n\n" +
+            table(["case", "wn ok", "zeta ok", "first call ok", "repeated call ok"], verdicts))
     write_section("bench_identify", "Transfer-function estimation (avc.identify.tfest)", body)
 
 
@@ -188,7 +189,8 @@ def _verdict(name, grid, results, first_ratio):
         ok.append(f"{'yes' if results['avc'][i] <= best + max(0.1 * best, 1e-4) else 'NO'} "
                   f"({results['avc'][i] / best:.2f}x)")
     ratio = results["avc"][3] / results["scikit-rf VF"][3]
-    ok.append(f"{'yes' if ratio <= 2 else 'NO'} ({ratio:.2f}x; first call {first_ratio:.2f}x)")
+    for r in (first_ratio, ratio):
+        ok.append(f"{'yes' if r <= 2 else 'NO'} ({r:.2f}x)")
     return [f"{name}, {grid}", *ok]
 
 

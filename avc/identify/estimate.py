@@ -30,6 +30,12 @@ from avc.identify.rational import SectionModel, evaluate, fit_numerators, from_p
 from avc.identify.refine import refine
 from avc.identify.vectfit import vector_fit
 
+#: Largest relative pole change at which vector fitting hands over to IPOPT.
+#: The refinement converges to the same optimum (to 1e-10 on the benchmark
+#: cases) from poles converged to 1e-4 as from 1e-8, in as many iterations,
+#: so the tighter tolerance would only cost relocations.
+VF_TOL = 1e-4
+
 
 @dataclass
 class TfestResult:
@@ -225,7 +231,7 @@ def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
     vf_weight = weight / np.maximum(mag, mag.max() * 1e-12)
     w = np.abs(s.imag)
     log_grid = w.max() / max(w.min(), 1e-300) > 10.0
-    poles, its = vector_fit(s, y, vf_weight, n_poles, n_zeros, max_iter=vf_iter,
+    poles, its = vector_fit(s, y, vf_weight, n_poles, n_zeros, max_iter=vf_iter, tol=VF_TOL,
                             log_spaced=log_grid)
     sigma, omega, lam = from_poles(poles)
     return fit_numerators(s, y, weight, sigma, omega, lam, n_zeros), its

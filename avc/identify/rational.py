@@ -67,35 +67,38 @@ def basis(s, sigma, omega, lam, direct):
     return np.column_stack(cols) if cols else np.zeros((len(s), 0), complex)
 
 
-def markov_constraints(sigma, omega, lam, n_poles, n_zeros, direct, xp=np):
+def markov_constraints(sigma, omega, lam, n_poles, n_zeros, direct, derivatives=False):
     """Rows ``C`` with ``C @ theta = 0`` making the numerator degree ``n_zeros``.
 
     Markov parameter ``h_m`` of ``(a s + b)/(s^2 + a1 s + a0)`` follows
     ``h_1 = a, h_2 = b - a1 a, h_m = -a1 h_{m-1} - a0 h_{m-2}``; of
-    ``c/(s + lam)`` it is ``c (-lam)^(m-1)``.  ``xp`` may be numpy or casadi
-    (then the rows are returned as a list of lists of expressions).
+    ``c/(s + lam)`` it is ``c (-lam)^(m-1)``.
+
+    Returns
+    -------
+    C : ndarray (n_con, n_basis)
+    dC : ndarray (n_con, n_basis, n_poles)
+        Only with ``derivatives``: ``dC / d[sigma, omega, lam]``, by
+        differentiating the recursion (``a1 = 2 sigma``, ``a0 = omega^2``).
     """
     n_con = max(n_poles - 1 - n_zeros, 0)
-    rows = [[] for _ in range(n_con)]
-    for sg, om in zip(sigma, omega):
+    n_pairs, n_real = len(omega), len(lam)
+    rows = np.zeros((n_con, 2 * n_pairs + n_real + int(direct)))
+    d_rows = np.zeros(rows.shape + (n_poles,))
+    for j, (sg, om) in enumerate(zip(sigma, omega)):
         a1, a0 = 2 * sg, om * om
-        for start in ((1, -a1), (0, 1)):          # coefficient of a, coefficient of b
-            h_prev, h = start
+        for col, h_prev, h, d_h in ((2 * j, 1.0, -a1, (-1.0, 0.0)), (2 * j + 1, 0.0, 1.0, (0, 0))):
+            d_prev = (0.0, 0.0)                                   # (d/da1, d/da0) of h_prev
             for m in range(n_con):
-                rows[m].append(h_prev)
-                h_prev, h = h, -a1 * h - a0 * h_prev
-    for lm in lam:
-        h = 1
-        for m in range(n_con):
-            rows[m].append(h)
-            h = -lm * h
-    if direct:
-        for m in range(n_con):
-            rows[m].append(0)
-    if xp is np:
-        n_basis = 2 * len(omega) + len(lam) + int(direct)
-        return np.array(rows, float).reshape(n_con, n_basis)
-    return rows
+                rows[m, col] = h_prev
+                d_rows[m, col, j], d_rows[m, col, n_pairs + j] = 2 * d_prev[0], 2 * om * d_prev[1]
+                d_next = (-h - a1 * d_h[0] - a0 * d_prev[0], -h_prev - a1 * d_h[1] - a0 * d_prev[1])
+                h_prev, h, d_prev, d_h = h, -a1 * h - a0 * h_prev, d_h, d_next
+    for k, lm in enumerate(lam):
+        powers = (-lm) ** np.arange(n_con)
+        rows[:, 2 * n_pairs + k] = powers
+        d_rows[1:, 2 * n_pairs + k, 2 * n_pairs + k] = -np.arange(1, n_con) * powers[:-1]
+    return (rows, d_rows) if derivatives else rows
 
 
 def evaluate(model: SectionModel, s):
