@@ -68,6 +68,7 @@ def test_figure_53_fast_and_exact_agree(full):
     _agree(sys.modal(frd.check.n_modes).response(wc)[0, 0], exact_response(sys, wc)[0, 0])
 
 
+@pytest.mark.slow
 def test_implicit_and_explicit_plants_agree(coarse):
     """Uncondensed (potentials as algebraic unknowns, sparse) and condensed (dense K_cond, eq. 2.72) plants: same
     actuator -> sensor FRF within 1e-4 relative, for both Rayleigh readings; G_sel G_sen G_p G_act = G_g."""

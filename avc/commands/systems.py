@@ -1,0 +1,94 @@
+"""``avc frf``: frequency response of a model's plant (thesis Section 3.2.1, Figure 53)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from avc.errors import InvalidRequestError
+
+
+def parse_rayleigh(text):
+    """``"4.5,2.25e-6"`` -> ``(4.5, 2.25e-6)`` (alpha_M in 1/s, beta_K in s)."""
+    if text is None:
+        return None
+    parts = text.split(",")
+    try:
+        alpha, beta = (float(p) for p in parts)
+    except ValueError:
+        raise InvalidRequestError(f"expected ALPHA,BETA (two numbers), got {text!r}", key="--rayleigh") from None
+    return alpha, beta
+
+
+def _frequencies(args):
+    if not (0 < args.fmin < args.fmax) or args.n < 2:
+        raise InvalidRequestError(f"expected 0 < fmin < fmax and n >= 2, got fmin={args.fmin}, fmax={args.fmax}, "
+                                  f"n={args.n}", key="--fmin")
+    return np.geomspace(args.fmin, args.fmax, args.n)
+
+
+def run_frf(args) -> int:
+    from avc.cli import split_overrides
+    from avc.cuf.structure import load_structure
+    from avc.io.frf import write_frf
+    from avc.systems.plant import PiezoPlant
+    f = _frequencies(args)
+    structure = load_structure(args.model, split_overrides(args.overrides))
+    plant = PiezoPlant(structure, inputs=[args.input] if args.input in structure.electrodes else None,
+                       base=args.base, electrodes=args.electrodes, rayleigh=parse_rayleigh(args.rayleigh),
+                       stiffness=args.stiffness)
+    sys_ = plant.select([args.input], [args.output])
+    if sys_.shape != (1, 1):
+        raise InvalidRequestError(f"{args.output!r} names {sys_.shape[0]} outputs; give one (e.g. tip_uz)",
+                                  key="--output")
+    frd = sys_.frequency_response(2 * np.pi * f, args.method)
+    if args.out:
+        write_frf(args.out, frd)
+    if args.plot:
+        from avc.plots.systems import plot_bode
+        plot_bode(frd, args.plot, f"{args.input} -> {args.output} ({args.method})")
+    H = np.asarray(frd.frdata)[0, 0]
+    k = int(np.argmax(np.abs(H)))
+    summary = {"model": structure.spec["model"]["name"], "input": args.input, "output": args.output,
+               "method": args.method, "damping": sys_.damping_name, "points": len(f),
+               "peak": {"f_hz": float(f[k]), "magnitude": float(abs(H[k]))}}
+    if frd.check is not None:
+        summary["check"] = {"f_hz": [float(x) for x in frd.check.omega / (2 * np.pi)],
+                            "magnitude_error": frd.check.magnitude_error,
+                            "phase_error_deg": frd.check.phase_error_deg, "modes": frd.check.n_modes}
+    if args.json:
+        summary["freq_hz"] = f.tolist()
+        summary["re"], summary["im"] = H.real.tolist(), H.imag.tolist()
+        json.dump(summary, sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(f"{summary['model']}: {args.input} -> {args.output}, {len(f)} points, {args.method}, "
+              f"{summary['damping']}; peak {abs(H[k]):.4g} at {f[k]:.2f} Hz"
+              + (f" -> {args.out}" if args.out else ""))
+    return 0
+
+
+def register(sub, common):
+    p = sub.add_parser("frf", parents=[common], help="frequency response of a model's plant (Figure 53)",
+                       description="Frequency response from an electrode voltage (or base acceleration) to a "
+                                   "sensor voltage or probe output of a model (thesis eq. 2.72), exact or fast.")
+    p.add_argument("model", metavar="MODEL", help="model file (TOML)")
+    p.add_argument("--input", default="actuator", help="driven electrode, or base_a<x|y|z> with --base")
+    p.add_argument("--output", default="sensor", help="sensor electrode, or <probe>_u<x|y|z> / _v<x|y|z>")
+    p.add_argument("--base", choices=("x", "y", "z"), help="add the base acceleration along this axis as input")
+    p.add_argument("--fmin", type=float, default=45.0, help="lowest frequency (Hz)")
+    p.add_argument("--fmax", type=float, default=2000.0, help="highest frequency (Hz)")
+    p.add_argument("-n", type=int, default=2000, help="number of log-spaced frequencies")
+    p.add_argument("--rayleigh", metavar="A,B", help="Rayleigh damping alpha_M,beta_K (eq. 2.60)")
+    p.add_argument("--stiffness", choices=("K_uu", "K_cond"), default="K_uu",
+                   help="Rayleigh stiffness term: K_uu (eq. 2.60, default) or K_cond")
+    p.add_argument("--method", choices=("fast", "exact"), default="fast",
+                   help="fast: modal with residual correction, self-checked; exact: sparse solve per frequency")
+    p.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
+                   help="electrical condition of the other electrodes")
+    p.add_argument("-o", "--out", metavar="CSV", help="write the FRF (freq_hz,re,im; .uff for UFF 58)")
+    p.add_argument("--plot", metavar="PNG", help="write a Bode diagram")
+    p.add_argument("--json", action="store_true", help="print JSON (summary and the response)")
+    p.set_defaults(func=run_frf)
