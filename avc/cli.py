@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "avc.commands.fem",
     "avc.commands.circuits",
     "avc.commands.control",
+    "avc.commands.systems",
 )
 
 
