@@ -103,8 +103,9 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
         Initial displacements and velocities (e.g. a mode shape; full-order plant only).
     record_states : bool
         Also return the plant state at every sample (memory: n_states x n_steps).
-    check : bool
-        Check the linear sampled loop's eigenvalues first.
+    check : bool or StateSpacePlant
+        Check the linear sampled loop's eigenvalues first, on ``plant.linear_model()`` or on
+        the sampled model given.
 
     Returns
     -------
@@ -116,8 +117,8 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
         i = ports.sensor_index(sensor)
         if not np.isclose(plant.ts, controller.ts):
             raise InvalidRequestError(f"plant sampled at {plant.ts} s, controller at {controller.ts} s", key="dt")
-        if check:
-            check_stable(plant.linear_model(), controller, sensor, actuator)
+        if check is not False:
+            check_stable(plant.linear_model() if check is True else check, controller, sensor, actuator)
         controller.reset()
     n = int(n_steps) + 1
     d = _signal(disturbance, n, "disturbance")
