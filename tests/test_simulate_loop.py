@@ -119,3 +119,25 @@ def test_bad_input():
         DiscretePD(1.0, 0.0, TS, law="forward")
     with pytest.raises(InvalidRequestError, match="sampled at"):
         simulate_loop(plant, DiscretePD(1.0, 0.0, 10e-6), 10)
+
+
+def test_base_acceleration_input_column():
+    # a constant base acceleration a_g on a damped 4-mass chain, entering as the input column -M r (relative
+    # coordinates, r = 1): the loop settles on the static relative displacement K^-1 (-M r a_g) (closed form,
+    # tol 1e-6 relative), for the full-order and the ZOH modal paths alike
+    import scipy.sparse as sp
+    from avc.simulate.piezo import SecondOrderMatrices
+    n = 4
+    K = sp.diags([2 * np.ones(n), -np.ones(n - 1), -np.ones(n - 1)], [0, 1, -1]).tolil()
+    K[n - 1, n - 1] = 1.0
+    K = 1e6 * K.tocsr()
+    M = sp.identity(n, format="csr")
+    base = SecondOrderMatrices(M, 0.002 * K + 10 * M, K, np.eye(n)[:, [0]], sp.csr_matrix(np.eye(n)[[0, n - 1]]),
+                               Ports(["actuator"], ["sensor", "tip"], {"sensor"}))
+    sm = base.with_input("base", -M @ np.ones(n))
+    static = np.linalg.solve(K.toarray(), -np.ones(n) * 9.81)[n - 1]
+    for plant in (sm.plant(1e-4, check_modes=3), sm.modal_plant(1e-4, n_modes=3)):
+        res = simulate_loop(plant, None, 5000, disturbance=0.0, inputs={"base": 9.81})
+        assert res.output("tip")[-1] == pytest.approx(static, rel=1e-6)
+    with pytest.raises(InvalidRequestError, match="already has an input"):
+        sm.with_input("base", np.ones(n))

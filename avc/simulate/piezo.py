@@ -50,6 +50,19 @@ class SecondOrderMatrices:
         return SecondOrderPlant(self.M, D, self.K, self.B, self.C, ts, self.ports, alpha, substeps,
                                 check_modes)
 
+    def with_input(self, name, column) -> "SecondOrderMatrices":
+        """The same system with one more named input column (e.g. ``-M r`` for a base acceleration
+        ``a_g(t)`` along the rigid-body influence vector ``r``, relative coordinates)."""
+        column = np.asarray(column, float).reshape(-1, 1)
+        if column.shape[0] != self.K.shape[0]:
+            raise InvalidRequestError(f"input column {name!r} has {column.shape[0]} rows, expected "
+                                      f"{self.K.shape[0]}", key="inputs")
+        if name in self.ports.inputs:
+            raise InvalidRequestError(f"the system already has an input {name!r}", key="inputs")
+        ports = Ports(self.ports.inputs + [name], list(self.ports.outputs), set(self.ports.sensors))
+        return SecondOrderMatrices(self.M, self.D, self.K, np.hstack([self.B, column]), self.C, ports,
+                                   self.rayleigh)
+
     def modal(self, n_modes, static_correction=True):
         return modal_reduction(self.M, self.D, self.K, self.B, self.C, n_modes, static_correction)
 
