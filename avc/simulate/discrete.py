@@ -57,7 +57,8 @@ class DiscretePD:
     law : {"thesis", "backward"}
         Eq. 3.17 as printed, or the textbook backward difference.
     cutoff_hz : float
-        Low-pass corner (2 kHz in the thesis); ``None`` for no filter.
+        Low-pass corner (2 kHz in the thesis); ``None`` for no filter, which leaves the
+        one-sample delay ``e_f(k) = e(k - 1)``.
     rails : (float, float)
         Op-amp output limits (V).
     """
