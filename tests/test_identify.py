@@ -252,6 +252,24 @@ def test_gauss_newton_derivatives_match_finite_differences(reference):
             assert fd == pytest.approx(gn[a, b], rel=1e-4, abs=1e-6 * np.abs(gn).max())
 
 
+def test_markov_constraint_jacobian_matches_finite_differences():
+    # The constraint Jacobian IPOPT is given (differentiated Markov recursion), checked by
+    # central differences: two pairs and a real pole, two inputs, n_z = 1 (three Markov
+    # parameters vanish, so the rows depend on sigma, omega and lam).
+    from avc.identify.leastsq import OutputError
+    err = OutputError(2, 1, 2, 5, 10)
+    rng = np.random.default_rng(3)
+    z = rng.uniform(0.5, 1.5, err.n_x)
+    p = np.concatenate([rng.uniform(0.1, 1.0, err.n_x), rng.uniform(0.1, 1.0, err.n_p - err.n_x)])
+    g, jac = err.constraints(z, p, 1)
+    assert g.shape == (6,) and jac.shape == (6, err.n_x)
+    for k in range(err.n_x):
+        dz = np.zeros(err.n_x)
+        dz[k] = 1e-6
+        fd = (err.constraints(z + dz, p, 1)[0] - err.constraints(z - dz, p, 1)[0]) / 2e-6
+        assert np.allclose(jac[:, k], fd, rtol=1e-6, atol=1e-9 * np.abs(jac).max())
+
+
 def test_import_avc_identify_is_light():
     import subprocess
     import sys

@@ -59,6 +59,11 @@ class NumpyFunction(ca.Callback):
         return 0
 
 
-def upper_nonzeros(matrix):
-    """Non-zeros of the upper triangle of a square matrix, in CasADi's column-major order."""
-    return matrix.T[np.tril_indices(matrix.shape[0])]
+def upper_nonzeros(n):
+    """Function returning the upper-triangle non-zeros of an n x n matrix in CasADi's order.
+
+    CasADi stores ``Sparsity.upper(n)`` column by column: column ``j`` holds
+    rows ``0..j``, i.e. row ``j`` of the transpose's lower triangle.
+    """
+    rows, cols = np.tril_indices(n)
+    return lambda matrix: matrix.T[rows, cols]

@@ -74,7 +74,7 @@ class OutputError:
         self.n_x = self.n_poles + n_u * n_basis
         self.n_p = self.n_x + (2 + 2 * n_u) * n_f
         self.mask = squared_mask(self.n_x, n_pairs, n_real)
-        self._last = None
+        self._last = self._last_constraints = None
 
     def _unpack(self, p):
         n_x, n_f, n_u = self.n_x, self.n_f, self.n_u
@@ -132,10 +132,14 @@ class OutputError:
     def constraints(self, z, p, n_zeros):
         """Markov-parameter equalities ``C(x) theta_i = 0`` and their Jacobian by ``z``.
 
-        Rows: every constraint of input 1, then of input 2, ...
+        Rows: every constraint of input 1, then of input 2, ...  The last
+        evaluation is kept (IPOPT asks for ``g`` and its Jacobian at one point).
         """
+        last, scale = self._last_constraints, p[:self.n_x]
+        if last is not None and np.array_equal(last[0], z) and np.array_equal(last[1], scale):
+            return last[2]
         n_pairs, n_poles = self.n_pairs, self.n_poles
-        x, dxdz = physical(z, p[:self.n_x], self.mask)
+        x, dxdz = physical(z, scale, self.mask)
         c, dc = markov_constraints(x[:n_pairs], x[n_pairs:2 * n_pairs], x[2 * n_pairs:n_poles],
                                    n_poles, n_zeros, self.n_basis > n_poles, derivatives=True)
         n_con = c.shape[0]
@@ -145,4 +149,6 @@ class OutputError:
             rows = slice(i * n_con, (i + 1) * n_con)
             jac[rows, :n_poles] = np.einsum("mkq,k->mq", dc, th)
             jac[rows, n_poles + i * self.n_basis:n_poles + (i + 1) * self.n_basis] = c
-        return (theta @ c.T).ravel(), jac * dxdz
+        out = (theta @ c.T).ravel(), jac * dxdz
+        self._last_constraints = (z.copy(), scale.copy(), out)
+        return out

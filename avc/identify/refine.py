@@ -208,6 +208,7 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
     err = OutputError(n_pairs, n_real, n_u, n_basis, n_f)
     n_x = err.n_x
     scalar, column = ca.Sparsity.dense(1, 1), ca.Sparsity.dense(n_x, 1)
+    upper = upper_nonzeros(n_x)
 
     def objective(z, p):
         r = err.evaluate(z, p, False)[0]
@@ -219,7 +220,7 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
 
     def hessian(z, p, lam_f, _lam_g):
         _r, jac = err.evaluate(z, p)
-        return [upper_nonzeros(2 * lam_f[0] * (jac.T @ jac))]
+        return [upper(2 * lam_f[0] * (jac.T @ jac))]
     n_g = n_u * max(2 * n_pairs + n_real - 1 - n_zeros, 0)
     keep = [NumpyFunction("objective", objective, (n_x, err.n_p), [scalar]),
             NumpyFunction("gradient", gradient, (n_x, err.n_p), [scalar, column]),
