@@ -31,9 +31,9 @@ def test_bond_layer_moves_the_grounded_planes():
     assert names == ["sensor", "bond_bottom", "substrate", "bond_top", "actuator"]
     ground = next(bc for bc in raw["bc"] if bc.get("fields") == ["phi"])
     assert np.allclose(ground["where"]["z"], [-0.57e-3, 0.57e-3])
-    f0 = p.predict([]).f_hz
-    f = p.predict([(REGISTRY["bond_layer"], {"thickness": 0.07e-3, "E": 1e9})]).f_hz
-    assert np.all(f < f0)                    # a compliant bond softens every mode
+    stiff = p.predict([(REGISTRY["bond_layer"], {"thickness": 0.07e-3, "E": 10e9})]).f_hz
+    soft = p.predict([(REGISTRY["bond_layer"], {"thickness": 0.07e-3, "E": 0.5e9})]).f_hz
+    assert np.all(soft < stiff)              # a more compliant bond transmits less stiffness
 
 
 @pytest.mark.slow
