@@ -129,3 +129,19 @@ def test_reduced_statespace_in_python_control(coarse):
     import matplotlib.pyplot as plt
     control.bode_plot(G, omega=w, plot=True)
     plt.close("all")
+
+
+def test_two_rayleigh_readings_on_the_modes(coarse):
+    """Projected on the (open-circuit) modes: alpha M + beta K_cond is diagonal with alpha + beta w_i^2 (eq. 2.61,
+    1e-8), alpha M + beta K_uu (eq. 2.60) is not (off-diagonal terms > 1e-3 of the diagonal) and damps every mode
+    at most as much (K_cond - K_uu = -K_up K_pp^-1 K_pu is positive semi-definite, K_pp being negative definite)."""
+    alpha, beta = RAYLEIGH
+    cond = PiezoPlant(coarse, rayleigh=RAYLEIGH, stiffness="K_cond").system.modal(8)
+    np.testing.assert_allclose(np.diag(cond.D_m), alpha + beta * cond.omega ** 2, rtol=1e-8)
+    off = cond.D_m - np.diag(np.diag(cond.D_m))
+    assert np.max(np.abs(off)) < 1e-8 * np.max(np.diag(cond.D_m))
+    uu = PiezoPlant(coarse, rayleigh=RAYLEIGH, stiffness="K_uu").system.modal(8)
+    np.testing.assert_allclose(uu.omega, cond.omega, rtol=1e-9)      # same modes (eigensolver tolerance)
+    off = uu.D_m - np.diag(np.diag(uu.D_m))
+    assert np.max(np.abs(off)) > 1e-3 * np.max(np.abs(np.diag(uu.D_m))[:4])
+    assert np.all(np.diag(uu.D_m) <= np.diag(cond.D_m) * (1 + 1e-10))
