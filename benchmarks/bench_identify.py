@@ -7,7 +7,8 @@ mixed-sign residues, close modes and damping ratios from 0.1 % to 2 %, on
 log-spaced and linear grids, with complex relative noise.  For each tool:
 the largest relative error of the natural frequencies and of the damping
 ratios over the modes, the Fit percent (eq. 2.76) on the data it was given,
-and the best of three wall times.  The speed figure is avc's time over
+and the best of three wall times, the tools timed in turn in each of the
+three rounds (the machine is shared).  The speed figure is avc's time over
 scikit-rf's in the same run.
 
 Linear grids are the FFT-analyser grid ``f_k = k f_max / n``, k = 1..n.
@@ -32,6 +33,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # same single-thread BLAS f
 
 import io
 import math
+import time
 import warnings
 from contextlib import redirect_stderr
 
@@ -41,7 +43,7 @@ from avc.identify import tfest
 from avc.identify.metrics import fit_percent
 from avc.identify.refine import clear_solver_cache
 from avc.identify.synthetic import modal_tf, noisy_frd
-from benchmarks._report import best_time, table, write_section
+from benchmarks._report import table, write_section
 
 
 def _rom():
@@ -142,6 +144,21 @@ def run_lscf(f_hz, h, f_true, order=30):
     return np.asarray(m.nat_freq), np.asarray(m.nat_xi), fit_l, fit
 
 
+def interleaved_best(fns, repeat=3):
+    """Best of ``repeat`` wall times of each function, all timed in turn in every round.
+
+    The machine is shared: timing the tools in turn, round after round, lets a
+    burst of load from other work hit every tool alike.
+    """
+    best = [math.inf] * len(fns)
+    for _ in range(repeat):
+        for k, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
+
+
 def _fmt(x):
     return "fail" if not np.isfinite(x) else f"{x:.2e}"
 
@@ -153,16 +170,16 @@ def main():
         h = noisy_frd(tf, 2 * np.pi * f, noise, seed=7).frdata[0, 0]
         n_modes = len(f_true)
         n_zeros = 2 * n_modes - 2
-        results = {}
         fa, za, fit_a, call_a = run_avc(f, h, n_modes, n_zeros)
-        t_first = best_time(lambda: (clear_solver_cache(), call_a()))
-        results["avc"] = (*mode_errors(fa, za, f_true, z_true), fit_a, best_time(call_a))
         fs, zs, fit_s, call_s = run_skrf(f, h, n_modes, grid)
-        results["scikit-rf VF"] = (*mode_errors(fs, zs, f_true, z_true), fit_s, best_time(call_s))
         f_uni = grid_hz(band, "lin")                                  # LSCF's grid
         h_uni = h if grid == "lin" else noisy_frd(tf, 2 * np.pi * f_uni, noise, seed=7).frdata[0, 0]
         fl, zl, fit_l, call_l = run_lscf(f_uni, h_uni, f_true)
-        results["sdypy LSCF"] = (*mode_errors(fl, zl, f_true, z_true), fit_l, best_time(call_l))
+        t_first, t_a, t_s, t_l = interleaved_best(
+            [lambda: (clear_solver_cache(), call_a()), call_a, call_s, call_l])
+        results = {"avc": (*mode_errors(fa, za, f_true, z_true), fit_a, t_a),
+                   "scikit-rf VF": (*mode_errors(fs, zs, f_true, z_true), fit_s, t_s),
+                   "sdypy LSCF": (*mode_errors(fl, zl, f_true, z_true), fit_l, t_l)}
         t_ref = results["scikit-rf VF"][3]
         for tool, (ef, ez, fit, t) in results.items():
             first = f"{1e3 * t_first:.0f}" if tool == "avc" else ""

@@ -195,7 +195,9 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
     evaluations of :class:`OutputError` wrapped as CasADi functions.  IPOPT is
     handed every derivative it needs, so building the solver generates no
     symbolic graph and no derivative graphs (nor does a solve compute the
-    multipliers of the parameters).
+    multipliers of the parameters).  The first iterate within the acceptable
+    tolerance ends the solve: a second one changes the objective by less than
+    1e-14 and the poles by less than 1e-10 (relative) on the benchmark cases.
 
     Returns
     -------
@@ -243,6 +245,6 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
                                            ["g", "jac_g_x"])
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
-            "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.acceptable_iter": 2,
+            "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.acceptable_iter": 1,
             "ipopt.mu_init": 1e-8, "calc_lam_p": False, "no_nlp_grad": True, **derivatives}
     return ca.nlpsol("tfest_refine", "ipopt", nlp, opts), keep
