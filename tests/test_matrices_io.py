@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -46,11 +47,11 @@ def test_round_trip_exact_formats(plate, tmp_path, fmt):
     assert len(back.constrained) == 0
 
 
-def test_mul2_constrained_dofs_detected_and_removed(plate, tmp_path):
+def test_mul2_constrained_dofs_detected_and_removed(plate, mul2_folder):
     """MUL2 triplets with the clamp and the grounded potentials as a 1e20 diagonal (Section 2.4.1): exactly those
     DOFs are detected and removed (Section 2.4.2), leaving K, M, F of the free DOFs (1e-15)."""
     s, mset, fixed, _tip = plate
-    path = write_matrices(tmp_path / "mul2", mset, "mul2", constrained=fixed)
+    path = mul2_folder
     assert f" {LARGE:.17g}" in (path / "K.txt").read_text()
     back = read_matrices(path)
     np.testing.assert_array_equal(back.constrained, fixed)
@@ -60,11 +61,11 @@ def test_mul2_constrained_dofs_detected_and_removed(plate, tmp_path):
     np.testing.assert_array_equal(back.F, mset.F[free])
 
 
-def test_imported_matrices_give_the_same_system(plate, tmp_path):
+def test_imported_matrices_give_the_same_system(plate, mul2_folder):
     """An imported MUL2 set becomes a SecondOrderSystem (potentials algebraic) with the FRF of the system built
     from the structure's own free DOFs (tip force -> tip uz, Rayleigh Table 11), relative 1e-9."""
     s, mset, fixed, tip = plate
-    back = read_matrices(write_matrices(tmp_path / "mul2", mset, "mul2", constrained=fixed))
+    back = read_matrices(mul2_folder)
     imported = system_from_matrices(back, {"tip_uz": tip}, damping=(4.5, 2.25e-6))
     assert len(imported.algebraic) == np.sum(s.dofmap.dof_field[s.free] == 3)
     free = s.free
@@ -79,9 +80,15 @@ def test_imported_matrices_give_the_same_system(plate, tmp_path):
                                    rtol=1e-9)
 
 
-def _mul2(tmp_path, plate):
+@pytest.fixture(scope="module")
+def mul2_folder(plate, tmp_path_factory):
     _s, mset, fixed, _tip = plate
-    return write_matrices(tmp_path / "bad", mset, "mul2", constrained=fixed)
+    return write_matrices(tmp_path_factory.mktemp("mul2") / "good", mset, "mul2", constrained=fixed)
+
+
+def _mul2(tmp_path, folder):
+    import shutil
+    return Path(shutil.copytree(folder, tmp_path / "bad"))
 
 
 def _edit(path, name, fn):
@@ -96,8 +103,8 @@ def _edit(path, name, fn):
     ("F.txt", lambda L: L[:-1], "load values", None),
     ("K.txt", lambda L: L[:1] + ["1 2\n"] + L[1:], "expected 3 columns", 2),
 ])
-def test_corrupt_mul2_files_fail_with_line_and_reason(plate, tmp_path, name, edit, message, line):
-    path = _mul2(tmp_path, plate)
+def test_corrupt_mul2_files_fail_with_line_and_reason(mul2_folder, tmp_path, name, edit, message, line):
+    path = _mul2(tmp_path, mul2_folder)
     _edit(path, name, edit)
     with pytest.raises(DataFileError, match=message) as err:
         read_matrices(path)
@@ -106,9 +113,9 @@ def test_corrupt_mul2_files_fail_with_line_and_reason(plate, tmp_path, name, edi
         assert err.value.line == line
 
 
-def test_asymmetric_mass_names_its_line(plate, tmp_path):
+def test_asymmetric_mass_names_its_line(mul2_folder, tmp_path):
     """The asymmetric entry is reported at the line that wrote it."""
-    path = _mul2(tmp_path, plate)
+    path = _mul2(tmp_path, mul2_folder)
     n_lines = len((path / "M.txt").read_text().splitlines())
     _edit(path, "M.txt", lambda L: L + ["1 2 5.0\n"])
     with pytest.raises(DataFileError, match="not symmetric") as err:
@@ -116,8 +123,8 @@ def test_asymmetric_mass_names_its_line(plate, tmp_path):
     assert err.value.file.endswith("M.txt") and err.value.line == n_lines + 1
 
 
-def test_missing_or_inconsistent_connectivity(plate, tmp_path):
-    path = _mul2(tmp_path, plate)
+def test_missing_or_inconsistent_connectivity(plate, mul2_folder, tmp_path):
+    path = _mul2(tmp_path, mul2_folder)
     (path / "connectivity.txt").unlink()
     with pytest.raises(DataFileError, match="not found") as err:
         read_matrices(path, "mul2")

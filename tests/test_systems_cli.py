@@ -49,3 +49,13 @@ def test_frf_bad_options_fail_in_one_line(models_dir, tmp_path, extra, message):
     assert proc.returncode == 2
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_frf_exact_and_fast_agree_through_the_cli(models_dir, tmp_path):
+    """--method exact and --method fast write the same FRF within 0.5 % (the fast method's tolerance)."""
+    paths = {}
+    for method in ("exact", "fast"):
+        paths[method] = tmp_path / f"{method}.csv"
+        assert cli_main(["frf", str(models_dir / "thesis_plate.toml"), *COARSE, "--rayleigh", "4.5,2.25e-6",
+                         "-n", "4", "--method", method, "-o", str(paths[method])]) == 0
+    np.testing.assert_allclose(read_frf(paths["fast"]).frdata, read_frf(paths["exact"]).frdata, rtol=5e-3)
