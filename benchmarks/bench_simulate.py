@@ -108,7 +108,7 @@ def main():
         [f"dense, M_1 factorised once: {N_STEPS} steps (scaled)", f"{dense_lu_total:.0f} s",
          f"{dense_total / dense_lu_total:.0f}x"],
         ["full order: factorisation + output maps", f"{t_factor:.2f} s", ""],
-        [f"full order (HHT, sparse, {part.K.shape[0] - len(part.a)} unknowns): {N_STEPS} closed-loop steps",
+        [f"full order (HHT, sparse, {sm.K.shape[0]} unknowns): {N_STEPS} closed-loop steps",
          f"{t_full:.1f} s", f"{dense_total / (t_factor + t_full):.0f}x"],
         ["modal path: reduction (40 modes + static correction, ZOH)", f"{t_reduce:.2f} s", ""],
         ["modal path: stability check of the sampled loop", f"{t_check:.3f} s", ""],
@@ -124,8 +124,11 @@ Load average at the end of the run: {load:.1f} on {os.cpu_count()} cores (the ma
 {table(["step", "time", "speed-up"], rows)}
 
 Targets (issue 8): full order under 60 s: **{"met" if t_factor + t_full < 60 else "not met"}**
-({t_factor + t_full:.0f} s); modal path under 2 s: **{"met" if t_reduce + t_modal < 2 else "not met"}**
-({t_modal:.2f} s for the loop, {t_reduce + t_modal:.2f} s with the reduction).
+({t_factor + t_full:.0f} s); modal path under 2 s: the loop **{"met" if t_modal < 2 else "not met"}**
+({t_modal:.2f} s), the reduction and the loop together **{"met" if t_reduce + t_modal < 2 else "not met"}**
+({t_reduce + t_modal:.2f} s; the reduction is done once per model and reused for every controller).
+For scale: the thesis reports about 1 h 15 min for one such run in MATLAB (Section 3.6.3), on
+another machine.
 
 Where the full-order time goes, per step: {solve_ms:.1f} ms in the two sparse triangular solves
 (SuperLU, {fill / 1e6:.2f} M factor entries), {prod_ms:.1f} ms in the sparse products (K, M and the

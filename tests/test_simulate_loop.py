@@ -141,3 +141,18 @@ def test_base_acceleration_input_column():
         assert res.output("tip")[-1] == pytest.approx(static, rel=1e-6)
     with pytest.raises(InvalidRequestError, match="already has an input"):
         sm.with_input("base", np.ones(n))
+
+
+def test_plant_from_python_control_statespace():
+    # a continuous control.StateSpace is discretised by ZOH exactly as the modal model itself (tol 1e-12);
+    # control.c2d of the same system agrees (tol 1e-9); a discrete model at another rate is refused
+    model = _model()
+    a = StateSpacePlant.from_modal(model, TS, PORTS)
+    b = StateSpacePlant.from_statespace(model.statespace(), TS, PORTS)
+    c = StateSpacePlant.from_statespace(control.c2d(model.statespace(), TS, "zoh"), TS, PORTS)
+    pd = DiscretePD(*STABLE["thesis"], TS)
+    ya, yb, yc = (simulate_loop(p, pd, 500).output("sensor") for p in (a, b, c))
+    assert np.max(np.abs(ya - yb)) <= 1e-12 * np.max(np.abs(ya))
+    assert np.max(np.abs(ya - yc)) <= 1e-9 * np.max(np.abs(ya))
+    with pytest.raises(InvalidRequestError, match="sampled at"):
+        StateSpacePlant.from_statespace(control.c2d(model.statespace(), 2 * TS), TS, PORTS)
