@@ -206,10 +206,33 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
         The callbacks, which must live as long as the solver.
     """
     import casadi as ca
-    from avc.identify.callback import NumpyFunction, upper_nonzeros
     err = OutputError(n_pairs, n_real, n_u, n_basis, n_f)
-    n_x = err.n_x
-    scalar, column = ca.Sparsity.dense(1, 1), ca.Sparsity.dense(n_x, 1)
+    n_g = n_u * max(2 * n_pairs + n_real - 1 - n_zeros, 0)
+    keep = _callbacks(err, n_zeros, n_g)
+    z, p = ca.MX.sym("z", err.n_x), ca.MX.sym("p", err.n_p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+    derivatives = {
+        "grad_f": ca.Function("grad_f", [z, p], keep[1](z, p), ["x", "p"], ["f", "grad_f_x"]),
+        "hess_lag": ca.Function("hess_lag", [z, p, lam_f, lam_g], [keep[2](z, p, lam_f, lam_g)],
+                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
+    nlp = {"x": z, "p": p, "f": keep[0](z, p)}
+    if n_g:
+        g, jac_g = keep[3](z, p)
+        nlp["g"] = g
+        derivatives["jac_g"] = ca.Function("jac_g", [z, p], [g, jac_g], ["x", "p"],
+                                           ["g", "jac_g_x"])
+    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+            "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
+            "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.acceptable_iter": 1,
+            "ipopt.mu_init": 1e-8, "calc_lam_p": False, "no_nlp_grad": True, **derivatives}
+    return ca.nlpsol("tfest_refine", "ipopt", nlp, opts), keep
+
+
+def _callbacks(err: OutputError, n_zeros, n_g):
+    """Objective, gradient, Gauss-Newton Hessian (upper triangle) and constraint callbacks."""
+    import casadi as ca
+    from avc.identify.callback import NumpyFunction, upper_nonzeros
+    n_x, sizes = err.n_x, (err.n_x, err.n_p)
     upper = upper_nonzeros(n_x)
 
     def objective(z, p):
@@ -221,30 +244,13 @@ def _build(n_pairs, n_real, n_u, n_basis, n_zeros, n_f, max_iter, tol):
         return [r @ r, 2 * jac.T @ r]
 
     def hessian(z, p, lam_f, _lam_g):
-        _r, jac = err.evaluate(z, p)
+        jac = err.evaluate(z, p)[1]
         return [upper(2 * lam_f[0] * (jac.T @ jac))]
-    n_g = n_u * max(2 * n_pairs + n_real - 1 - n_zeros, 0)
-    keep = [NumpyFunction("objective", objective, (n_x, err.n_p), [scalar]),
-            NumpyFunction("gradient", gradient, (n_x, err.n_p), [scalar, column]),
-            NumpyFunction("gauss_newton", hessian, (n_x, err.n_p, 1, n_g),
-                          [ca.Sparsity.upper(n_x)])]
-    z, p = ca.MX.sym("z", n_x), ca.MX.sym("p", err.n_p)
-    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
-    derivatives = {
-        "grad_f": ca.Function("grad_f", [z, p], keep[1](z, p), ["x", "p"], ["f", "grad_f_x"]),
-        "hess_lag": ca.Function("hess_lag", [z, p, lam_f, lam_g], [keep[2](z, p, lam_f, lam_g)],
-                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])}
-    nlp = {"x": z, "p": p, "f": keep[0](z, p)}
+    out = [NumpyFunction("objective", objective, sizes, [ca.Sparsity.dense(1, 1)]),
+           NumpyFunction("gradient", gradient, sizes,
+                         [ca.Sparsity.dense(1, 1), ca.Sparsity.dense(n_x, 1)]),
+           NumpyFunction("gauss_newton", hessian, (*sizes, 1, n_g), [ca.Sparsity.upper(n_x)])]
     if n_g:
-        keep.append(NumpyFunction("markov", lambda zz, pp: err.constraints(zz, pp, n_zeros),
-                                  (n_x, err.n_p),
-                                  [ca.Sparsity.dense(n_g, 1), ca.Sparsity.dense(n_g, n_x)]))
-        g, jac_g = keep[-1](z, p)
-        nlp["g"] = g
-        derivatives["jac_g"] = ca.Function("jac_g", [z, p], [g, jac_g], ["x", "p"],
-                                           ["g", "jac_g_x"])
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.max_iter": int(max_iter), "ipopt.tol": float(tol),
-            "ipopt.acceptable_tol": 1e3 * float(tol), "ipopt.acceptable_iter": 1,
-            "ipopt.mu_init": 1e-8, "calc_lam_p": False, "no_nlp_grad": True, **derivatives}
-    return ca.nlpsol("tfest_refine", "ipopt", nlp, opts), keep
+        out.append(NumpyFunction("markov", lambda z, p: err.constraints(z, p, n_zeros), sizes,
+                                 [ca.Sparsity.dense(n_g, 1), ca.Sparsity.dense(n_g, n_x)]))
+    return out
