@@ -115,7 +115,7 @@ class SecondOrderPlant:
         self.ts, self.ports, self.check_modes = float(ts), ports, check_modes
         self.hht = HHTIntegrator(M, D, K, self.ts / self.substeps, alpha)
         n = self.hht.n
-        self.B = sp.csr_matrix(B).reshape(n, -1) if sp.issparse(B) else sp.csr_matrix(np.asarray(B, float).reshape(n, -1))
+        self.B = sp.csr_matrix(B if sp.issparse(B) else np.asarray(B, float).reshape(n, -1))
         C = sp.csr_matrix(C)
         self._C_full = C
         self.C_eff, self.D_ft = self._output_maps(C)
