@@ -37,6 +37,7 @@ Matrix Market exchange formats* (NIST, 1996).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -183,8 +184,28 @@ def _read_mtx(path) -> MatrixSet:
 
 
 def _parse_lines(path, ncols, kinds):
-    """Rows of numbers of a text file, with their line numbers; '#' starts a comment."""
-    rows, lines = [], []
+    """Table of numbers of a text file (n_rows, ncols) and the line of each row; '#' starts a comment.
+
+    A well-formed file is read by ``np.loadtxt``; otherwise line by line, which names
+    the first bad line.
+    """
+    with open(path, encoding="utf-8") as fh:
+        lines = np.array([i for i, t in enumerate(fh, 1) if t.split("#", 1)[0].strip()], int)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)       # empty file
+            data = np.loadtxt(path, comments="#", ndmin=2)
+        ints = [i for i, k in enumerate(kinds) if k is int]
+        if data.shape == (len(lines), ncols) and np.all(np.isfinite(data)) and \
+                np.all(data[:, ints] == np.round(data[:, ints])):
+            return data, lines
+    except ValueError:
+        pass
+    return _parse_slowly(path, ncols, kinds), lines
+
+
+def _parse_slowly(path, ncols, kinds):
+    rows = []
     with open(path, encoding="utf-8") as fh:
         for lineno, text in enumerate(fh, 1):
             text = text.split("#", 1)[0].strip()
@@ -200,17 +221,16 @@ def _parse_lines(path, ncols, kinds):
             if not all(np.isfinite(v) for v in vals):
                 raise DataFileError(f"non-finite entry in {text!r}", file=path, line=lineno)
             rows.append(vals)
-            lines.append(lineno)
-    return rows, np.array(lines, int)
+    return np.array(rows, float).reshape(-1, ncols)
 
 
 def _read_triplets(path, n):
     rows, lines = _parse_lines(path, 3, (int, int, float))
-    if not rows:
+    if not len(rows):
         raise DataFileError("no entries", file=path)
-    r = np.array([x[0] for x in rows]) - 1
-    c = np.array([x[1] for x in rows]) - 1
-    v = np.array([x[2] for x in rows], float)
+    r = rows[:, 0].astype(np.int64) - 1
+    c = rows[:, 1].astype(np.int64) - 1
+    v = rows[:, 2]
     bad = np.flatnonzero((r < 0) | (c < 0) | (r >= n) | (c >= n))
     if len(bad):
         k = bad[0]
@@ -222,19 +242,19 @@ def _read_triplets(path, n):
 
 def _read_connectivity(path):
     rows, lines = _parse_lines(path, 6, (int, int, int, float, float, float))
-    if not rows:
+    if not len(rows):
         raise DataFileError("no DOFs", file=path)
-    dof = np.array([x[0] for x in rows]) - 1
+    dof = rows[:, 0].astype(np.int64) - 1
     if not np.array_equal(dof, np.arange(len(dof))):
         k = int(np.flatnonzero(dof != np.arange(len(dof)))[0])
         raise DataFileError(f"DOF {dof[k] + 1} out of order (expected {k + 1})", file=path, line=int(lines[k]))
-    node = np.array([x[1] for x in rows]) - 1
-    fld = np.array([x[2] for x in rows])
+    node = rows[:, 1].astype(np.int64) - 1
+    fld = rows[:, 2].astype(np.int64)
     if node.min() < 0 or fld.min() < 0 or fld.max() > 3:
         k = int(np.flatnonzero((node < 0) | (fld < 0) | (fld > 3))[0])
         raise DataFileError("node must be >= 1 and field 0-3", file=path, line=int(lines[k]))
     xyz = np.zeros((node.max() + 1, 3))
-    xyz[node] = [x[3:] for x in rows]
+    xyz[node] = rows[:, 3:]
     return node, fld, xyz
 
 
@@ -247,7 +267,7 @@ def _read_mul2(path) -> MatrixSet:
     rows, _lines = _parse_lines(f, 1, (float,))
     if len(rows) != n:
         raise DataFileError(f"{len(rows)} load values for {n} DOFs", file=f)
-    F = np.array([x[0] for x in rows])
+    F = rows[:, 0]
     diag = np.abs(K.diagonal())
     ref = np.median(diag[diag > 0]) if np.any(diag > 0) else 1.0
     constrained = np.flatnonzero(diag > CONSTRAINED_RATIO * ref)
