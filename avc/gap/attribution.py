@@ -133,3 +133,31 @@ def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), 
         r.significant = bool(drop > stats.chi2.ppf(1 - alpha, r.k) and r.bic < base.bic)
     results.sort(key=lambda r: r.bic)
     return base, results
+
+
+def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), candidates=None, max_effects: int = 3,
+                      alpha: float = 0.01):
+    """Add effects one at a time while the BIC falls and the chi^2 drop is significant.
+
+    Returns the path: a list of :class:`FitResult`, starting from the nominal model.
+    """
+    base, singles = rank(predictor, meas, candidates, fit_idx, hold_idx, alpha)
+    n_modes = len(meas.f_hz)
+    fit_idx = np.arange(n_modes) if fit_idx is None else np.asarray(fit_idx)
+    hold_idx = np.asarray(hold_idx, dtype=int)
+    path = [base]
+    if not singles or not singles[0].significant:
+        return path
+    path.append(singles[0])
+    pool = [r.candidate[0] for r in singles[1:]]
+    while len(path) - 1 < max_effects and pool:
+        current = path[-1]
+        trials = [fit_candidate(predictor, current.candidate + (name,), meas, fit_idx, hold_idx) for name in pool]
+        best = min(trials, key=lambda r: r.bic)
+        drop = current.chi2_fit - best.chi2_fit
+        if best.bic >= current.bic or drop <= stats.chi2.ppf(1 - alpha, best.k - current.k):
+            break
+        best.significant = True
+        path.append(best)
+        pool.remove(best.candidate[-1])
+    return path
