@@ -151,3 +151,20 @@ def test_bad_requests():
         rayleigh(chain(), 1.0, 1e-6, "K_xx")
     with pytest.raises(InvalidRequestError, match="C_d or C_v"):
         SecondOrderSystem(sp.identity(2), None, sp.identity(2), np.ones((2, 1)))
+
+
+def test_exact_sweep_in_parallel_matches_serial():
+    """The exact sweep split over 2 dask workers (avc.parallel.sweep) returns the serial result (1e-12)."""
+    sys = rayleigh(long_chain(), 4.5, 2.25e-6)
+    w = np.linspace(5.0, 900.0, 16)
+    np.testing.assert_allclose(sys.frequency_response(w, workers=2).frdata, sys.frequency_response(w).frdata,
+                               rtol=1e-12)
+
+
+def test_evaluation_at_complex_s():
+    """G(s) at a complex s off the imaginary axis (s = -3 + 40i): closed form, 1e-10, for both system kinds."""
+    s = -3.0 + 40.0j
+    num, den = closed_form_polys()
+    ref = np.polyval(num, s) / np.polyval(den, s)
+    assert chain()(s)[0, 0] == pytest.approx(ref, rel=1e-10)
+    assert chain().to_descriptor()(s)[0, 0] == pytest.approx(ref, rel=1e-10)

@@ -43,7 +43,10 @@ def run_frf(args) -> int:
     if sys_.shape != (1, 1):
         raise InvalidRequestError(f"{args.output!r} names {sys_.shape[0]} outputs; give one (e.g. tip_uz)",
                                   key="--output")
-    frd = sys_.frequency_response(2 * np.pi * f, args.method)
+    if args.workers < 0:
+        raise InvalidRequestError(f"expected workers >= 0, got {args.workers}", key="--workers")
+    kw = {"workers": args.workers} if args.method == "exact" and args.workers else {}
+    frd = sys_.frequency_response(2 * np.pi * f, args.method, **kw)
     if args.out:
         write_frf(args.out, frd)
     if args.plot:
@@ -86,6 +89,8 @@ def register(sub, common):
                    help="Rayleigh stiffness term: K_uu (eq. 2.60, default) or K_cond")
     p.add_argument("--method", choices=("fast", "exact"), default="fast",
                    help="fast: modal with residual correction, self-checked; exact: sparse solve per frequency")
+    p.add_argument("--workers", type=int, default=0,
+                   help="exact method: solve the frequencies in this many parallel processes (dask)")
     p.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition of the other electrodes")
     p.add_argument("-o", "--out", metavar="CSV", help="write the FRF (freq_hz,re,im; .uff for UFF 58)")

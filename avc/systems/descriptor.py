@@ -60,8 +60,8 @@ class DescriptorSystem:
 
     def __call__(self, s: complex) -> np.ndarray:
         """G(s) = C (sE - A)^-1 B + D by one sparse solve."""
-        from avc.systems.frequency import exact_response
-        return exact_response(self, np.array([s / 1j]))[..., 0]
+        from avc.systems.frequency import SweepSolver
+        return SweepSolver(self.to_second_order()).response(complex(s))
 
     # -- conversions ---------------------------------------------------------------------
     def to_second_order(self):

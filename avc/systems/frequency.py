@@ -147,10 +147,27 @@ class SweepSolver:
         return sys.C_d @ X + s * (sys.C_v @ X) + sys.F
 
 
-def exact_response(sys, omega) -> np.ndarray:
-    """Transfer matrix (p, m, len(omega)) by one sparse complex solve per frequency."""
+def exact_response(sys, omega, workers: int = 0, scheduler: str | None = None) -> np.ndarray:
+    """Transfer matrix (p, m, len(omega)) by one sparse complex solve per frequency.
+
+    With ``workers`` > 0 (or a dask ``scheduler`` address) the frequencies are split
+    into chunks solved in parallel through :func:`avc.parallel.sweep`, each chunk with
+    its own solver (ordering computed once per chunk).
+    """
+    omega = np.atleast_1d(np.asarray(omega, float))
+    if workers or scheduler:
+        from avc.parallel import sweep
+        chunks = [c for c in np.array_split(omega, 4 * max(workers, 1)) if len(c)]
+        parts = sweep(_exact_chunk, [(sys, c) for c in chunks], scheduler=scheduler, n_workers=workers or None,
+                      desc="exact FRF")
+        return np.concatenate(parts, axis=-1)
     solver = SweepSolver(_second_order(sys))
-    return np.stack([solver.response(1j * w) for w in np.atleast_1d(omega)], axis=-1)
+    return np.stack([solver.response(1j * w) for w in omega], axis=-1)
+
+
+def _exact_chunk(item):
+    sys, w = item
+    return exact_response(sys, w)
 
 
 def _errors(H, H_ref):
@@ -205,7 +222,8 @@ def frequency_response(sys, omega, method: str = "exact", **kw):
     sys : SecondOrderSystem or DescriptorSystem
     omega : array of rad/s
     method : ``"exact"`` or ``"fast"``
-    **kw : for ``fast``: ``n_modes``, ``cutoff``, ``check``, ``tol`` (see :func:`fast_response`).
+    **kw : for ``fast``: ``n_modes``, ``cutoff``, ``check``, ``tol`` (see :func:`fast_response`);
+        for ``exact``: ``workers``, ``scheduler`` (see :func:`exact_response`).
 
     Returns
     -------
@@ -220,9 +238,10 @@ def frequency_response(sys, omega, method: str = "exact", **kw):
         raise InvalidRequestError("frequencies must be non-negative and strictly increasing")
     check = None
     if method == "exact":
-        if kw:
-            raise InvalidRequestError(f"the exact method takes no options ({', '.join(kw)})")
-        H = exact_response(sys, omega)
+        unknown = set(kw) - {"workers", "scheduler"}
+        if unknown:
+            raise InvalidRequestError(f"the exact method takes workers and scheduler only ({', '.join(unknown)})")
+        H = exact_response(sys, omega, **kw)
     else:
         H, _model, check = fast_response(sys, omega, **kw)
     frd = control.frd(H, omega, inputs=sys.inputs, outputs=sys.outputs)

@@ -94,12 +94,12 @@ class SecondOrderSystem:
     @property
     def algebraic(self) -> np.ndarray:
         """Unknowns without mass (zero row of M): algebraic in the descriptor form."""
-        has_mass = np.zeros(self.n, bool)
-        has_mass[np.unique(self.M.tocoo().row[self.M.tocoo().data != 0])] = True
-        return np.flatnonzero(~has_mass)
+        row_mass = np.asarray(abs(self.M).sum(axis=1)).ravel()
+        return np.flatnonzero(row_mass == 0)
 
     @property
     def massive(self) -> np.ndarray:
+        """Unknowns with mass (the differential part)."""
         return np.setdiff1d(np.arange(self.n), self.algebraic)
 
     def damping_dense(self) -> sp.spmatrix | np.ndarray:
@@ -121,8 +121,8 @@ class SecondOrderSystem:
 
     def __call__(self, s: complex) -> np.ndarray:
         """Transfer matrix G(s) by one sparse solve (see :mod:`avc.systems.frequency`)."""
-        from avc.systems.frequency import exact_response
-        return exact_response(self, np.array([s / 1j]))[..., 0]
+        from avc.systems.frequency import SweepSolver
+        return SweepSolver(self).response(complex(s))
 
     # -- conversions ---------------------------------------------------------------------
     def to_descriptor(self):
