@@ -142,3 +142,21 @@ def test_tip_mass_on_a_cantilever(tmp_path):
     f_exact = bl**2 / (2 * np.pi) * np.sqrt(props.EI_x / props.rhoA)
     f = s.modal(4).first("bending", 1)[0]
     assert abs(f / f_exact - 1) < 0.01, (f, f_exact)
+
+
+def test_ill_conditioned_model_is_reported_not_returned():
+    """A 10 um stiff bond layer on 10 mm wide cells gives a negative Rayleigh quotient: the modal
+    solver must raise instead of returning a zero frequency."""
+    import dataclasses
+    from avc.cuf.structure import build_structure
+    from avc.errors import ConvergenceError
+    from avc.gap.effects import REGISTRY, Param, apply_effects
+    from avc.gap.predict import Predictor
+    from avc.io.model import validate_model
+    p = Predictor("models/thesis_plate.toml", [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2),
+                                               ("beam.element", "B4")])
+    wide = dataclasses.replace(REGISTRY["bond_layer"], params=(Param("thickness", 1e-6, 1e-3, 1e-5),
+                                                               Param("E", 1e8, 1e11, 1e9)))
+    raw = apply_effects(p.raw, [(wide, {"thickness": 0.0101e-3, "E": 9.9e9})])
+    with pytest.raises(ConvergenceError, match="negative eigenvalues"):
+        build_structure(validate_model(raw, file=p.path)).modal(6)

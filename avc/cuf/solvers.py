@@ -17,7 +17,7 @@ import scipy.sparse.linalg as sla
 from avc.errors import ConvergenceError, SingularMatrixError
 
 
-def _ordering(A) -> dict:
+def _ordering(A, pivot: bool = False) -> dict:
     """SuperLU ordering: minimum degree on A^T + A with diagonal pivots for sparse FE matrices (on a
     refined LE box section it factors 8x faster than the default COLAMD); COLAMD for the dense-block
     matrices of high Taylor orders (hundreds of entries per row), where minimum degree fills in more.
@@ -29,6 +29,8 @@ def _ordering(A) -> dict:
     """
     if A.nnz / max(A.shape[0], 1) > 300:
         return {"permc_spec": "COLAMD"}
+    if pivot:
+        return {"permc_spec": "MMD_AT_PLUS_A", "diag_pivot_thresh": 0.1, "options": {"SymmetricMode": True}}
     return {"permc_spec": "MMD_AT_PLUS_A", "diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
 
 
@@ -41,7 +43,7 @@ class ScaledLU:
     the physics, so that explicit and implicit condensation agree to round-off.
     """
 
-    def __init__(self, A, what):
+    def __init__(self, A, what, pivot: bool = False):
         A = sp.csc_matrix(A)
         diag = np.abs(A.diagonal())
         if np.any(diag == 0) or not np.all(np.isfinite(diag)):
@@ -52,7 +54,7 @@ class ScaledLU:
         with warnings.catch_warnings():
             warnings.simplefilter("error", sla.MatrixRankWarning)
             try:
-                self.lu = sla.splu(B, **_ordering(B))
+                self.lu = sla.splu(B, **_ordering(B, pivot))
             except (RuntimeError, sla.MatrixRankWarning) as exc:
                 raise SingularMatrixError(f"{what} is singular ({exc}); is the structure restrained?") from None
         u = np.abs(self.lu.U.diagonal())
@@ -67,9 +69,13 @@ class ScaledLU:
         return d * self.lu.solve(d * b)
 
 
-def factorize(A: sp.spmatrix, what: str) -> ScaledLU:
-    """Sparse LU of ``A`` (scaled); a singular matrix raises :class:`SingularMatrixError` naming ``what``."""
-    return ScaledLU(A, what)
+def factorize(A: sp.spmatrix, what: str, pivot: bool = False) -> ScaledLU:
+    """Sparse LU of ``A`` (scaled); a singular matrix raises :class:`SingularMatrixError` naming ``what``.
+
+    ``pivot`` allows threshold row interchanges (slower, more fill) for matrices whose
+    diagonal-pivot factorisation failed its accuracy check.
+    """
+    return ScaledLU(A, what, pivot)
 
 
 def solve_static(K, F, fixed, fixed_values, what: str = "the stiffness matrix") -> np.ndarray:
@@ -118,10 +124,26 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
     if sigma is None:
         ratio = np.median(np.abs(Kuu.diagonal())) / max(np.median(np.abs(Muu.diagonal())), 1e-300)
         sigma = -1e-6 * ratio
-    # shift-invert operator on the displacement DOFs, potentials condensed inside the solve
+    for pivot in (False, True):
+        w, shapes = _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot)
+        # K_cond is positive semi-definite: a clearly negative Rayleigh quotient means the
+        # factorisation without row interchanges lost accuracy (seen with 10 um stiff layers)
+        if np.min(w) > -1e-8 * np.max(np.abs(w)):
+            break
+    else:
+        raise ConvergenceError("modal solution gave negative eigenvalues even with pivoting "
+                               "(an ill-conditioned model: very thin or very stiff layers?)")
+    norms = np.sqrt(np.einsum("ij,ij->j", shapes[fu], Muu @ shapes[fu]))
+    shapes /= norms
+    freqs = np.sqrt(np.maximum(w, 0.0)) / (2 * np.pi)
+    return freqs, shapes
+
+
+def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot):
+    """Shift-invert Lanczos on the displacements, potentials condensed inside the solve."""
     A = sp.bmat([[Kuu - sigma * Muu, K[fu][:, fp]], [K[fp][:, fu], K[fp][:, fp]]], format="csc") \
         if len(fp) else sp.csc_matrix(Kuu - sigma * Muu)
-    lu = factorize(A, "the shifted stiffness matrix")
+    lu = factorize(A, "the shifted stiffness matrix", pivot)
     nu = len(fu)
 
     def opinv(x):
@@ -145,11 +167,7 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
         rhs = np.zeros((A.shape[0], n_modes))
         rhs[:nu] = Muu @ V
         shapes[fp] = lu.solve(rhs)[nu:] * (w - sigma)
-    w = rayleigh_quotients(K[free][:, free], Muu, shapes[free], shapes[fu])
-    norms = np.sqrt(np.einsum("ij,ij->j", V, Muu @ V))
-    shapes /= norms
-    freqs = np.sqrt(np.maximum(w, 0.0)) / (2 * np.pi)
-    return freqs, shapes
+    return rayleigh_quotients(K[free][:, free], Muu, shapes[free], shapes[fu]), shapes
 
 
 def rayleigh_quotients(K, M, Q, U) -> np.ndarray:

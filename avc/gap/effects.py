@@ -232,7 +232,7 @@ def _rayleigh(_raw, _v):
 register(Effect("clamp_compliance", (Param("stiffness", 1e11, 1e17, 1e17, log=True, unit="N/m^3"),),
                 _clamp_compliance, "elastic clamp: distributed springs on the clamped plane (translation and, "
                 "through u_y, rotation)"))
-register(Effect("bond_layer", (Param("thickness", 0.01e-3, 0.15e-3, 0.07e-3, unit="m"),
+register(Effect("bond_layer", (Param("thickness", 0.03e-3, 0.15e-3, 0.07e-3, unit="m"),
                                Param("E", 0.5e9, 10e9, 3e9, log=True, unit="Pa")),
                 _bond_layer, "epoxy bond between each patch and the substrate (Table 5: 0.06-0.08 mm)"))
 register(Effect("tip_mass", (Param("mass", 1e-5, 5e-3, 1e-5, log=True, unit="kg"),), _tip_mass,

@@ -1,0 +1,83 @@
+"""Surrogates of the modal table over each candidate's parameter box.
+
+Fitting a candidate calls the FEM a few hundred times; a blind suite of tens
+of cases would call it thousands of times.  :class:`SurrogatePredictor`
+replaces, for each structural effect, the map from its parameters (in the
+unit box) to the relative frequency change by a tensor Chebyshev interpolant
+built once from ``order`` points per parameter (``order**k`` FEM solves),
+and combines several effects multiplicatively (interactions neglected:
+their cost shows up as model-form error, which the blind tests include).
+:meth:`SurrogatePredictor.accuracy` measures the interpolation error against
+the FEM at random points.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from numpy.polynomial import chebyshev as cheb
+
+from avc.gap.effects import REGISTRY
+from avc.gap.predict import ModalTable
+
+
+class SurrogatePredictor:
+    """The :class:`~avc.gap.predict.Predictor` interface, on interpolants of ``base``."""
+
+    def __init__(self, base, effects=None, order: int = 11, order_2d: int = 7):
+        self.base = base
+        self.labels = base.labels
+        self.damping = base.damping
+        self.f0 = base.predict([]).f_hz
+        names = effects or [n for n, e in REGISTRY.items() if e.kind == "structure"]
+        self.models = {}
+        for name in names:
+            e = REGISTRY[name]
+            q = order if len(e.params) == 1 else order_2d
+            nodes = np.cos(np.pi * (np.arange(q) + 0.5) / q)[::-1]          # Chebyshev points in (-1, 1)
+            grid = list(itertools.product(nodes, repeat=len(e.params)))
+            ratios = np.array([self._true(e, (np.array(g) + 1) / 2) / self.f0 for g in grid])
+            V = self._vander(np.array(grid), q, len(e.params))
+            coef, *_ = np.linalg.lstsq(V, np.log(ratios), rcond=None)
+            self.models[name] = (q, coef)
+
+    def _true(self, e, u):
+        values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
+        return self.base.predict([(e, values)]).f_hz
+
+    @staticmethod
+    def _vander(x, q, k):
+        if k == 1:
+            return cheb.chebvander(x[:, 0], q - 1)
+        return cheb.chebvander2d(x[:, 0], x[:, 1], [q - 1, q - 1])
+
+    def ratio(self, e, values) -> np.ndarray:
+        q, coef = self.models[e.name]
+        u = np.array([[p.to_unit(values[p.name]) * 2 - 1 for p in e.params]])
+        return np.exp(self._vander(u, q, len(e.params)) @ coef)[0]
+
+    def predict(self, effects=()) -> ModalTable:
+        f = self.f0.copy()
+        alpha, beta = self.damping
+        for e, v in effects:
+            if e.kind == "damping":
+                alpha, beta = v["alpha"], v["beta"]
+            else:
+                f = f * self.ratio(e, v)
+        w = 2 * np.pi * f
+        return ModalTable(f, (alpha / w + beta * w) / 2, self.labels)
+
+    def accuracy(self, n: int = 3, seed: int = 0) -> dict:
+        """Largest relative frequency error of each effect's interpolant at ``n`` random points."""
+        rng = np.random.default_rng(seed)
+        out = {}
+        for name in self.models:
+            e = REGISTRY[name]
+            errs = []
+            for _ in range(n):
+                u = rng.uniform(0, 1, len(e.params))
+                values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
+                errs.append(np.max(np.abs(self.ratio(e, values) * self.f0 / self._true(e, u) - 1)))
+            out[name] = float(max(errs))
+        return out
