@@ -5,9 +5,10 @@
 
 * fast: :func:`avc.systems.frequency.frequency_response` with ``method="fast"``, timed
   whole (modal solve, residual solves, 2000 modal evaluations and the self-check
-  against two exact solves);
+  against two exact solves), best of 3;
 * exact: one scaled sparse complex LU per frequency, ordering computed once and reused;
   timed on a sample of frequencies and extrapolated to 2000;
+* exact in parallel: the same split over 2 dask worker processes (``avc.parallel.sweep``);
 * baseline: ``scipy.sparse.linalg.spsolve`` of the unscaled matrix per frequency
   (SuperLU with its default COLAMD ordering and partial pivoting), on the same sample.
 
@@ -75,13 +76,16 @@ def main():
     idx = np.unique(np.linspace(0, N_FREQ - 1, SAMPLE).astype(int))
     ws = w[idx]
 
-    t_fast, frd = min((_timed(lambda: sys.frequency_response(w, "fast")) for _ in range(2)), key=lambda r: r[0])
-    t_fast_nc, _ = min((_timed(lambda: sys.frequency_response(w, "fast", check=False)) for _ in range(2)),
+    t_fast, frd = min((_timed(lambda: sys.frequency_response(w, "fast")) for _ in range(3)), key=lambda r: r[0])
+    t_fast_nc, _ = min((_timed(lambda: sys.frequency_response(w, "fast", check=False)) for _ in range(3)),
                        key=lambda r: r[0])
     t_exact, H_exact = _timed(lambda: exact_response(sys, ws)[0, 0])
     t_fresh, H_fresh = _timed(lambda: no_reuse_response(sys, ws))
+    ws_par = w[np.unique(np.linspace(0, N_FREQ - 1, 4 * SAMPLE).astype(int))]
+    t_par, _ = _timed(lambda: exact_response(sys, ws_par, workers=2))
     t_base, H_base = _timed(lambda: spsolve_response(sys, ws))
     per = {k: v / len(ws) for k, v in (("exact", t_exact), ("fresh", t_fresh), ("base", t_base))}
+    per["par"] = t_par / len(ws_par)
     full = {k: v * N_FREQ for k, v in per.items()}
     e_fast = errors(frd.frdata[0, 0][idx], H_exact)
     e_base = errors(H_base, H_exact)
@@ -93,6 +97,8 @@ def main():
         ["fast, without the self-check", f"{t_fast_nc:.2f}", "measured", f"{full['base'] / t_fast_nc:.0f}x", "same"],
         ["exact (scaled LU, ordering reused)", f"{full['exact']:.0f}", f"{per['exact']:.3f} s x {N_FREQ}",
          f"{full['base'] / full['exact']:.2f}x", "reference"],
+        ["exact, 2 dask workers (avc.parallel)", f"{full['par']:.0f}", f"{per['par']:.3f} s x {N_FREQ}",
+         f"{full['base'] / full['par']:.2f}x", "same solver"],
         ["exact, fresh ordering per frequency", f"{full['fresh']:.0f}", f"{per['fresh']:.3f} s x {N_FREQ}",
          f"{full['base'] / full['fresh']:.2f}x", f"{e_fresh[0]:.1e} / {e_fresh[1]:.3f}"],
         ["baseline: spsolve per frequency", f"{full['base']:.0f}", f"{per['base']:.3f} s x {N_FREQ}", "1x",
@@ -101,7 +107,7 @@ def main():
     body = (f"`thesis_plate` ({structure.n_dofs} DOFs; the plant keeps {sys.n} unknowns, {len(sys.algebraic)} of "
             f"them potentials), actuator -> sensor, Rayleigh alpha = 4.5, beta = 2.25e-6 (Table 11, K_uu reading), "
             f"{N_FREQ} log-spaced frequencies 45 Hz - 2 kHz. Exact and baseline timed on {len(ws)} frequencies "
-            f"of the grid and extrapolated. Plant set-up {t_plant:.2f} s (not included). The fast method kept "
+            f"of the grid and extrapolated (the parallel run on {len(ws_par)}, cluster start-up included). Plant set-up {t_plant:.2f} s (not included). The fast method kept "
             f"{frd.check.n_modes} modes (up to {frd.check.n_modes and sys.modal(frd.check.n_modes).frequencies_hz[-1]:.0f}"
             f" Hz); its self-check at {', '.join(f'{x:.0f}' for x in frd.check.omega / (2 * np.pi))} Hz: "
             f"{frd.check.magnitude_error:.1e} magnitude, {frd.check.phase_error_deg:.3f} deg.\n\n"
