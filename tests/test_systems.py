@@ -168,3 +168,17 @@ def test_evaluation_at_complex_s():
     ref = np.polyval(num, s) / np.polyval(den, s)
     assert chain()(s)[0, 0] == pytest.approx(ref, rel=1e-10)
     assert chain().to_descriptor()(s)[0, 0] == pytest.approx(ref, rel=1e-10)
+
+
+def test_chain_step_response_of_the_second_order_system_itself():
+    """The SecondOrderSystem's own matrices (massless node kept) integrated by Newmark's average acceleration
+    (avc.simulate, HHT alpha = 0, h = 2e-4 s): closed-form step response within 2e-4 of its peak (observed 5.7e-5,
+    the method's O((w h)^2) error: 1.4e-3 at h = 1e-3 s)."""
+    from avc.simulate.hht import integrate
+    sos = chain()
+    h, n = 2e-4, 15000
+    t = h * np.arange(n + 1)
+    loads = np.outer(np.ones(n + 1), sos.B[:, 0])
+    y = integrate(sos.M, sos.D, sos.K, h, loads, outputs=sos.C_d)[:, 0]
+    ref = closed_form_step(t)
+    assert np.max(np.abs(y - ref)) < 2e-4 * np.max(np.abs(ref))
