@@ -92,7 +92,9 @@ def main():
     t0 = time.perf_counter()
     res_full = simulate_loop(full, pd, N_STEPS, check=modal)     # the same 40-mode check model
     t_full = time.perf_counter() - t0
+    load_full = os.getloadavg()[0]
     solve_ms, prod_ms, fill = per_step_breakdown(full)
+    loop_ms = 1e3 * best_time(lambda: simulate_loop(full, pd, 200, check=False)) / 200
 
     t_cond, t_dense = thesis_dense(part, 3)
     _, t_dense_lu = thesis_dense(part, 20, prefactored=True)
@@ -130,11 +132,15 @@ Targets (issue 8): full order under 60 s: **{"met" if t_factor + t_full < 60 els
 For scale: the thesis reports about 1 h 15 min for one such run in MATLAB (Section 3.6.3), on
 another machine.
 
-Where the full-order time goes, per step: {solve_ms:.1f} ms in the two sparse triangular solves
-(SuperLU, {fill / 1e6:.2f} M factor entries), {prod_ms:.1f} ms in the sparse products (K, M and the
-potential rows), the rest in vector updates; {1e3 * t_full / N_STEPS:.1f} ms in total. The solve is
-bounded by reading the factor once per step: the LE cross-section couples every DOF of a beam node
-section, so the factor of this 1-D chain of dense node blocks cannot be much sparser than its band.
+Where the full-order time goes, measured together after the run: a 200-step loop takes
+{loop_ms:.1f} ms per step, of which {solve_ms:.1f} ms are the two sparse triangular solves (SuperLU,
+{fill / 1e6:.2f} M factor entries) and {prod_ms:.1f} ms the sparse products (K, M and the potential
+rows); vector updates and Python take the rest. The 10,000-step run averaged
+{1e3 * t_full / N_STEPS:.1f} ms per step (load average {load_full:.1f} when it ended: other
+engineers' jobs share the 2 cores). The solve is bounded by reading the factor once per step: the
+LE cross-section couples every DOF of a beam node section, so the factor of this 1-D chain of dense
+node blocks cannot be much sparser than its band; one factorisation is already reused, so the
+full-order cost is one pair of triangular solves per sample.
 
 Agreement of the two paths on this run (NRMSE): sensor voltage
 {100 * nrmse(res_modal.output("sensor"), res_full.output("sensor")):.2f} %, tip displacement
