@@ -66,8 +66,8 @@ def test_tune_csv(files, capsys):
     assert "Nyquist, open loop assumed stable" in text and "Ms = 2" in text
 
 
-@pytest.mark.parametrize("cmd, name, expect", [("margins", "plate.toml", "avc.systems"),
-                                               ("tune", "plate.toml", "avc.systems"),
+@pytest.mark.parametrize("cmd, name, expect", [("margins", "plate.toml", "materials: needs at least 1 entry"),
+                                               ("tune", "plate.toml", "materials: needs at least 1 entry"),
                                                ("margins", "rom.txt", "unknown SYSTEM"),
                                                ("tune", "rom.csv", "time simulation")])
 def test_bad_system_files(files, capsys, cmd, name, expect):
@@ -77,3 +77,16 @@ def test_bad_system_files(files, capsys, cmd, name, expect):
     assert main([cmd, str(files / name), *extra]) == 2
     err = capsys.readouterr().err
     assert expect in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_margins_of_a_model_file(capsys):
+    """A model file as SYSTEM: the modal state space of its actuator -> sensor plant (coarse plate, 20 modes).
+    Unlike the 8-pole ROM, the full model has modes above the ROM's band: a finite gain margin."""
+    import json
+    argv = ["margins", "models/thesis_plate.toml", "--gain", "-1", "--modes", "20", "--json",
+            "--set", "beam.breaks_mm=[0, 8, 28, 48, 68, 88, 108]", "--set", "section.nx=3"]
+    assert main(argv) == 0
+    out = json.loads(capsys.readouterr().out)
+    m = out["margins"]
+    assert m["stable"] and len(m["pm_frequencies"]) >= 4
+    assert 1 < min(m["gain_margins"]) < 100

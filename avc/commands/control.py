@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from avc.errors import InvalidRequestError, ModelFileError
+from avc.errors import InvalidRequestError
 
 
 def register(subparsers, common):
@@ -15,8 +15,9 @@ def register(subparsers, common):
                     "closed-loop stability of the unit-feedback loop K*C*G, where G is SYSTEM "
                     "(a fit JSON from 'avc fit' or an FRF CSV freq_hz,re,im) and C an optional "
                     "PD controller.")
-    p.add_argument("system", metavar="SYSTEM", help="fit JSON (.json) or FRF CSV (.csv)")
+    p.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
     p.add_argument("--gain", type=float, default=1.0, help="loop gain K (default 1)")
+    _model_options(p)
     _pd_options(p)
     p.add_argument("--open-loop-unstable-poles", type=int, default=None,
                    help="right-half-plane open-loop poles of an FRF (default assumed 0)")
@@ -32,7 +33,8 @@ def register(subparsers, common):
                     "an independent dense grid.  SYSTEM is a fit JSON from 'avc fit' or an FRF "
                     "CSV (then the objective is the band peak of the disturbance response, "
                     "stability is read from the Nyquist count, the open loop assumed stable).")
-    t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json) or FRF CSV (.csv)")
+    t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
+    _model_options(t)
     t.add_argument("--objective", choices=("decay", "peak"), default="decay",
                    help="slowest band decay rate (rational plants) or band peak of y/d")
     t.add_argument("--ms-max", type=float, default=2.0, help="sensitivity limit (default 2)")
@@ -54,6 +56,18 @@ def register(subparsers, common):
     t.set_defaults(func=run_tune)
 
 
+def _model_options(p):
+    g = p.add_argument_group("model file as SYSTEM (the plant of a piezoelectric model, modal state space)")
+    g.add_argument("--input", default=None, help="driven electrode (default: the first actuator)")
+    g.add_argument("--output", default=None, help="sensor electrode or probe output, e.g. tip_uz "
+                                                  "(default: the first sensor)")
+    g.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B",
+                   help="Rayleigh damping alpha,beta (default Table 11: 4.5,2.25e-6)")
+    g.add_argument("--modes", type=int, default=60, help="modes of the modal state space (default 60)")
+    g.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
+                   help="electrical condition of the other electrodes")
+
+
 def _pd_options(p):
     p.add_argument("--kp", type=float, default=None, help="controller proportional gain")
     p.add_argument("--kd", type=float, default=None, help="controller derivative gain (s)")
@@ -61,8 +75,9 @@ def _pd_options(p):
     p.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
 
 
-def load_system(path):
-    """A fit JSON (TransferFunction) or an FRF CSV (FrequencyResponseData)."""
+def load_system(path, args=None):
+    """A fit JSON (TransferFunction), an FRF CSV (FrequencyResponseData) or, for a model file,
+    the modal state space (``args.modes`` modes with static correction) of its plant."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
@@ -72,11 +87,33 @@ def load_system(path):
         from avc.io.frf import read_frf
         return read_frf(path)
     if suffix == ".toml":
-        raise ModelFileError("a model file as SYSTEM needs avc.systems (model to plant), which is "
-                             "not available yet; give a fit JSON from 'avc fit -o' or an FRF CSV",
-                             file=path)
+        return _model_plant(path, args)
     raise InvalidRequestError(f"unknown SYSTEM type {suffix or '(no suffix)'!r}; expected a fit "
                               "JSON (.json) or an FRF CSV (.csv)", file=path)
+
+
+def _model_plant(path, args):
+    from avc.cli import split_overrides
+    from avc.cuf.structure import load_structure
+    from avc.systems.plant import PiezoPlant
+    try:
+        alpha, beta = (float(v) for v in args.rayleigh.split(","))
+    except ValueError:
+        raise InvalidRequestError(f"expected ALPHA,BETA, got {args.rayleigh!r}", key="--rayleigh") from None
+    s = load_structure(path, split_overrides(args.overrides))
+    plant = PiezoPlant(s, inputs=[args.input] if args.input else None, electrodes=args.electrodes,
+                       rayleigh=(alpha, beta))
+    output = args.output or (plant.sensors[0] if plant.sensors else None)
+    if output is None:
+        raise InvalidRequestError("the model has no sensor electrode: name an --output", file=path)
+    return plant.select(plant.part.inputs[:1], [output]).to_statespace(n_modes=args.modes)
+
+
+def _apply_overrides(args):
+    """``--set`` sets model keys for a model file, the command's own options otherwise."""
+    if Path(args.system).suffix.lower() != ".toml":
+        from avc.cli import apply_option_overrides
+        apply_option_overrides(args)
 
 
 def build_loop(system, gain=1.0, kp=None, kd=None, tau=None, delay=0.0):
@@ -100,10 +137,9 @@ def build_loop(system, gain=1.0, kp=None, kd=None, tau=None, delay=0.0):
 def run_margins(args) -> int:
     from avc.analysis import allmargin, sensitivity_peaks
     from avc.analysis.response import LoopResponse
-    from avc.cli import apply_option_overrides
 
-    apply_option_overrides(args)
-    system = load_system(args.system)
+    _apply_overrides(args)
+    system = load_system(args.system, args)
     loop = LoopResponse(build_loop(system, args.gain, args.kp, args.kd, args.tau, args.delay),
                         args.open_loop_unstable_poles)
     m = allmargin(loop)
@@ -149,11 +185,10 @@ def _num(x):
 
 
 def run_tune(args) -> int:
-    from avc.cli import apply_option_overrides
     from avc.tuning import tune_pd
 
-    apply_option_overrides(args)
-    system = load_system(args.system)
+    _apply_overrides(args)
+    system = load_system(args.system, args)
     tau = args.tau
     if args.tau_min is not None or args.tau_max is not None:
         if args.tau_min is None or args.tau_max is None or tau is not None:
