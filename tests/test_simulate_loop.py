@@ -81,7 +81,7 @@ def test_hht_difference_is_second_order():
         errs.append(np.max(np.abs(y - exact)) / np.max(np.abs(exact)))
     slope = np.polyfit(np.log([1, 2, 4, 8]), np.log(errs), 1)[0]
     assert -2.15 < slope < -1.85, errs
-    assert errs[0] < 0.1      # 5 % at 20 us with alpha = 0.1 (phase error at omega h = 0.18 over 56 cycles)
+    assert errs[0] < 0.05     # 2.1 % at 20 us with alpha = 0.1 (phase error at omega h = 0.18 over 56 cycles)
 
 
 def test_saturation_keeps_the_loop_bounded():
