@@ -80,10 +80,10 @@ def test_bad_system_files(files, capsys, cmd, name, expect):
 
 
 def test_margins_of_a_model_file(capsys):
-    """A model file as SYSTEM: the modal state space of its actuator -> sensor plant (coarse plate, 20 modes).
+    """A model file as SYSTEM: the modal state space of its actuator -> sensor plant (coarse plate, 40 modes).
     Unlike the 8-pole ROM, the full model has modes above the ROM's band: a finite gain margin."""
     import json
-    argv = ["margins", "models/thesis_plate.toml", "--gain", "-1", "--modes", "20", "--json",
+    argv = ["margins", "models/thesis_plate.toml", "--gain", "-1", "--modes", "40", "--json",
             "--set", "beam.breaks_mm=[0, 8, 28, 48, 68, 88, 108]", "--set", "section.nx=3"]
     assert main(argv) == 0
     out = json.loads(capsys.readouterr().out)
