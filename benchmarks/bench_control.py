@@ -1,9 +1,9 @@
 """Speed of allmargin, sensitivity_peaks and tune_pd against baselines measured in the same run.
 
 Systems: the thesis ROM (eq. 3.4, 8 states), a 30-mode non-collocated loop
-(60 states, zeta 0.5 %) and a 200-state synthetic modal model of a clamped
-plate (100 modes, zeta 0.3-1 %, sensor and actuator at different points) -
-``thesis_plate`` itself needs ``avc.systems``, which does not exist yet.
+(60 states, zeta 0.5 %), a 200-state synthetic modal model of a clamped
+plate (100 modes, zeta 0.3-1 %, sensor and actuator at different points) and
+the 200-state modal model of ``thesis_plate`` (100 modes, Rayleigh damping).
 
 Baselines: ``control.stability_margins(returnall=True)`` where it runs, and
 a brute-force evaluation of the modal sum on a 10^6-point grid; for
@@ -42,6 +42,15 @@ def _modal(n, zeta, gain, xa=0.17, xs=0.71, f1=30.0, power=1.5):
     return control.ss(A, B, C, 0), (r, wn, z)
 
 
+def _thesis_plate_modal(n_modes):
+    """The actuator -> sensor plant of models/thesis_plate.toml (Rayleigh 4.5, 2.25e-6; Table 11) as a
+    modal state space; its sensor voltage has the opposite static sign to the ROM's, hence -G."""
+    from avc.cuf.structure import load_structure
+    from avc.systems.plant import PiezoPlant
+    plant = PiezoPlant(load_structure("models/thesis_plate.toml"), rayleigh=(4.5, 2.25e-6))
+    return -plant.select(plant.part.inputs, plant.sensors).to_statespace(n_modes=n_modes)
+
+
 def _brute(params, w):
     r, wn, z = params
     out = np.zeros(w.size, complex)
@@ -74,6 +83,7 @@ def bench_margins():
     zeta = np.linspace(0.003, 0.01, 100)
     L200, p200 = _modal(100, zeta, 0.3, xa=0.13, xs=0.62, f1=20.0, power=1.7)
     cases.append(("200-state synthetic plate modal model", L200, p200))
+    cases.append(("thesis_plate, 100-mode modal model (200 states), -G", _thesis_plate_modal(100), None))
     for name, L, params in cases:
         m = allmargin(L)
         s = sensitivity_peaks(L)
