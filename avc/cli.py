@@ -82,7 +82,7 @@ def apply_option_overrides(args: argparse.Namespace) -> None:
         attr = key.replace("-", "_")
         if attr in ("overrides", "func", "command") or not hasattr(args, attr):
             raise InvalidRequestError(
-                f"unknown option; this command accepts --set for its own options only",
+                "unknown option; this command accepts --set for its own options only",
                 key=f"--set {key}")
         setattr(args, attr, value)
 

@@ -79,7 +79,6 @@ def test_thesis_differentiator_filter(reference, plant):
     mode says the added damping scales with Im C(j w_i); checked within 20 % on the closed-loop
     poles of python-control.  The ngspice loop with that filter follows the filtered model
     (NRMSE < 2 %) and departs from the ideal-D one."""
-    import control
     G, design = plant
     kd = reference["circuits"]["table15"]["D"]["Kd"]
     thesis = pd_values(kd=kd, c_f=reference["circuits"]["pd_Cd_F"])

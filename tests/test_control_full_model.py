@@ -2,7 +2,6 @@
 perfect on the ROM (eq. 3.4) fail on the thesis_plate's modal model, which keeps the modes above the
 ROM's band; the protected tune_pd result stays stable with Ms <= 2 on it."""
 
-import numpy as np
 import pytest
 
 from avc.cuf.structure import load_structure

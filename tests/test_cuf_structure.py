@@ -4,13 +4,12 @@ import textwrap
 
 import numpy as np
 import pytest
-import scipy.sparse.linalg as sla
 
 from avc.cuf import classical
 from avc.cuf.assembly import BeamMesh, assemble
 from avc.cuf.expansions import LagrangeExpansion, TaylorExpansion
 from avc.cuf.materials import isotropic
-from avc.cuf.section import Section, mesh_rectangle, quad_cell
+from avc.cuf.section import Section, quad_cell
 from avc.cuf.shapes import BEAM_ELEMENTS
 from avc.cuf.structure import load_structure
 

@@ -5,7 +5,7 @@ import control
 import numpy as np
 import pytest
 
-from avc.analysis import LoopResponse, sensitivity_peaks
+from avc.analysis import LoopResponse
 from avc.errors import InvalidRequestError
 from avc.tuning import (PDController, PDTuningProblem, band_decay_rate, tune_pd,
                         ultimate_gain, verify_pd, ziegler_nichols)
@@ -82,7 +82,6 @@ def test_tune_rom_ms2_beats_scaled_zn(G, tuned):
 def test_robust_tuning_three_perturbed_plants(G):
     """Three plants (gain -10 %/0/+10 %, poles and zeros -3 %/0/+3 % in frequency): one
     controller meeting Ms <= 2 and stability on each (independent dense check)."""
-    s = control.tf("s")
     plants = [1.1 * G, G, 0.9 * G]
     plants = [control.tf(p.num[0][0] * np.array([f ** -i for i in range(len(p.num[0][0]) - 1, -1, -1)]),
                          p.den[0][0] * np.array([f ** -i for i in range(len(p.den[0][0]) - 1, -1, -1)]))
