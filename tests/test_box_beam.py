@@ -57,8 +57,10 @@ def test_refined_lagrange_sections_approach_the_solid(reference):
 @pytest.mark.slow
 def test_fine_lagrange_mesh_is_closer_to_the_solid(reference):
     solid = reference["box_beam"]["uz_e8_m"]["solid"] * 1e-8
+    # sides 8 x 2, corners 2 x 2: a conforming refinement of every wall
     ov = [(f"section.regions.{i}.nx", 8) for i in (1, 5)] + [(f"section.regions.{i}.nz", 8) for i in (3, 7)] + \
-         [(f"section.regions.{i}.nz", 2) for i in (1, 5)] + [(f"section.regions.{i}.nx", 2) for i in (3, 7)]
+         [(f"section.regions.{i}.nz", 2) for i in (1, 5)] + [(f"section.regions.{i}.nx", 2) for i in (3, 7)] + \
+         [(f"section.regions.{i}.{d}", 2) for i in (0, 2, 4, 6) for d in ("nx", "nz")]
     _, u_fine = uz(ov)
     _, u11 = uz([("section.regions.1.nx", 4)])
     assert u11 < u_fine < solid
