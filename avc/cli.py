@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "avc.commands.circuits",
     "avc.commands.control",
     "avc.commands.systems",
+    "avc.commands.simulate",
 )
 
 

@@ -1,0 +1,104 @@
+"""``avc simulate``: the full model (or its modal reduction) in the sampled PD loop (Section 3.6.3)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import numpy as np
+
+from avc.errors import InvalidRequestError
+
+
+def register(subparsers, common):
+    p = subparsers.add_parser(
+        "simulate", parents=[common], help="time simulation of a model in the sampled PD loop (HHT-alpha)",
+        description="Step disturbance on the actuator voltage, the sensor voltage filtered (eq. 3.15), the "
+                    "PD law (eq. 3.17 or a backward difference), saturation at the op-amp rails; the full "
+                    "model by HHT-alpha or its modal reduction. Writes time_s,sensor_V,tip_m,actuator_V.")
+    p.add_argument("model", metavar="MODEL", help="model file (TOML) with an actuator and a sensor electrode")
+    p.add_argument("--controller", choices=("none", "p", "d", "pd"), default="pd")
+    p.add_argument("--kp", type=float, default=0.0, help="proportional gain (V/V)")
+    p.add_argument("--kd", type=float, default=0.0, help="derivative gain (V s/V)")
+    p.add_argument("--law", choices=("thesis", "backward"), default="thesis",
+                   help="eq. 3.17 as printed (default) or the textbook backward difference")
+    p.add_argument("--step-volts", type=float, default=8.0, help="disturbance step on the actuator (V)")
+    p.add_argument("--duration", type=float, default=0.2, help="simulated time (s)")
+    p.add_argument("--dt", type=float, default=20e-6, help="sample time (s)")
+    p.add_argument("--method", choices=("full", "modal"), default="full")
+    p.add_argument("--modes", type=int, default=40, help="modes of the modal path")
+    p.add_argument("--alpha", type=float, default=0.0, help="HHT alpha (0 = Newmark)")
+    p.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B", help="Rayleigh damping (Table 11)")
+    p.add_argument("-o", "--output", metavar="CSV", help="write the records")
+    p.add_argument("--plot", metavar="PNG", help="plot sensor voltage and tip displacement (Figure 92)")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=run_simulate)
+
+
+def run_simulate(args) -> int:
+    from avc.cli import split_overrides
+    from avc.cuf.structure import load_structure
+    from avc.simulate import DiscretePD, simulate_loop
+    from avc.simulate.piezo import piezo_matrices
+    from avc.simulate.post import loop_metrics
+    from avc.systems.condensation import partition
+    if args.duration <= 0 or args.dt <= 0 or args.duration < 10 * args.dt:
+        raise InvalidRequestError("need --duration >= 10 --dt > 0", key="--duration")
+    try:
+        alpha_m, beta_k = (float(v) for v in args.rayleigh.split(","))
+    except ValueError:
+        raise InvalidRequestError(f"expected ALPHA,BETA, got {args.rayleigh!r}", key="--rayleigh") from None
+    kp = args.kp if args.controller in ("p", "pd") else 0.0
+    kd = args.kd if args.controller in ("d", "pd") else 0.0
+    s = load_structure(args.model, split_overrides(args.overrides))
+    part = partition(s)
+    if not part.inputs or not part.outputs:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=args.model)
+    sm = piezo_matrices(s, part, (alpha_m, beta_k))
+    plant = sm.modal_plant(args.dt, args.modes) if args.method == "modal" else sm.plant(args.dt, args.alpha)
+    pd = None if args.controller == "none" else DiscretePD(kp, kd, args.dt, args.law)
+    sensor, actuator = next(iter(part.outputs)), part.inputs[0]
+    n = int(round(args.duration / args.dt))
+    r = simulate_loop(plant, pd, n, args.step_volts, sensor=sensor, actuator=actuator)
+    tip = r.output("tip")
+    if args.output:
+        from avc.io.files import atomic_write
+        rows = np.column_stack([r.t, r.output(sensor), tip, r.actuator])
+        lines = ["time_s,sensor_V,tip_m,actuator_V"] + [",".join(f"{v:.10g}" for v in row) for row in rows]
+        atomic_write(args.output, "\n".join(lines) + "\n")
+    metrics = loop_metrics(r, signals=(sensor, "tip"))
+    summary = {"model": s.spec["model"]["name"], "dofs": s.n_dofs, "method": args.method, "steps": n,
+               "controller": {"kind": args.controller, "kp": kp, "kd": kd, "law": args.law},
+               "peak_actuator_V": float(np.max(np.abs(r.actuator))),
+               "signals": {name: {"settling_s": m["settling_s"], "mse": m["mse"], "peaks": m["peaks"]}
+                           for name, m in metrics.items()}}
+    if args.plot:
+        _plot(r, sensor, metrics, args.plot)
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2, default=float)
+        sys.stdout.write("\n")
+    else:
+        print(f"{summary['model']}: {n} steps of {args.dt:g} s ({args.method}); peak actuator "
+              f"{summary['peak_actuator_V']:.3g} V")
+        for name, m in summary["signals"].items():
+            print(f"{name:>10s}: settling {m['settling_s'] * 1e3:.1f} ms, MSE {m['mse']:.3g} (200 Hz high-passed)")
+    return 0
+
+
+def _plot(r, sensor, metrics, path):
+    from avc.io.files import atomic_path
+    from avc.plots import pyplot
+    plt = pyplot()
+    fig, ax = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    ax[0].plot(r.t, r.output(sensor))
+    ax[0].set_ylabel("sensor (V)")
+    ax[1].plot(r.t, r.output("tip") * 1e6, label="tip")
+    ax[1].plot(r.t, metrics["tip"]["filtered"] * 1e6, label="tip, 200 Hz high-pass")
+    ax[1].set_ylabel("tip (um)")
+    ax[1].legend()
+    ax[2].plot(r.t, r.actuator)
+    ax[2].set_ylabel("actuator (V)")
+    ax[2].set_xlabel("time (s)")
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
