@@ -95,14 +95,12 @@ def load_system(path, args=None):
 def _model_plant(path, args):
     from avc.cli import split_overrides
     from avc.cuf.structure import load_structure
+    from avc.commands.systems import parse_rayleigh
     from avc.systems.plant import PiezoPlant
-    try:
-        alpha, beta = (float(v) for v in args.rayleigh.split(","))
-    except ValueError:
-        raise InvalidRequestError(f"expected ALPHA,BETA, got {args.rayleigh!r}", key="--rayleigh") from None
+    rayleigh = parse_rayleigh(args.rayleigh)
     s = load_structure(path, split_overrides(args.overrides))
     plant = PiezoPlant(s, inputs=[args.input] if args.input else None, electrodes=args.electrodes,
-                       rayleigh=(alpha, beta))
+                       rayleigh=rayleigh)
     output = args.output or (plant.sensors[0] if plant.sensors else None)
     if output is None:
         raise InvalidRequestError("the model has no sensor electrode: name an --output", file=path)

@@ -44,17 +44,15 @@ def run_simulate(args) -> int:
     from avc.systems.condensation import partition
     if args.duration <= 0 or args.dt <= 0 or args.duration < 10 * args.dt:
         raise InvalidRequestError("need --duration >= 10 --dt > 0", key="--duration")
-    try:
-        alpha_m, beta_k = (float(v) for v in args.rayleigh.split(","))
-    except ValueError:
-        raise InvalidRequestError(f"expected ALPHA,BETA, got {args.rayleigh!r}", key="--rayleigh") from None
+    from avc.commands.systems import parse_rayleigh
+    rayleigh = parse_rayleigh(args.rayleigh)
     kp = args.kp if args.controller in ("p", "pd") else 0.0
     kd = args.kd if args.controller in ("d", "pd") else 0.0
     s = load_structure(args.model, split_overrides(args.overrides))
     part = partition(s)
     if not part.inputs or not part.outputs:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=args.model)
-    sm = piezo_matrices(s, part, (alpha_m, beta_k))
+    sm = piezo_matrices(s, part, rayleigh)
     plant = sm.modal_plant(args.dt, args.modes) if args.method == "modal" else sm.plant(args.dt, args.alpha)
     pd = None if args.controller == "none" else DiscretePD(kp, kd, args.dt, args.law)
     sensor, actuator = next(iter(part.outputs)), part.inputs[0]

@@ -22,6 +22,8 @@ import math
 from dataclasses import dataclass, field
 
 from avc.errors import InvalidRequestError
+from avc.io.model import unit_base
+from avc.io.schema import UNITS
 
 
 @dataclass(frozen=True)
@@ -89,17 +91,17 @@ def apply_effects(raw: dict, effects) -> dict:
 # -- helpers on raw model dicts -------------------------------------------------------------------
 def _mm(d: dict, key: str) -> float | list | None:
     """A length from a raw table in metres, whichever unit spelling it uses."""
-    if key in d:
-        return d[key]
-    for suffix, f in (("mm", 1e-3), ("um", 1e-6)):
-        if f"{key}_{suffix}" in d:
-            v = d[f"{key}_{suffix}"]
+    for suffix, f in UNITS["length"].items():
+        name = f"{key}_{suffix}" if suffix else key
+        if name in d:
+            v = d[name]
             return [x * f for x in v] if isinstance(v, list) else v * f
     return None
 
 
 def _set_length(d: dict, key: str, value) -> None:
-    for k in [k for k in d if k == key or k.startswith(key + "_")]:
+    """Set a length in metres, removing the key in any other unit spelling."""
+    for k in [k for k in d if unit_base(k) == key]:
         del d[k]
     d[key] = value
 

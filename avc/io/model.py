@@ -15,7 +15,7 @@ import tomllib
 from pathlib import Path
 
 from avc.errors import ModelFileError
-from avc.io.schema import Array, Key, MapOf, Table, Validator, markdown
+from avc.io.schema import UNITS, Array, Key, MapOf, Table, Validator, markdown
 
 FIELD_NAMES = ("ux", "uy", "uz", "phi")
 
@@ -310,12 +310,20 @@ def _apply_override(raw, key, value, file):
     last = parts[-1]
     if not isinstance(node, dict):
         raise ModelFileError("cannot set this key", file=file, key=f"--set {key}")
-    base = re.sub(r"_(mm|um|GPa|MPa|kg_m3|g_cm3|F_m|nF_m|C_m2|deg|N|V|hz)$", "", last)
+    base = unit_base(last)
     for k in list(node):
-        if k != last and (k == base or k.startswith(base + "_")) and \
-                re.sub(r"_(mm|um|GPa|MPa|kg_m3|g_cm3|F_m|nF_m|C_m2|deg|N|V|hz)$", "", k) == base:
+        if k != last and unit_base(k) == base:
             del node[k]
     node[last] = value
+
+
+_SUFFIX = re.compile("_(" + "|".join(sorted({s for table in UNITS.values() for s in table if s}, key=len,
+                                              reverse=True)) + ")$")
+
+
+def unit_base(key: str) -> str:
+    """The base name of a possibly unit-suffixed key: ``thickness_mm`` -> ``thickness``."""
+    return _SUFFIX.sub("", key)
 
 
 def _find_line(text: str, key: str):
