@@ -6,9 +6,9 @@ import pytest
 
 from avc.cuf.structure import load_structure
 from avc.systems.plant import PiezoPlant
-from avc.tuning import PDController, tune_pd, verify_pd
-from test_analysis_plants import rom, uncertainty_weight
-from test_tuning_tune import BAND, _stable
+from avc.tuning import PDController, verify_pd
+from test_analysis_plants import rom
+from test_tuning_tune import _stable, tune_protected
 
 
 @pytest.fixture(scope="module")
@@ -25,8 +25,7 @@ def test_rom_gains_fail_on_the_full_model_and_protection_holds(reference, full_p
     G = rom(reference)
     hand = PDController(750, 0.085, tau=1e-7)              # the thesis's hand-tuned PD (Section 3.5)
     assert _stable(G, hand) and not _stable(full_plant, hand)
-    r = tune_pd(G, ms_max=2.0, kp_bounds=(0, 1000), kd_bounds=(0, 0.1), band=BAND,
-                tau=(1e-6, 1e-3), delay=20e-6, weight=uncertainty_weight())
+    r = tune_protected(G)
     check = verify_pd([full_plant], r.controller, ms_max=2.0)[0]
     assert check.stable_eigenvalues and check.stable_nyquist
     assert check.Ms <= 2.0 * 1.001

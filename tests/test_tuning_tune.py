@@ -113,6 +113,12 @@ def test_gradients_match_finite_differences(G):
         assert np.max(np.abs(J[:, i] - fd) / scale) < 1e-5, i
 
 
+def tune_protected(G):
+    """tune_pd on the ROM with a 20 us delay, a tuned derivative filter and |W T| < 1."""
+    return tune_pd(G, ms_max=2.0, kp_bounds=(0, 1000), kd_bounds=(0, 0.1), band=BAND,
+                   tau=(1e-6, 1e-3), delay=20e-6, weight=uncertainty_weight())
+
+
 def test_protection_against_modes_above_band(G, reference, tuned):
     """Section 3.6.2.2: gains that look perfect on the ROM fail on a plant with modes above
     its band.  The hand-tuned 750 + 0.085 s and the unprotected tune_pd result are stable
@@ -123,8 +129,7 @@ def test_protection_against_modes_above_band(G, reference, tuned):
     assert _stable(G, hand) and not _stable(plate, hand)
     fast = PDController(tuned.controller.kp, tuned.controller.kd, tau=1e-7)
     assert _stable(G, fast) and not _stable(plate, fast)
-    r = tune_pd(G, ms_max=2.0, kp_bounds=(0, 1000), kd_bounds=(0, 0.1), band=BAND,
-                tau=(1e-6, 1e-3), delay=20e-6, weight=uncertainty_weight())
+    r = tune_protected(G)
     check = verify_pd([plate], r.controller, ms_max=2.0)[0]
     assert check.stable_eigenvalues and check.stable_nyquist
     assert check.Ms <= 2.0 * 1.001
