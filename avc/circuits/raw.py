@@ -121,8 +121,13 @@ def _read_plot(blob, pos, path):
     values = values.reshape(npts, nvar, width)
     data = {}
     for k, var in enumerate(variables):
-        col = values[:, k, 0] + 1j * values[:, k, 1] if cplx else values[:, k, 0].copy()
-        data[var] = col.real.copy() if kinds[k] in ("frequency", "time") else col
+        if not cplx or kinds[k] in ("frequency", "time"):
+            # the scale's imaginary part is garbage (even inf): never combine it, 1j * inf = nan + inf j
+            data[var] = values[:, k, 0].copy()
+        else:
+            col = np.empty(npts, complex)
+            col.real, col.imag = values[:, k, 0], values[:, k, 1]
+            data[var] = col
     plot = Plot(head.get("plotname", ""), head.get("title", ""), cplx, variables, kinds, data)
     return plot, pos
 
