@@ -26,6 +26,7 @@ COMMAND_MODULES = (
     "avc.commands.control",
     "avc.commands.systems",
     "avc.commands.simulate",
+    "avc.commands.tolerance",
 )
 
 
