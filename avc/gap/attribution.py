@@ -57,14 +57,22 @@ class FitResult:
 
 
 def _residuals(pred, meas: Measured, idx):
-    r = (pred.f_hz[idx] - meas.f_hz[idx]) / (meas.sigma_f * meas.f_hz[idx])
+    if hasattr(meas, "residuals"):          # other kinds of data (e.g. avc.gap.frf.FrfMeasured)
+        return meas.residuals(pred, idx)
+    sigma_f = np.broadcast_to(meas.sigma_f, meas.f_hz.shape)[idx]
+    r = (pred.f_hz[idx] - meas.f_hz[idx]) / (sigma_f * meas.f_hz[idx])
     if meas.zeta is not None:
         r = np.concatenate([r, (pred.zeta[idx] - meas.zeta[idx]) / (meas.sigma_zeta * meas.zeta[idx])])
     return r
 
 
 def _ferr(pred, meas, idx):
-    return float(np.mean(np.abs(pred.f_hz[idx] / meas.f_hz[idx] - 1))) if len(idx) else float("nan")
+    """The gap measure: mean |relative frequency error|, or the data's own ``meas.gap``."""
+    if not len(idx):
+        return float("nan")
+    if hasattr(meas, "gap"):
+        return meas.gap(pred, idx)
+    return float(np.mean(np.abs(pred.f_hz[idx] / meas.f_hz[idx] - 1)))
 
 
 def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int = 5) -> FitResult:
@@ -124,8 +132,8 @@ def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), 
     fit_idx = np.arange(n_modes) if fit_idx is None else np.asarray(fit_idx)
     hold_idx = np.asarray(hold_idx, dtype=int)
     if candidates is None:
-        candidates = [(name,) for name, e in REGISTRY.items()
-                      if e.kind == "structure" or meas.zeta is not None]
+        kinds = getattr(meas, "kinds", ("structure", "damping") if meas.zeta is not None else ("structure",))
+        candidates = [(name,) for name, e in REGISTRY.items() if e.kind in kinds]
     base = nominal(predictor, meas, fit_idx, hold_idx)
     results = [fit_candidate(predictor, c, meas, fit_idx, hold_idx) for c in candidates]
     for r in results:

@@ -55,9 +55,10 @@ class Effect:
 
     name: str
     params: tuple
-    apply: object                  # fn(raw_model_dict, values: dict) -> None, modifies in place
+    apply: object                  # fn(raw_model_dict, values: dict) -> None, modifies in place;
+    #                                for kind "chain": fn(s, values, context) -> FRF factor (avc.gap.frf)
     doc: str = ""
-    kind: str = "structure"        # "structure" (re-assembled FEM) or "damping" (modal damping only)
+    kind: str = "structure"        # "structure" (re-assembled FEM), "damping" (modal damping only), "chain"
     meta: dict = field(default_factory=dict)
 
     def check(self, values: dict) -> None:

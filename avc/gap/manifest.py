@@ -1,0 +1,319 @@
+"""Measured data in: a TOML manifest naming the data files of one or several prototypes.
+
+Layout (paths are relative to the manifest)::
+
+    [manifest]
+    description = "..."
+
+    [[prototype]]
+    name = "prot3"
+
+    [[prototype.modal]]            # a modal table: inline arrays or a CSV file
+    name = "harmonic"
+    f_hz = [85.4, 516.5, 1374.3]
+    zeta = [14.47e-3, 5.98e-3, 7.83e-3]      # optional
+    sigma = [0.005, 0.005, 0.005]            # optional relative uncertainty of f
+    # or: file = "prot3_modes.csv"           # columns f_hz,zeta[,sigma]
+
+    [[prototype.frf]]              # an FRF: CSV freq_hz,re,im or UFF 58 (avc.io.frf)
+    name = "act_sen"
+    kind = "voltage"               # voltage (actuator -> sensor), displacement or velocity (base -> tip)
+    input = "actuator"             # an actuator electrode, or base_<x|y|z> for base motion
+    output = "sensor"              # a sensor electrode, or <probe>_u<axis> / <probe>_v<axis>
+    file = "prot3_act_sen.csv"
+
+    [[prototype.time]]             # a time record: CSV with time_s and one column per channel
+    name = "decay"
+    file = "prot3_decay.csv"
+    channels = ["sensor"]
+
+:func:`load_manifest` checks every key, file and shape and raises a
+:class:`~avc.errors.DataFileError` naming the file and the key;
+:func:`check_channels` checks the FRF channels against a model's electrodes
+and probes.
+
+References
+----------
+Thesis Section 2.6 (measured FRFs, 45-2000 Hz) and Tables 8-10 (modal tables).
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avc.errors import DataFileError, ModelFileError
+from avc.gap.attribution import Measured
+
+FRF_KINDS = ("voltage", "displacement", "velocity")
+_KEYS = {
+    "manifest": {"description", "model"},
+    "prototype": {"name", "description", "modal", "frf", "time"},
+    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source"},
+    "frf": {"name", "kind", "input", "output", "file", "source"},
+    "time": {"name", "file", "channels", "source"},
+}
+
+
+@dataclass
+class ModalData:
+    name: str
+    f_hz: np.ndarray
+    zeta: np.ndarray | None
+    sigma: np.ndarray | None
+    source: str = ""
+
+    def measured(self, sigma_f: float = 0.005, sigma_zeta: float = 0.25, use_zeta: bool = True) -> Measured:
+        """The table as an :class:`~avc.gap.attribution.Measured` (per-mode sigma when given)."""
+        return Measured(self.f_hz, self.zeta if use_zeta else None,
+                        self.sigma if self.sigma is not None else sigma_f, sigma_zeta)
+
+
+@dataclass
+class FrfData:
+    name: str
+    kind: str
+    input: str
+    output: str
+    freq_hz: np.ndarray
+    H: np.ndarray
+    file: Path
+    source: str = ""
+
+
+@dataclass
+class TimeData:
+    name: str
+    t: np.ndarray
+    channels: dict
+    file: Path
+
+
+@dataclass
+class Prototype:
+    name: str
+    description: str = ""
+    modal: list = field(default_factory=list)
+    frf: list = field(default_factory=list)
+    time: list = field(default_factory=list)
+
+
+@dataclass
+class Manifest:
+    path: Path
+    description: str
+    prototypes: list
+    model: Path | None = None
+
+    def prototype(self, name: str | None = None) -> Prototype:
+        if name is None:
+            return self.prototypes[0]
+        for p in self.prototypes:
+            if p.name == name:
+                return p
+        raise DataFileError(f"no prototype {name!r}; the manifest has "
+                            f"{', '.join(p.name for p in self.prototypes)}", file=self.path, key="prototype")
+
+
+def load_manifest(path) -> Manifest:
+    """Read and validate a manifest and every data file it names."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataFileError("manifest not found", file=path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise DataFileError(f"cannot read manifest: {exc}", file=path) from None
+    _known(raw, {"manifest", "prototype"}, path, "")
+    head = raw.get("manifest", {})
+    _known(head, _KEYS["manifest"], path, "manifest")
+    protos = raw.get("prototype")
+    if not isinstance(protos, list) or not protos:
+        raise DataFileError("expected at least one [[prototype]] table", file=path, key="prototype")
+    out = [_prototype(p, path, f"prototype[{i}]") for i, p in enumerate(protos)]
+    names = [p.name for p in out]
+    if len(set(names)) != len(names):
+        raise DataFileError(f"duplicate prototype names in {names}", file=path, key="prototype.name")
+    model = (path.parent / head["model"]) if "model" in head else None
+    return Manifest(path, head.get("description", ""), out, model)
+
+
+def _known(table, allowed, path, where):
+    if not isinstance(table, dict):
+        raise DataFileError("expected a table", file=path, key=where or None)
+    unknown = sorted(set(table) - allowed)
+    if unknown:
+        key = f"{where}.{unknown[0]}" if where else unknown[0]
+        raise DataFileError(f"unknown key; expected one of {', '.join(sorted(allowed))}", file=path, key=key)
+
+
+def _prototype(raw, path, where) -> Prototype:
+    _known(raw, _KEYS["prototype"], path, where)
+    if not isinstance(raw.get("name"), str) or not raw["name"]:
+        raise DataFileError("expected a name (string)", file=path, key=f"{where}.name")
+    where = f"prototype.{raw['name']}"
+    proto = Prototype(raw["name"], raw.get("description", ""))
+    for kind, reader in (("modal", _modal), ("frf", _frf), ("time", _time)):
+        entries = raw.get(kind, [])
+        if not isinstance(entries, list):
+            raise DataFileError(f"expected [[prototype.{kind}]] tables", file=path, key=f"{where}.{kind}")
+        for i, entry in enumerate(entries):
+            sub = f"{where}.{kind}[{i}]"
+            _known(entry, _KEYS[kind], path, sub)
+            getattr(proto, kind).append(reader(entry, path, sub))
+    if not (proto.modal or proto.frf):
+        raise DataFileError("a prototype needs a modal table or an FRF", file=path, key=where)
+    return proto
+
+
+def _data_file(entry, path, where) -> Path:
+    if "file" not in entry:
+        raise DataFileError("expected a file", file=path, key=f"{where}.file")
+    f = path.parent / entry["file"]
+    if not f.is_file():
+        raise DataFileError(f"data file {str(f)!r} not found", file=path, key=f"{where}.file")
+    return f
+
+
+def _vector(value, path, key, n=None):
+    try:
+        v = np.asarray(value, float)
+    except (TypeError, ValueError):
+        raise DataFileError("expected an array of numbers", file=path, key=key) from None
+    if v.ndim != 1 or v.size == 0 or (n is not None and v.size != n) or not np.all(np.isfinite(v)):
+        want = f"{n} finite numbers" if n is not None else "a non-empty 1-D array of finite numbers"
+        raise DataFileError(f"expected {want}, got shape {v.shape}", file=path, key=key)
+    return v
+
+
+def _modal(entry, path, where) -> ModalData:
+    name = entry.get("name", where)
+    if "file" in entry:
+        if "f_hz" in entry:
+            raise DataFileError("give f_hz inline or a file, not both", file=path, key=f"{where}.file")
+        f, zeta, sigma = _modal_csv(_data_file(entry, path, where))
+    else:
+        if "f_hz" not in entry:
+            raise DataFileError("expected f_hz (array) or a file", file=path, key=f"{where}.f_hz")
+        f = _vector(entry["f_hz"], path, f"{where}.f_hz")
+        zeta = _vector(entry["zeta"], path, f"{where}.zeta", f.size) if "zeta" in entry else None
+        sigma = _vector(entry["sigma"], path, f"{where}.sigma", f.size) if "sigma" in entry else None
+    if np.any(f <= 0) or np.any(np.diff(f) <= 0):
+        raise DataFileError("frequencies must be positive and increasing", file=path, key=f"{where}.f_hz")
+    for label, v in (("zeta", zeta), ("sigma", sigma)):
+        if v is not None and (np.any(v <= 0) or np.any(v >= 1)):
+            raise DataFileError(f"{label} must lie in (0, 1)", file=path, key=f"{where}.{label}")
+    return ModalData(name, f, zeta, sigma, entry.get("source", ""))
+
+
+def _modal_csv(file):
+    header, rows = _csv(file, None)
+    if header[:1] != ["f_hz"] or not (1 <= len(header) <= 3) or not set(header[1:]) <= {"zeta", "sigma"}:
+        raise DataFileError(f"expected header f_hz[,zeta][,sigma], got {','.join(header)!r}", file=file, line=1)
+    cols = {h: rows[:, i] for i, h in enumerate(header)}
+    return cols["f_hz"], cols.get("zeta"), cols.get("sigma")
+
+
+def _csv(file, first):
+    """(header, rows) of a numeric CSV; comments start with '#'."""
+    try:
+        lines = [(n, s.strip()) for n, s in enumerate(file.read_text(encoding="utf-8").splitlines(), 1)]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"cannot read: {exc}", file=file) from None
+    lines = [(n, s) for n, s in lines if s and not s.startswith("#")]
+    if not lines:
+        raise DataFileError("empty file", file=file)
+    header = [c.strip().lower() for c in lines[0][1].split(",")]
+    if first is not None and header[:1] != [first]:
+        raise DataFileError(f"expected the first column {first!r}, got {header[0]!r}", file=file, line=lines[0][0])
+    rows = []
+    for n, s in lines[1:]:
+        cells = s.split(",")
+        if len(cells) != len(header):
+            raise DataFileError(f"expected {len(header)} columns, got {len(cells)}", file=file, line=n)
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise DataFileError(f"non-numeric entry in {s!r}", file=file, line=n) from None
+    if not rows:
+        raise DataFileError("a header but no data rows", file=file)
+    rows = np.array(rows)
+    if not np.all(np.isfinite(rows)):
+        raise DataFileError("NaN or infinite value", file=file)
+    return header, rows
+
+
+def _frf(entry, path, where) -> FrfData:
+    from avc.io.frf import frd_arrays, read_frf
+    kind = entry.get("kind", "voltage")
+    if kind not in FRF_KINDS:
+        raise DataFileError(f"kind {kind!r}: expected one of {', '.join(FRF_KINDS)}", file=path, key=f"{where}.kind")
+    default_in, default_out = ("actuator", "sensor") if kind == "voltage" else ("base_z", None)
+    inp, out = entry.get("input", default_in), entry.get("output", default_out)
+    if not isinstance(out, str):
+        raise DataFileError("expected output = '<probe>_u<axis>' for a base -> tip FRF", file=path,
+                            key=f"{where}.output")
+    freq, H = frd_arrays(read_frf(_data_file(entry, path, where)))
+    if freq.size < 8:
+        raise DataFileError(f"an FRF needs at least 8 frequencies, got {freq.size}", file=path, key=f"{where}.file")
+    return FrfData(entry.get("name", where), kind, inp, out, freq, H, path.parent / entry["file"],
+                   entry.get("source", ""))
+
+
+def _time(entry, path, where) -> TimeData:
+    file = _data_file(entry, path, where)
+    header, rows = _csv(file, "time_s")
+    channels = entry.get("channels", header[1:])
+    missing = [c for c in channels if c not in header[1:]]
+    if missing or len(header) < 2:
+        raise DataFileError(f"channel {missing[0] if missing else '?'!r} not among the columns {header[1:]}",
+                            file=path, key=f"{where}.channels")
+    t = rows[:, 0]
+    if np.any(np.diff(t) <= 0):
+        raise DataFileError("time_s must increase", file=file)
+    return TimeData(entry.get("name", where), t, {c: rows[:, header.index(c)] for c in channels}, file)
+
+
+def model_channels(raw_model: dict) -> tuple[set, set, set]:
+    """(actuator electrodes, sensor electrodes, probes) of a raw model dict."""
+    el = raw_model.get("electrodes", [])
+    return ({e["name"] for e in el if e.get("role", "actuator") == "actuator"},
+            {e["name"] for e in el if e.get("role") == "sensor"},
+            {p["name"] for p in raw_model.get("probes", [])})
+
+
+def check_channels(manifest: Manifest, raw_model: dict, model_path) -> None:
+    """Every FRF's input and output must exist in the model; DataFileError naming the key otherwise."""
+    actuators, sensors, probes = model_channels(raw_model)
+    for proto in manifest.prototypes:
+        for i, frf in enumerate(proto.frf):
+            key = f"prototype.{proto.name}.frf[{i}]"
+            if frf.kind == "voltage":
+                ok_in, ok_out = frf.input in actuators, frf.output in sensors
+                want_in, want_out = sorted(actuators), sorted(sensors)
+            else:
+                ok_in = frf.input in ("base_x", "base_y", "base_z")
+                name, _, comp = frf.output.rpartition("_")
+                letter = "u" if frf.kind == "displacement" else "v"
+                ok_out = name in probes and len(comp) == 2 and comp[0] == letter and comp[1] in "xyz"
+                want_in = ["base_x", "base_y", "base_z"]
+                want_out = [f"{p}_{letter}<x|y|z>" for p in sorted(probes)]
+            if not ok_in:
+                raise DataFileError(f"channel {frf.input!r}: model {str(model_path)!r} has no such input; "
+                                    f"expected one of {', '.join(want_in) or 'none'}", file=manifest.path,
+                                    key=f"{key}.input")
+            if not ok_out:
+                raise DataFileError(f"channel {frf.output!r}: model {str(model_path)!r} has no such output; "
+                                    f"expected one of {', '.join(want_out) or 'none'}", file=manifest.path,
+                                    key=f"{key}.output")
+
+
+def read_model_raw(model) -> dict:
+    path = Path(model)
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ModelFileError(f"cannot read model: {exc}", file=path) from None
