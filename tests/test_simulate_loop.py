@@ -4,21 +4,40 @@ import control
 import numpy as np
 import pytest
 
+import scipy.sparse as sp
+
 from avc.errors import InvalidRequestError, UnstableError
-from avc.simulate import (DiscretePD, ModalModel, Ports, SecondOrderPlant, StateSpacePlant, lowpass_zoh,
-                          simulate_loop)
+from avc.simulate import DiscretePD, Ports, SecondOrderPlant, StateSpacePlant, lowpass_zoh, simulate_loop
+from avc.systems.second_order import SecondOrderSystem
 
 TS = 20e-6
 PORTS = Ports(["actuator"], ["sensor", "tip"], {"sensor"})
 # gains stable around the plant below at 20 us (closed-loop |z|max 0.99987 and 0.99989)
 STABLE = {"backward": (1.0, 2e-4), "thesis": (0.5, 1e-4)}
+W = 2 * np.pi * np.array([100.0, 500.0, 1400.0])
+CM = np.vstack([0.03 * W ** 2, [1e-6, 2e-7, 1e-8]])
+DS = np.array([[-0.01], [0.0]])
 
 
-def _model():
-    """Three collocated modes (100, 500, 1400 Hz, zeta 1 %) with a static correction feedthrough."""
-    w = 2 * np.pi * np.array([100.0, 500.0, 1400.0])
-    Cm = np.vstack([0.03 * w ** 2, [1e-6, 2e-7, 1e-8]])
-    return ModalModel(w, np.diag(0.02 * w), np.ones((3, 1)), Cm, np.array([[-0.01], [0.0]]))
+def _statespace():
+    """Three collocated modes (100, 500, 1400 Hz, zeta 1 %), states [q, q'], a static-correction
+    feedthrough on the sensor."""
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [-np.diag(W ** 2), -np.diag(0.02 * W)]])
+    return control.ss(A, np.r_[np.zeros(3), np.ones(3)][:, None], np.hstack([CM, np.zeros((2, 3))]), DS)
+
+
+def _system():
+    """The same plant as a SecondOrderSystem; the feedthrough is one algebraic unknown s = D_s w."""
+    M = sp.diags([1.0, 1.0, 1.0, 0.0])
+    D = sp.diags(np.r_[0.02 * W, 0.0])
+    K = sp.diags(np.r_[W ** 2, 1.0])
+    C = np.hstack([CM, [[1.0], [0.0]]])
+    return SecondOrderSystem(M, D, K, np.r_[1.0, 1.0, 1.0, DS[0, 0]][:, None], C, inputs=["actuator"],
+                             outputs=["sensor", "tip"])
+
+
+def _plant(ts=TS):
+    return StateSpacePlant.from_statespace(_statespace(), ts, PORTS)
 
 
 def _control_reference(plant, pd, d):
@@ -45,7 +64,7 @@ def test_filter_of_eq_3_16():
 def test_loop_equals_python_control(law):
     # the hand-written loop (filter, PD law, delays) around the ZOH-exact plant equals python-control's
     # discrete closed loop of the same sampled system; tolerance 1e-6 relative to the peak
-    plant = StateSpacePlant.from_modal(_model(), TS, PORTS)
+    plant = _plant()
     pd = DiscretePD(*STABLE[law], TS, law=law, rails=(-1e9, 1e9))
     n = 3000
     d = np.full(n + 1, 8.0)
@@ -71,12 +90,10 @@ def test_pd_laws_differ_as_stated():
 def test_hht_difference_is_second_order():
     # full-order HHT-alpha (static correction as algebraic unknowns) in the same loop against the ZOH-exact
     # loop: the difference shrinks at second order as the integrator step is halved (slope 2 +- 0.15)
-    model = _model()
-    exact = simulate_loop(StateSpacePlant.from_modal(model, TS, PORTS), DiscretePD(*STABLE["backward"], TS, "backward"),
-                          2000).output("sensor")
+    exact = simulate_loop(_plant(), DiscretePD(*STABLE["backward"], TS, "backward"), 2000).output("sensor")
     errs = []
     for sub in (1, 2, 4, 8):
-        plant = SecondOrderPlant(*model.second_order(), TS, PORTS, alpha=0.1, substeps=sub, check_modes=3)
+        plant = SecondOrderPlant(_system(), TS, ["sensor"], alpha=0.1, substeps=sub)
         y = simulate_loop(plant, DiscretePD(*STABLE["backward"], TS, "backward"), 2000, check=False).output("sensor")
         errs.append(np.max(np.abs(y - exact)) / np.max(np.abs(exact)))
     slope = np.polyfit(np.log([1, 2, 4, 8]), np.log(errs), 1)[0]
@@ -87,7 +104,7 @@ def test_hht_difference_is_second_order():
 def test_saturation_keeps_the_loop_bounded():
     # a linearly unstable gain (P = 20, |z|max 1.03) with the +-12 V rails: the actuator never leaves the rails
     # and the sensor stays within the BIBO bound 12 V * l1-norm of the sampled plant's impulse response
-    plant = StateSpacePlant.from_modal(_model(), TS, PORTS)
+    plant = _plant()
     pd = DiscretePD(20.0, 0.0, TS, "backward")
     with pytest.raises(UnstableError):
         simulate_loop(plant, pd, 100)
@@ -102,12 +119,12 @@ def test_saturation_keeps_the_loop_bounded():
 
 
 def test_bad_input():
-    plant = StateSpacePlant.from_modal(_model(), TS, PORTS)
+    plant = _plant()
     # filter corner above Nyquist: 2 kHz at 300 us (Nyquist 1.67 kHz)
     with pytest.raises(InvalidRequestError, match="too large for the 2000 Hz low-pass"):
         DiscretePD(1.0, 0.0, 300e-6)
     # a step too large for the sampled PD: stable at 20 us, unstable at 60 us (|z|max 1.0059)
-    slow = StateSpacePlant.from_modal(_model(), 60e-6, PORTS)
+    slow = _plant(60e-6)
     with pytest.raises(UnstableError, match="Ts = 6e-05"):
         simulate_loop(slow, DiscretePD(*STABLE["backward"], 60e-6, "backward"), 10)
     # a controller on an output that is not a sensor electrode, or on a missing actuator
@@ -125,34 +142,31 @@ def test_base_acceleration_input_column():
     # a constant base acceleration a_g on a damped 4-mass chain, entering as the input column -M r (relative
     # coordinates, r = 1): the loop settles on the static relative displacement K^-1 (-M r a_g) (closed form,
     # tol 1e-6 relative), for the full-order and the ZOH modal paths alike
-    import scipy.sparse as sp
-    from avc.simulate.piezo import SecondOrderMatrices
     n = 4
     K = sp.diags([2 * np.ones(n), -np.ones(n - 1), -np.ones(n - 1)], [0, 1, -1]).tolil()
     K[n - 1, n - 1] = 1.0
     K = 1e6 * K.tocsr()
     M = sp.identity(n, format="csr")
-    base = SecondOrderMatrices(M, 0.002 * K + 10 * M, K, np.eye(n)[:, [0]], sp.csr_matrix(np.eye(n)[[0, n - 1]]),
-                               Ports(["actuator"], ["sensor", "tip"], {"sensor"}))
-    sm = base.with_input("base", -M @ np.ones(n))
+    sys = SecondOrderSystem(M, 0.002 * K + 10 * M, K, np.column_stack([np.eye(n)[:, 0], -M @ np.ones(n)]),
+                            np.eye(n)[[0, n - 1]], inputs=["actuator", "base"], outputs=["sensor", "tip"])
     static = np.linalg.solve(K.toarray(), -np.ones(n) * 9.81)[n - 1]
-    for plant in (sm.plant(1e-4, check_modes=3), sm.modal_plant(1e-4, n_modes=3)):
+    for plant in (SecondOrderPlant(sys, 1e-4, ["sensor"]), StateSpacePlant.from_system(sys, 1e-4, 3, ["sensor"])):
         res = simulate_loop(plant, None, 5000, disturbance=0.0, inputs={"base": 9.81})
         assert res.output("tip")[-1] == pytest.approx(static, rel=1e-6)
-    with pytest.raises(InvalidRequestError, match="already has an input"):
-        sm.with_input("base", np.ones(n))
+    with pytest.raises(InvalidRequestError, match="not outputs of the system"):
+        SecondOrderPlant(sys, 1e-4, ["base"])
 
 
 def test_plant_from_python_control_statespace():
-    # a continuous control.StateSpace is discretised by ZOH exactly as the modal model itself (tol 1e-12);
-    # control.c2d of the same system agrees (tol 1e-9); a discrete model at another rate is refused
-    model = _model()
-    a = StateSpacePlant.from_modal(model, TS, PORTS)
-    b = StateSpacePlant.from_statespace(model.statespace(), TS, PORTS)
-    c = StateSpacePlant.from_statespace(control.c2d(model.statespace(), TS, "zoh"), TS, PORTS)
+    # a continuous control.StateSpace discretised by ZOH (our expm) against control.c2d of the same system and
+    # the SecondOrderSystem's own exact conversion (algebraic unknown eliminated): tol 1e-9 of the peak;
+    # a discrete model at another rate is refused
+    a = _plant()
+    b = StateSpacePlant.from_statespace(_system().to_statespace(), TS, PORTS)
+    c = StateSpacePlant.from_statespace(control.c2d(_statespace(), TS, "zoh"), TS, PORTS)
     pd = DiscretePD(*STABLE["thesis"], TS)
     ya, yb, yc = (simulate_loop(p, pd, 500).output("sensor") for p in (a, b, c))
-    assert np.max(np.abs(ya - yb)) <= 1e-12 * np.max(np.abs(ya))
+    assert np.max(np.abs(ya - yb)) <= 1e-9 * np.max(np.abs(ya))
     assert np.max(np.abs(ya - yc)) <= 1e-9 * np.max(np.abs(ya))
     with pytest.raises(InvalidRequestError, match="sampled at"):
-        StateSpacePlant.from_statespace(control.c2d(model.statespace(), 2 * TS), TS, PORTS)
+        StateSpacePlant.from_statespace(control.c2d(_statespace(), 2 * TS), TS, PORTS)

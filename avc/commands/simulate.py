@@ -22,6 +22,9 @@ def register(subparsers, common):
     p.add_argument("--kd", type=float, default=0.0, help="derivative gain (V s/V)")
     p.add_argument("--law", choices=("thesis", "backward"), default="thesis",
                    help="eq. 3.17 as printed (default) or the textbook backward difference")
+    p.add_argument("--polarity", choices=("raw", "positive"), default="raw",
+                   help="read the sensor potential as the model gives it (default) or with the sign that makes "
+                        "its static gain from the actuator positive; decides the sign of the loop")
     p.add_argument("--step-volts", type=float, default=8.0, help="disturbance step on the actuator (V)")
     p.add_argument("--duration", type=float, default=0.2, help="simulated time (s)")
     p.add_argument("--dt", type=float, default=20e-6, help="sample time (s)")
@@ -38,10 +41,9 @@ def register(subparsers, common):
 def run_simulate(args) -> int:
     from avc.cli import split_overrides
     from avc.cuf.structure import load_structure
-    from avc.simulate import DiscretePD, simulate_loop
-    from avc.simulate.piezo import piezo_matrices
+    from avc.simulate import DiscretePD, loop_system, simulate_loop
     from avc.simulate.post import loop_metrics
-    from avc.systems.condensation import partition
+    from avc.systems.plant import PiezoPlant
     if args.duration <= 0 or args.dt <= 0 or args.duration < 10 * args.dt:
         raise InvalidRequestError("need --duration >= 10 --dt > 0", key="--duration")
     from avc.commands.systems import parse_rayleigh
@@ -49,15 +51,15 @@ def run_simulate(args) -> int:
     kp = args.kp if args.controller in ("p", "pd") else 0.0
     kd = args.kd if args.controller in ("d", "pd") else 0.0
     s = load_structure(args.model, split_overrides(args.overrides))
-    part = partition(s)
-    if not part.inputs or not part.outputs:
+    piezo = PiezoPlant(s, rayleigh=rayleigh)
+    if not piezo.part.inputs or not piezo.sensors:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=args.model)
-    sm = piezo_matrices(s, part, rayleigh)
-    plant = sm.modal_plant(args.dt, args.modes) if args.method == "modal" else sm.plant(args.dt, args.alpha)
+    ls = loop_system(piezo, polarity=args.polarity)
+    plant = ls.modal_plant(args.dt, args.modes) if args.method == "modal" else ls.plant(args.dt, args.alpha)
     pd = None if args.controller == "none" else DiscretePD(kp, kd, args.dt, args.law)
-    sensor, actuator = next(iter(part.outputs)), part.inputs[0]
+    sensor = ls.sensor
     n = int(round(args.duration / args.dt))
-    r = simulate_loop(plant, pd, n, args.step_volts, sensor=sensor, actuator=actuator)
+    r = simulate_loop(plant, pd, n, args.step_volts, sensor=sensor, actuator=ls.actuator)
     tip = r.output("tip")
     if args.output:
         from avc.io.files import atomic_write
@@ -67,6 +69,7 @@ def run_simulate(args) -> int:
     metrics = loop_metrics(r, signals=(sensor, "tip"))
     summary = {"model": s.spec["model"]["name"], "dofs": s.n_dofs, "method": args.method, "steps": n,
                "controller": {"kind": args.controller, "kp": kp, "kd": kd, "law": args.law},
+               "polarity": args.polarity, "sensor_sign": ls.sign,
                "peak_actuator_V": float(np.max(np.abs(r.actuator))),
                "signals": {name: {"settling_s": m["settling_s"], "mse": m["mse"], "peaks": m["peaks"]}
                            for name, m in metrics.items()}}
