@@ -1,63 +1,392 @@
-"""The end-to-end run behind ``avc run``: model -> analyses -> report folder."""
+"""The main job behind ``avc run``: model -> ROM -> controller -> circuits, a report folder.
+
+Every step is a call of :mod:`avc.api`. A step that raises a :class:`~avc.errors.UserError` or
+:class:`~avc.errors.NumericalError` is recorded as failed with its message; the steps that need it
+are skipped with the reason; the others still run. The folder is built in a temporary sibling and
+moved onto ``out`` only when the report is complete, so an existing folder is replaced whole or
+not at all; a model that cannot be built raises before anything is written.
+
+References
+----------
+Thesis Sections 3.1-3.6 (the workflow of the case study); ``docs/pipeline.md``.
+"""
 
 from __future__ import annotations
 
 import json
+import math
+import os
+import shutil
+import sys
+import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from avc import api
+from avc.errors import InvalidRequestError, NumericalError, UserError
 from avc.io.files import atomic_write
 
+#: Run options, settable with ``--set run.NAME=VALUE``.
+OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "points": 2000,
+           "ms_max": 2.0, "kp_max": 1000.0, "kd_max": 0.1, "dt_s": 20e-6, "steps": 10_000,
+           "sim_modes": 40, "full_steps": 1000, "step_volts": 8.0, "mode_pictures": 3}
+#: What ``--quick`` changes.
+QUICK = {"points": 400, "steps": 2500, "full_steps": 200}
 
-def _step(name, progress):
-    if progress:
-        print(f"[avc run] {name} ...", flush=True)
-    return time.perf_counter()
+
+@dataclass
+class StepRecord:
+    """One step of the run: status ``ok``, ``failed`` or ``skipped``, time, message, summary."""
+
+    name: str
+    title: str
+    needs: tuple
+    status: str = "pending"
+    seconds: float = 0.0
+    message: str = ""
+    summary: dict = field(default_factory=dict)
+    numerical: bool = False
+
+    def to_dict(self) -> dict:
+        return {"title": self.title, "status": self.status, "seconds": round(self.seconds, 3),
+                "message": self.message, "needs": list(self.needs), "result": self.summary}
 
 
-def run_report(model: Path, overrides, out: Path, progress: bool = True) -> str:
-    """Run the analyses of ``model`` and write ``report.md``, ``results.json`` and figures into ``out``.
+@dataclass
+class RunResult:
+    """The outcome of :func:`run_pipeline`: step records, the folder and the exit status."""
 
-    Returns a one-line summary.
-    """
-    from avc.commands.fem import modal_summary, static_summary
+    out: Path
+    steps: list
+    values: dict
+    exit_status: int
+
+    def step(self, name) -> StepRecord:
+        return next(s for s in self.steps if s.name == name)
+
+
+class _Context:
+    def __init__(self, folder, options, progress):
+        self.dir, self.opt, self.progress = folder, options, progress
+        self.values, self.files = {}, []
+
+    def write(self, name, text):
+        atomic_write(self.dir / name, text)
+        self.files.append(name)
+
+    def added(self, *names):
+        self.files.extend(names)
+        return names
+
+
+def run_options(overrides, quick=False):
+    """Split ``--set`` overrides into model keys and ``run.*`` options (defaults :data:`OPTIONS`)."""
+    opt = dict(OPTIONS, **(QUICK if quick else {}))
+    model_keys = []
+    for key, value in overrides:
+        if not key.startswith("run."):
+            model_keys.append((key, value))
+            continue
+        name = key[4:]
+        if name not in OPTIONS:
+            raise InvalidRequestError(f"unknown run option; expected one of {', '.join(OPTIONS)}",
+                                      key=f"--set {key}")
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise InvalidRequestError(f"expected a number, got {value!r}", key=f"--set {key}")
+        opt[name] = value
+    return model_keys, opt
+
+
+def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True) -> RunResult:
+    """Run every step on ``model`` (default ``models/thesis_plate.toml``) into folder ``out``."""
+    from avc.commands.fem import default_model
+    model = Path(model) if model else default_model()
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InvalidRequestError("the output exists and is not a folder", file=out)
+    model_keys, opt = run_options(overrides, quick)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
+    try:
+        ctx = _Context(tmp, opt, progress)
+        records = _run_steps(ctx, model, model_keys)
+        status = _exit_status(records)
+        _write_outputs(ctx, records, model, overrides, quick)
+        _replace_folder(tmp, out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return RunResult(out, records, ctx.values, status)
+
+
+def _run_steps(ctx, model, model_keys):
+    records = [StepRecord(name, title, needs) for name, title, needs, _ in STEPS]
+    by_name = {r.name: r for r in records}
+    t_run = time.perf_counter()
+    for i, (rec, (_, _, _, fn)) in enumerate(zip(records, STEPS), 1):
+        missing = [n for n in rec.needs if by_name[n].status != "ok"]
+        if missing:
+            rec.status = "skipped"
+            rec.message = "needs " + ", ".join(f"'{n}' ({by_name[n].status})" for n in missing)
+            _say(ctx, f"{i:2d}/{len(records)} {rec.name}: skipped ({rec.message})")
+            continue
+        _say(ctx, f"{i:2d}/{len(records)} {rec.title} ...")
+        t0 = time.perf_counter()
+        try:
+            rec.summary = fn(ctx, model, model_keys) if rec.name == "build" else fn(ctx)
+            rec.status = "ok"
+        except (UserError, NumericalError) as exc:
+            if rec.name == "build":
+                raise
+            rec.status, rec.message = "failed", f"{type(exc).__name__}: {exc}"
+            rec.numerical = isinstance(exc, NumericalError)
+        rec.seconds = time.perf_counter() - t0
+        _say(ctx, f"{i:2d}/{len(records)} {rec.name}: {rec.status} in {rec.seconds:.1f} s"
+                  + (f" ({rec.message})" if rec.message else ""))
+    _say(ctx, f"all steps: {time.perf_counter() - t_run:.1f} s")
+    return records
+
+
+def _say(ctx, text):
+    if ctx.progress:
+        print(f"[avc run] {text}", file=sys.stderr, flush=True)
+
+
+def _exit_status(records) -> int:
+    failed = [r for r in records if r.status == "failed"]
+    if not failed:
+        return 0
+    return 3 if any(r.numerical for r in failed) else 2
+
+
+def _replace_folder(tmp: Path, out: Path):
+    """Move the finished ``tmp`` onto ``out``; the old folder is removed only after the move.
+    Modes follow the umask (the temporary folder and files were private)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    for f in tmp.iterdir():
+        f.chmod(0o666 & ~umask)
+    tmp.chmod(0o777 & ~umask)
+    old = None
+    if out.exists():
+        old = out.with_name(f".{out.name}.old-{os.getpid()}")
+        os.replace(out, old)
+    try:
+        os.replace(tmp, out)
+    except OSError:
+        if old is not None:
+            os.replace(old, out)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+# --- the steps: each calls avc.api, writes its files into ctx.dir, returns a JSON summary ---
+
+def _build(ctx, model, model_keys):
+    m = api.build(model, model_keys)
+    ctx.values["model"] = m
+    ctx.write(m.path.name, m.text)
+    return {"model": m.name, "file": m.path.name, "overrides": [[k, v] for k, v in model_keys],
+            "nodes": m.structure.n_nodes, "dofs": m.structure.n_dofs}
+
+
+def _modes(ctx):
     from avc.cuf.export import write_mesh
-    from avc.cuf.structure import load_structure
     from avc.plots.modes import plot_mode
-
-    t0 = _step(f"building {model.name}", progress)
-    s = load_structure(model, overrides)
-    t_build = time.perf_counter() - t0
-    t0 = _step("modal analysis", progress)
-    modal = s.modal()
-    t_modal = time.perf_counter() - t0
-    drive = {name: 1.0 for name, e in s.electrodes.items() if e.role == "actuator"}
-    t0 = _step("static analysis" + (f" ({', '.join(drive)} at 1 V)" if drive else ""), progress)
-    static = s.static(drive)
-    t_static = time.perf_counter() - t0
-    _step("mode-shape pictures and mesh export", progress)
-    figures = []
-    for i in range(min(3, len(modal.frequencies_hz))):
+    m = ctx.values["model"]
+    r = api.modes(m)
+    ctx.values["modes"] = r
+    for i in range(min(int(ctx.opt["mode_pictures"]), len(r.frequencies_hz))):
         name = f"mode{i + 1}.png"
-        plot_mode(s, modal.shapes[:, i], out / name,
-                  f"mode {i + 1}: {modal.frequencies_hz[i]:.2f} Hz ({modal.kinds[i]})")
-        figures.append(name)
-    write_mesh(s, out / "modes.vtu", modal.shapes)
-    results = {"model": str(model), "overrides": [list(o) for o in overrides],
-               "modal": modal_summary(s, modal), "static": static_summary(s, static),
-               "timings_s": {"build": t_build, "modal": t_modal, "static": t_static}}
-    atomic_write(out / "results.json", json.dumps(results, indent=2) + "\n")
-    atomic_write(out / model.name, model.read_text(encoding="utf-8"))
-    lines = [f"# avc report: {s.spec['model']['name']}", "",
-             f"Model file: `{model.name}` ({s.n_nodes} nodes, {s.n_dofs} DOFs).", "",
-             "## Modal analysis", "", "| mode | f (Hz) | kind |", "|---|---|---|"]
-    lines += [f"| {i + 1} | {f:.4f} | {k} |" for i, (f, k) in enumerate(zip(modal.frequencies_hz, modal.kinds))]
-    lines += ["", "## Static response" + (" to 1 V on " + ", ".join(drive) if drive else "") + " (probes)", "", "| probe | ux (m) | uy (m) | uz (m) |", "|---|---|---|---|"]
-    lines += [f"| {n} | {u[0]:.4e} | {u[1]:.4e} | {u[2]:.4e} |" for n, u in static.probes.items()]
-    if static.electrodes:
-        lines += ["", "| electrode | V (V) | Q (C) |", "|---|---|---|"]
-        lines += [f"| {n} | {e['V']:.4e} | {e['Q']:.4e} |" for n, e in static.electrodes.items()]
-    lines += ["", "## Mode shapes", ""] + [f"![{f}]({f})" for f in figures]
-    lines += ["", "Mesh and mode shapes for ParaView: `modes.vtu`.", ""]
-    atomic_write(out / "report.md", "\n".join(lines))
-    return f"{len(modal.frequencies_hz)} modes, {len(static.probes)} probes"
+        plot_mode(m.structure, r.shapes[:, i], ctx.dir / name,
+                  f"mode {i + 1}: {r.frequencies_hz[i]:.2f} Hz ({r.kinds[i]})")
+        ctx.added(name)
+    write_mesh(m.structure, ctx.dir / "modes.vtu", r.shapes)
+    ctx.added("modes.vtu")
+    return {"modes": [{"f_hz": float(f), "kind": k} for f, k in zip(r.frequencies_hz, r.kinds)]}
+
+
+def _frf(ctx):
+    from avc.io.frf import write_frf
+    from avc.plots.systems import plot_bode
+    f = np.geomspace(ctx.opt["fmin_hz"], ctx.opt["fmax_hz"], int(ctx.opt["points"]))
+    r = api.frf(ctx.values["model"], f_hz=f)
+    ctx.values["frf"] = r
+    write_frf(ctx.dir / "frf.csv", r.frd)
+    modes = ctx.values.get("modes")
+    marks = [] if modes is None else [x for x in modes.frequencies_hz if f[0] <= x <= f[-1]]
+    plot_bode(r.frd, ctx.dir / "frf.png", f"{r.input} -> {r.output}, Rayleigh {r.rayleigh}", marks)
+    ctx.added("frf.csv", "frf.png")
+    return r.to_dict()
+
+
+def _fit(ctx):
+    from avc.io.tfjson import write_tf_json
+    from avc.plots.identify import plot_fit
+    frd = ctx.values["frf"].frd
+    r = api.fit(frd, int(ctx.opt["poles"]), ctx.opt["zeros"])
+    summary = r.to_dict()
+    write_tf_json(ctx.dir / "fit.json", r.tf, **summary)
+    plot_fit(frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent[0]:.2f} %")
+    ctx.added("fit.json", "fit.png")
+    sign = api.polarity(r.tf)
+    ctx.values.update(fit=r, plant=sign * r.tf, polarity=sign)
+    import control
+    summary.update(dc_gain_raw=float(np.real(control.dcgain(r.tf))), polarity=sign,
+                   dc_gain_loop=float(np.real(control.dcgain(sign * r.tf))))
+    return summary
+
+
+def _margins(ctx):
+    from avc.plots.control import plot_margins
+    a = api.margins(ctx.values["plant"])
+    plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_plant.png")
+    ctx.added("margins_plant.png")
+    return a.to_dict()
+
+
+def _zn(ctx):
+    d = api.ziegler_nichols(ctx.values["plant"])
+    ctx.values["zn"] = d.controller
+    return d.to_dict()
+
+
+def _tune(ctx):
+    r = api.tune(ctx.values["plant"], ms_max=ctx.opt["ms_max"], kp_bounds=(0.0, ctx.opt["kp_max"]),
+                 kd_bounds=(0.0, ctx.opt["kd_max"]))
+    ctx.values["tuned"] = r.controller
+    return r.to_dict()
+
+
+def _controllers(ctx) -> dict:
+    out = {"Ziegler-Nichols": ctx.values.get("zn"), "tuned": ctx.values.get("tuned")}
+    return {k: v for k, v in out.items() if v is not None}
+
+
+def _loop_margins(ctx):
+    from avc.plots.control import plot_margins
+    out = {}
+    for label, c in _controllers(ctx).items():
+        a = api.margins(ctx.values["plant"], c)
+        out[label] = a.to_dict()
+        if label == "tuned":
+            plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_tuned.png")
+            ctx.added("margins_tuned.png")
+    return out
+
+
+def _step_reduced(ctx):
+    from avc.plots.pipeline import plot_step_responses
+    from avc.tuning import PDController
+    volts = ctx.opt["step_volts"]
+    runs = {"open loop": api.step_response(ctx.values["plant"], PDController(0.0, 0.0), amplitude=volts)}
+    runs.update({label: api.step_response(ctx.values["plant"], c, amplitude=volts)
+                 for label, c in _controllers(ctx).items()})
+    plot_step_responses(runs, ctx.dir / "step_reduced.png")
+    t = next(iter(runs.values())).t
+    cols = {"time_s": t} | {f"{k.replace(' ', '_')}_sensor_V": r.y for k, r in runs.items()}
+    ctx.write("step_reduced.csv", _csv(cols))
+    ctx.added("step_reduced.png")
+    return {k: r.metrics for k, r in runs.items()}
+
+
+def _simulate(ctx):
+    from avc.plots.pipeline import plot_simulation
+    sim = api.simulate(ctx.values["model"], ctx.values["tuned"], "modal", ctx.opt["dt_s"],
+                       int(ctx.opt["steps"]), ctx.opt["step_volts"], int(ctx.opt["sim_modes"]))
+    if sim.sensor_sign != ctx.values["polarity"]:
+        raise NumericalError(f"the model's static actuator -> sensor sign ({sim.sensor_sign:+d}) differs "
+                             f"from the ROM's ({ctx.values['polarity']:+d}): the loop polarity is ambiguous")
+    ctx.values["simulation"] = sim
+    ctx.write("simulation.csv", _csv(sim.columns()))
+    plot_simulation(sim, ctx.dir / "simulation.png")
+    ctx.added("simulation.png")
+    return sim.to_dict()
+
+
+def _full_check(ctx):
+    from avc.plots.pipeline import plot_simulation
+    n = int(ctx.opt["full_steps"])
+    full = api.simulate(ctx.values["model"], ctx.values["tuned"], "full", ctx.opt["dt_s"], n,
+                        ctx.opt["step_volts"])
+    modal = api.simulate(ctx.values["model"], ctx.values["tuned"], "modal", ctx.opt["dt_s"], n,
+                         ctx.opt["step_volts"], int(ctx.opt["sim_modes"]))
+    ctx.write("simulation_full.csv", _csv(full.columns()))
+    plot_simulation(modal, ctx.dir / "simulation_full.png", full=full)
+    ctx.added("simulation_full.png")
+    return {"steps": n, "nrmse_modal_vs_full": api.compare_simulations(full, modal),
+            "peak_actuator_V": float(np.max(np.abs(full.result.actuator)))}
+
+
+def _netlists(ctx):
+    from avc.circuits.bom import bill_of_materials, bom_csv
+    nets = api.netlists(ctx.values["plant"], ctx.values["tuned"])
+    ctx.values["netlists"] = nets
+    for name, text in nets.decks().items():
+        ctx.write(name, text)
+    ctx.write("pd.bom.csv", bom_csv(bill_of_materials(nets.pd)))
+    ctx.write("rlc.bom.csv", bom_csv(bill_of_materials(nets.rlc)))
+    v = nets.pd_values
+    return {"pd": {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f},
+            "rlc_modes": len(nets.rlc_design.modes), "decks": list(nets.decks())}
+
+
+def _spice(ctx):
+    from avc.plots.pipeline import plot_spice
+    nets = ctx.values["netlists"]
+    check = api.spice_check(nets, (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"]))
+    plot_spice(check, nets, ctx.dir / "spice.png")
+    ctx.added("spice.png")
+    return {k: v for k, v in check.items() if k != "curves"}
+
+
+def _csv(columns: dict) -> str:
+    rows = np.column_stack(list(columns.values()))
+    return "\n".join([",".join(columns)] + [",".join(f"{x:.10g}" for x in r) for r in rows]) + "\n"
+
+
+STEPS = (
+    ("build", "FEM build", (), _build),
+    ("modes", "modal analysis and mode-shape pictures", ("build",), _modes),
+    ("frf", "actuator -> sensor FRF (Rayleigh damping)", ("build",), _frf),
+    ("fit", "reduced-order model by tfest", ("frf",), _fit),
+    ("margins", "margins and sensitivity of the plant", ("fit",), _margins),
+    ("ziegler_nichols", "Ziegler-Nichols PD", ("fit",), _zn),
+    ("tune", "CasADi PD tuning", ("fit",), _tune),
+    ("loop_margins", "margins of the controlled loops", ("tune",), _loop_margins),
+    ("step_reduced", "closed-loop step response of the ROM (python-control)", ("tune",), _step_reduced),
+    ("simulate", "full model in the sampled loop (modal path)", ("tune",), _simulate),
+    ("full_check", "full-order check of the sampled loop (HHT)", ("simulate",), _full_check),
+    ("netlists", "PD and RLC netlists", ("tune",), _netlists),
+    ("spice", "ngspice runs against python-control", ("netlists",), _spice),
+)
+
+def _write_outputs(ctx, records, model, overrides, quick):
+    from avc.report.run import build_report
+    results = {"model": str(model), "overrides": [[k, v] for k, v in overrides], "quick": quick,
+               "options": ctx.opt, "polarity": ctx.values.get("polarity"),
+               "exit_status": _exit_status(records),
+               "timings_s": {r.name: round(r.seconds, 3) for r in records},
+               "steps": {r.name: r.to_dict() for r in records}}
+    ctx.write("results.json", json.dumps(_plain(results), indent=2) + "\n")
+    report = build_report(ctx, records)
+    ctx.write("report.md", report.markdown())
+    atomic_write(ctx.dir / "report.html", report.html(ctx.dir))
+
+
+def _plain(x):
+    """JSON-ready: numpy scalars and arrays to Python, non-finite floats to strings."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in x]
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x) if math.isfinite(x) else str(float(x))
+    if isinstance(x, (complex, np.complexfloating)):
+        return [_plain(x.real), _plain(x.imag)]
+    return x

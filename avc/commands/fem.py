@@ -1,11 +1,9 @@
-"""``avc modal``, ``avc static`` and ``avc run``: the finite-element commands."""
+"""``avc modal`` and ``avc static``: the finite-element commands (``avc run`` is in :mod:`avc.commands.run`)."""
 
 from __future__ import annotations
 
 import json
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 from avc.errors import InvalidRequestError
@@ -94,21 +92,6 @@ def run_static(args) -> int:
     return 0
 
 
-def run_main(args) -> int:
-    """The main job: build the model, solve, and write a report folder atomically."""
-    from avc.pipeline import run_report
-    model = Path(args.model) if args.model else default_model()
-    from avc.cli import split_overrides
-    out = Path(args.out)
-    with tempfile.TemporaryDirectory(prefix=".avc-run-", dir=str(out.parent.resolve())) as tmp:
-        summary = run_report(model, split_overrides(args.overrides), Path(tmp), progress=not args.quiet)
-        if out.exists():
-            shutil.rmtree(out)
-        shutil.copytree(tmp, out)
-    print(f"report written to {out}/ ({summary})")
-    return 0
-
-
 def _electrode_option(p):
     p.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition: open (sensors floating, undriven actuators grounded; default), "
@@ -135,12 +118,3 @@ def register(sub, common):
                    help="drive an electrode with a voltage (repeatable), e.g. --volts actuator=1")
     _electrode_option(p)
     p.set_defaults(func=run_static)
-
-    p = sub.add_parser("run", parents=[common], help="the main job: analyse a model and write a report folder",
-                       description="Build the default (or given) model, run its analyses and write a report "
-                                   "folder. Nothing is written to DIR unless the whole run succeeds.")
-    p.add_argument("model", metavar="MODEL", nargs="?", default=None,
-                   help="model file (default: models/thesis_plate.toml)")
-    p.add_argument("--out", metavar="DIR", default="report", help="report folder (default: report)")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
-    p.set_defaults(func=run_main)

@@ -1,0 +1,426 @@
+"""The scripting API: each step of ``avc run`` as one function with a clear result.
+
+The functions read like the command line (``avc modal``, ``avc frf``, ``avc fit``, ``avc margins``,
+``avc tune``, ``avc simulate``, ``avc netlist``, ``avc spice``), and ``avc run`` is built from them,
+so a variant of the main job (another patch position, another controller, another prototype) is a
+few lines::
+
+    from avc import api
+    model = api.build("models/thesis_plate.toml", [("layers.0.y_mm", [28, 88])])
+    G = api.loop_plant(api.fit(api.frf(model).frd, poles=8).tf)
+    controller = api.tune(G).controller
+
+Design: this module may import anything; nothing in avc imports it except ``avc.pipeline`` and the
+``avc run`` command (docs/pipeline.md).
+
+Loop polarity: every loop is a unit negative-feedback loop ``u = -C(s) y`` around
+:func:`loop_plant`, the actuator -> sensor plant multiplied by the sign of its static gain, so that
+the static gain is positive as in the thesis's ROM (eq. 3.4). :mod:`avc.simulate` reads the sensor
+with the same polarity (``avc.simulate.piezo``), so one controller serves margins, tuning,
+simulation and the circuit.
+
+References
+----------
+Thesis Sections 3.1-3.6 (the workflow), eq. 3.4 (ROM), Tables 2 and 11, Figures 65-67, 92.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from avc.errors import InvalidRequestError
+
+#: Rayleigh damping of Table 11 (alpha_M in 1/s, beta_K in s).
+RAYLEIGH = (4.5, 2.25e-6)
+#: The thesis's identification band (Section 3.3, Figure 62), Hz.
+BAND_HZ = (45.0, 2000.0)
+#: Settling band of Table 22 (absolute, V).
+SETTLING_BAND_V = 70e-3
+
+
+@dataclass
+class Model:
+    """A built model: its file, the overrides, the text that was read, and the FEM structure."""
+
+    path: Path
+    overrides: list
+    structure: object
+    text: str
+
+    @property
+    def name(self) -> str:
+        return self.structure.spec["model"]["name"]
+
+
+def build(model, overrides=()) -> Model:
+    """Read a model file (``--set`` style overrides ``[(key, value), ...]``) and build its FEM.
+
+    References
+    ----------
+    Thesis Section 3.1 (the plate model); ``docs/model-files.md``.
+    """
+    from avc.cuf.structure import load_structure
+    path = Path(model)
+    structure = load_structure(path, list(overrides))
+    return Model(path, list(overrides), structure, path.read_text(encoding="utf-8"))
+
+
+def modes(model: Model, n=None, electrodes="open"):
+    """Natural frequencies, kinds and shapes (thesis eq. 2.7): a ``ModalResult``."""
+    return model.structure.modal(n, electrodes=electrodes)
+
+
+@dataclass
+class Frf:
+    """Actuator -> sensor frequency response of a model (raw polarity, V/V)."""
+
+    frd: object
+    f_hz: np.ndarray
+    response: np.ndarray
+    input: str
+    output: str
+    rayleigh: tuple
+    method: str
+
+    @property
+    def static_sign(self) -> int:
+        """Sign of the real part at the lowest frequency (below the first mode: the static sign)."""
+        return 1 if self.response[0].real >= 0 else -1
+
+    def to_dict(self) -> dict:
+        k = int(np.argmax(np.abs(self.response)))
+        return {"input": self.input, "output": self.output, "rayleigh": list(self.rayleigh),
+                "method": self.method, "points": int(self.f_hz.size),
+                "f_min_hz": float(self.f_hz[0]), "f_max_hz": float(self.f_hz[-1]),
+                "response_at_f_min": float(self.response[0].real),
+                "peak": {"f_hz": float(self.f_hz[k]), "magnitude": float(abs(self.response[k]))}}
+
+
+def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, method="fast") -> Frf:
+    """FRF from an actuator voltage to a sensor voltage (or probe output, e.g. ``tip_uz``).
+
+    Defaults: the first actuator and the first sensor, Rayleigh damping of Table 11, 2000
+    log-spaced points over 45-2000 Hz, the fast modal method with residual correction.
+
+    References
+    ----------
+    Thesis eq. 2.72 and Section 3.2.1 (Figure 53), eq. 2.60 (Rayleigh damping).
+    """
+    from avc.systems.plant import PiezoPlant
+    f_hz = np.geomspace(*BAND_HZ, 2000) if f_hz is None else np.asarray(f_hz, float)
+    plant = PiezoPlant(model.structure, inputs=[input] if input else None, rayleigh=rayleigh)
+    input = input or (plant.part.inputs[0] if plant.part.inputs else None)
+    output = output or (plant.sensors[0] if plant.sensors else None)
+    if input is None or output is None:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name "
+                                  "--input/--output)", file=model.path)
+    system = plant.select([input], [output])
+    frd = system.frequency_response(2 * np.pi * f_hz, method)
+    return Frf(frd, f_hz, np.asarray(frd.frdata)[0, 0], input, output, tuple(rayleigh), method)
+
+
+def fit(frd, poles=8, zeros=None, max_iter=300):
+    """Rational fit of an FRF (vector fitting then CasADi refinement): a ``TfestResult``.
+
+    References
+    ----------
+    Thesis Section 2.3.2, eqs. 2.74-2.78; Section 3.4 (8 poles, eq. 3.4).
+    """
+    from avc.identify import tfest
+    return tfest(frd, poles, zeros, max_iter=max_iter)
+
+
+def polarity(system) -> int:
+    """Sign of the static gain of ``system`` (+1 or -1)."""
+    import control
+    dc = float(np.real(control.dcgain(system)))
+    if not np.isfinite(dc) or dc == 0:
+        raise InvalidRequestError(f"the plant's static gain is {dc}; the loop polarity is undefined")
+    return 1 if dc > 0 else -1
+
+
+def loop_plant(system):
+    """``system`` times the sign of its static gain: the plant of the loop ``u = -C y``."""
+    return polarity(system) * system
+
+
+@dataclass
+class LoopAnalysis:
+    """All margins, sensitivity peaks and the Nyquist curve of ``L = C G``."""
+
+    loop: object
+    margins: object
+    sensitivity: object
+    controller: object = None
+
+    def circles(self):
+        """Robustness circles (centre -1, radius 1/M) of the sensitivity peaks (Figure 67)."""
+        from avc.analysis import robustness_circles
+        return robustness_circles(self.sensitivity.peaks)
+
+    def to_dict(self) -> dict:
+        return {"controller": _controller_dict(self.controller), "margins": self.margins.to_dict(),
+                "sensitivity": self.sensitivity.to_dict()}
+
+
+def margins(system, controller=None) -> LoopAnalysis:
+    """Margins and sensitivity peaks of ``G`` alone or of ``C G`` (exact delay of ``controller``).
+
+    References
+    ----------
+    Thesis Section 3.5, Figures 65-67, Table 14.
+    """
+    from avc.analysis import LoopResponse, allmargin, sensitivity_peaks
+    from avc.tuning.verify import ControlledLoop
+    loop = LoopResponse(system if controller is None else ControlledLoop(system, controller))
+    return LoopAnalysis(loop, allmargin(loop), sensitivity_peaks(loop), controller)
+
+
+@dataclass
+class ZieglerNicholsDesign:
+    """The ultimate gain and period, the Table 2 row and its PD controller."""
+
+    ultimate: object
+    rule: object
+    controller: object
+
+    def to_dict(self) -> dict:
+        return {"ultimate": self.ultimate.to_dict(), "rule": self.rule.to_dict(),
+                "controller": _controller_dict(self.controller)}
+
+
+def ziegler_nichols(system, kind="PD") -> ZieglerNicholsDesign:
+    """Ziegler-Nichols PD from the ultimate gain of ``system`` (Table 2, Section 3.5)."""
+    from avc.tuning import PDController, ultimate_gain
+    from avc.tuning import ziegler_nichols as zn_rule
+    u = ultimate_gain(system)
+    rule = zn_rule(u.Ku, u.Tu, kind)
+    return ZieglerNicholsDesign(u, rule, PDController(rule.Kp, rule.Kd))
+
+
+def uncertainty_weight():
+    """Multiplicative uncertainty beyond the fitted band: 0.08, rising as w^3 from 5000 rad/s.
+
+    Guards the loop against the modes above the ROM's band (Section 3.6.2.2): ``|W T| < 1``.
+    """
+    import control
+    lead = np.polymul(np.polymul([1 / 5e3, 1], [1 / 5e3, 1]), [1 / 5e3, 1])
+    lag = np.polymul(np.polymul([1 / 2e5, 1], [1 / 2e5, 1]), [1 / 2e5, 1])
+    return control.tf(0.08 * lead, lag)
+
+
+def settling_band(system, modes=(2, 3)):
+    """Band (rad/s) around modes ``modes`` of ``system`` (the 2nd and 3rd, as Figure 85), or
+    ``None`` (every mode) when the system has fewer oscillatory modes."""
+    import control
+    p = control.poles(system)
+    wn = np.unique(np.round(np.abs(p[p.imag > 0]), 9))
+    lo, hi = modes
+    if wn.size < hi:
+        return None
+    return 0.8 * float(wn[lo - 1]), 1.2 * float(wn[hi - 1])
+
+
+def tune(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=(1e-6, 1e-3),
+         delay=20e-6, weight="default", band="modes 2-3", **options):
+    """CasADi PD tuning under ``Ms <= ms_max``, protected against unmodelled modes.
+
+    Defaults: a tuned derivative filter, one 20 us sample of delay, ``|W T| < 1`` with
+    :func:`uncertainty_weight`, the settling of modes 2-3 maximised. Returns a ``TuneResult``.
+
+    References
+    ----------
+    Thesis Sections 3.5 and 3.6.2.2; ``docs/control.md`` (``tune_pd``).
+    """
+    from avc.tuning import tune_pd
+    weight = uncertainty_weight() if weight == "default" else weight
+    band = settling_band(system) if band == "modes 2-3" else band
+    return tune_pd(system, ms_max=ms_max, kp_bounds=kp_bounds, kd_bounds=kd_bounds, tau=tau,
+                   delay=delay, weight=weight, band=band, **options)
+
+
+@dataclass
+class StepResponse:
+    """Response of the loop to a step disturbance on the actuator (eq. 3.9)."""
+
+    t: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    metrics: dict
+
+
+def step_response(system, controller, duration=0.1, amplitude=8.0, points=20001) -> StepResponse:
+    """Closed-loop response of ``y = G (d + u)``, ``u = -C y`` to ``d`` = ``amplitude`` V
+    (python-control's ``step_response``; the controller's delay as its Pade approximant).
+
+    References
+    ----------
+    Thesis eq. 3.9, Figure 71; metrics of Section 3.6.2.2 (``avc.analysis.step_metrics``).
+    """
+    import control
+
+    from avc.analysis import step_metrics
+    from avc.tuning import closed_loop_matrices
+    A, B, C, D = closed_loop_matrices(system, controller)
+    t = np.linspace(0.0, duration, points)
+    r = control.step_response(control.ss(A, B, C, D), T=t)
+    y, u = (amplitude * np.asarray(r.outputs)[k].ravel() for k in (0, 1))
+    return StepResponse(t, y, u, step_metrics(t, y, u, band=SETTLING_BAND_V))
+
+
+def _controller_dict(c):
+    if c is None:
+        return None
+    return {"kp": float(c.kp), "kd": float(c.kd), "tau": None if c.tau is None else float(c.tau),
+            "delay": float(c.delay)}
+
+
+@dataclass
+class Simulation:
+    """The sampled PD loop around the model (``avc.simulate``): records and metrics."""
+
+    result: object
+    method: str
+    controller: object
+    sensor: str
+    sensor_sign: int
+    metrics: dict = field(default_factory=dict)
+
+    def columns(self) -> dict:
+        """``time_s, sensor_V, tip_m, actuator_V`` as arrays (the CSV of ``avc simulate``)."""
+        r = self.result
+        return {"time_s": r.t, "sensor_V": r.output(self.sensor), "tip_m": r.output("tip"),
+                "actuator_V": r.actuator}
+
+    def to_dict(self) -> dict:
+        return {"method": self.method, "steps": int(self.result.t.size - 1), "sensor_sign": self.sensor_sign,
+                "dt_s": float(self.result.t[1] - self.result.t[0]),
+                "controller": {"kp": self.controller.kp, "kd": self.controller.kd,
+                               "law": self.controller.law, "cutoff_hz": self.controller.cutoff_hz},
+                "peak_actuator_V": float(np.max(np.abs(self.result.actuator))),
+                "signals": {k: {"settling_s": v["settling_s"], "mse": v["mse"]}
+                            for k, v in self.metrics.items()}}
+
+
+def discrete_controller(controller, dt=20e-6):
+    """The sampled loop's PD for a continuous ``PDController``: the textbook (backward) law,
+    the sensor low-pass at the derivative filter's corner ``1/(2 pi tau)`` when that lies below
+    the Nyquist frequency (eq. 3.15; none otherwise).
+
+    References
+    ----------
+    Thesis eqs. 3.15-3.17 (``avc.simulate.DiscretePD``).
+    """
+    from avc.simulate import DiscretePD
+    corner = None if controller.tau is None else 1.0 / (2 * np.pi * controller.tau)
+    cutoff = corner if corner is not None and corner < 0.45 / dt else None
+    return DiscretePD(controller.kp, controller.kd, dt, "backward", cutoff_hz=cutoff)
+
+
+def simulate(model: Model, controller, method="modal", dt=20e-6, n_steps=10_000, step_volts=8.0,
+             n_modes=40, rayleigh=RAYLEIGH) -> Simulation:
+    """Step disturbance of ``step_volts`` on the actuator, the full model in the sampled loop.
+
+    The sensor is read with the polarity of :func:`loop_plant` (positive static gain).
+    ``method="modal"``: ZOH-exact modal reduction with static correction (the fast path);
+    ``"full"``: the full order by HHT-alpha (Newmark). An unstable sampled loop raises
+    :class:`~avc.errors.UnstableError` before the run.
+
+    References
+    ----------
+    Thesis Section 3.6.3, Figure 92 (8 V step, 10,000 steps of 20 us).
+    """
+    from avc.simulate import loop_system, simulate_loop
+    from avc.simulate.post import loop_metrics
+    from avc.systems.plant import PiezoPlant
+    piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
+    if not piezo.part.inputs or not piezo.sensors:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
+    ls = loop_system(piezo, polarity="positive")
+    plant = ls.modal_plant(dt, n_modes) if method == "modal" else ls.plant(dt)
+    pd = discrete_controller(controller, dt)
+    r = simulate_loop(plant, pd, n_steps, step_volts, sensor=ls.sensor, actuator=ls.actuator)
+    metrics = loop_metrics(r, signals=(ls.sensor, "tip")) if n_steps * dt >= 0.05 else {}
+    return Simulation(r, method, pd, ls.sensor, int(ls.sign), metrics)
+
+
+def compare_simulations(reference: Simulation, test: Simulation) -> dict:
+    """NRMSE (range-normalised) of ``test`` against ``reference`` over their common samples."""
+    from avc.circuits.compare import nrmse
+    a, b = reference.columns(), test.columns()
+    n = min(a["time_s"].size, b["time_s"].size)
+    return {k: nrmse(a[k][:n], b[k][:n]) for k in ("sensor_V", "tip_m")}
+
+
+@dataclass
+class Netlists:
+    """The op-amp PD (Figure 73) and the RLC equivalent of the ROM (Section 3.4.2)."""
+
+    pd: object
+    rlc: object
+    pd_values: object
+    rlc_design: object
+    controller: object
+    plant: object
+
+    def decks(self) -> dict:
+        """``{"pd.cir": text, "rlc.cir": text}`` (no analyses)."""
+        from avc.circuits.spice import write_spice
+        return {"pd.cir": write_spice(self.pd), "rlc.cir": write_spice(self.rlc)}
+
+
+def netlists(plant_tf, controller, opamp="tl07x") -> Netlists:
+    """PD and RLC netlists realising ``+C(s)`` (without the loop delay) and ``+G(s)``.
+
+    References
+    ----------
+    Thesis Sections 2.3.5, 3.4.2 (eqs. 3.5, 3.6) and 3.6.1 (Figure 73); ``docs/circuits.md``.
+    """
+    from avc.circuits.opamp import IdealOpAmp, tl07x
+    from avc.circuits.pd import pd_netlist, pd_values_for
+    from avc.circuits.rlc import rlc_design, rlc_netlist
+    from avc.tuning import PDController
+    amp = tl07x() if opamp == "tl07x" else IdealOpAmp()
+    analog = PDController(controller.kp, controller.kd, controller.tau)
+    values = pd_values_for(analog)
+    design = rlc_design(plant_tf)
+    return Netlists(pd_netlist(values, amp), rlc_netlist(design, amp, source="ROM"), values,
+                    design, analog, plant_tf)
+
+
+def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
+    """Run both decks in ngspice and compare with python-control.
+
+    PD: AC response against ``C(j w)`` (peak relative error). RLC: AC against ``G(j w)`` and the
+    unit-step response against ``control.step_response`` (NRMSE, as Figure 64).
+
+    References
+    ----------
+    Thesis Figure 64; ``avc.circuits.compare``.
+    """
+    from avc.circuits.compare import nrmse, peak_relative_error, tf_response, tf_step
+    from avc.circuits.ngspice import AC, Tran
+    from avc.circuits.ngspice import simulate as spice
+    ac = AC(f_hz[0], f_hz[1], 100)
+    f, v = spice(nets.pd, [ac]).ac("out")
+    pd_err = peak_relative_error(tf_response(nets.pd_values.transfer_function(), f), v)
+    run = spice(nets.rlc, [Tran(t_step, t_end), ac])
+    f2, v2 = run.ac("out")
+    t, y = run.tran("out", t_step)
+    return {"pd": {"ac_peak_relative_error": pd_err, "points": int(f.size)},
+            "rlc": {"ac_peak_relative_error": peak_relative_error(tf_response(nets.plant, f2), v2),
+                    "step_nrmse": nrmse(tf_step(nets.plant, t), y), "points": int(f2.size),
+                    "t_end_s": t_end},
+            "curves": {"pd": (f, v), "rlc_ac": (f2, v2), "rlc_step": (t, y)}}
+
+
+def run(model=None, out="report", overrides=(), quick=False, progress=True):
+    """The main job (``avc run``): every step above, a report folder written atomically.
+
+    Returns the :class:`avc.pipeline.RunResult` (steps with status, timings and results).
+    """
+    from avc.pipeline import run_pipeline
+    return run_pipeline(model, Path(out), list(overrides), quick=quick, progress=progress)

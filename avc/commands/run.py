@@ -1,0 +1,45 @@
+"""``avc run``: the main job, from a model file to a report folder (``docs/pipeline.md``)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def register(subparsers, common):
+    p = subparsers.add_parser(
+        "run", parents=[common], help="the main job: model -> ROM -> tuned PD -> circuits, a report folder",
+        description="Build the model (default models/thesis_plate.toml), modal analysis, the actuator -> "
+                    "sensor FRF with Rayleigh damping, an 8-pole ROM, margins, Ziegler-Nichols and CasADi "
+                    "PD, the closed-loop step response (ROM and full model), PD and RLC netlists run in "
+                    "ngspice; writes report.md, report.html, results.json and every data file into DIR. "
+                    "DIR is replaced only when the report is complete. --set KEY=VALUE overrides a model "
+                    "key; --set run.NAME=VALUE a run option (poles, zeros, fmin_hz, fmax_hz, points, "
+                    "ms_max, kp_max, kd_max, dt_s, steps, sim_modes, full_steps, step_volts, "
+                    "mode_pictures). Exit status 2 or 3 when a step failed (the report says which).")
+    p.add_argument("model", metavar="MODEL", nargs="?", default=None,
+                   help="model file (default: models/thesis_plate.toml)")
+    p.add_argument("--out", metavar="DIR", default="report", help="report folder (default: report)")
+    p.add_argument("--quick", action="store_true",
+                   help="fewer FRF points (400) and shorter simulations (2500 and 200 steps)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--json", action="store_true", help="print results.json on stdout")
+    p.set_defaults(func=run_main)
+
+
+def run_main(args) -> int:
+    from avc.api import run
+    from avc.cli import split_overrides
+    result = run(args.model, args.out, split_overrides(args.overrides), quick=args.quick,
+                 progress=not args.quiet)
+    out = Path(args.out)
+    if args.json:
+        sys.stdout.write((out / "results.json").read_text(encoding="utf-8"))
+    else:
+        failed = [s for s in result.steps if s.status == "failed"]
+        print(f"report written to {out}/report.md and report.html"
+              + (f"; failed: {', '.join(s.name for s in failed)}" if failed else ""))
+    for s in result.steps:
+        if s.status == "failed":
+            print(f"avc run: step {s.name} failed: {s.message}", file=sys.stderr)
+    return result.exit_status

@@ -1,0 +1,191 @@
+"""The content of the ``avc run`` report: one section per step, its status, numbers and figures.
+
+References
+----------
+Thesis Chapter 3 (the sections are in the order of the case study); ``docs/pipeline.md``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from avc.report.document import Report
+
+
+def build_report(ctx, records) -> Report:
+    """The report of a run: the step table, one section per step, timings and files."""
+    model = ctx.values.get("model")
+    rep = Report(f"avc report: {model.name if model else 'run'}")
+    rep.paragraph("Steps (a failed step keeps its message; the steps that need it are skipped):")
+    rep.table(["step", "status", "time (s)", "message"],
+              [[r.name, f"**{r.status}**" if r.status != "ok" else r.status, f"{r.seconds:.2f}",
+                r.message or ""] for r in records])
+    for i, r in enumerate(records, 1):
+        rep.heading(f"{i}. {r.title[0].upper()}{r.title[1:]}")
+        if r.status != "ok":
+            rep.paragraph(f"**{r.status.upper()}**: {r.message}")
+            continue
+        SECTIONS[r.name](rep, r.summary, ctx)
+    rep.heading("Timings")
+    total = sum(r.seconds for r in records)
+    rep.table(["step", "time (s)"], [[r.name, f"{r.seconds:.2f}"] for r in records]
+              + [["total", f"{total:.2f}"]])
+    rep.heading("Files in this folder")
+    rep.table(["file", "what"], [[f"[{f}]({f})", _what(f)] for f in ctx.files + ["report.md", "report.html"]])
+    return rep
+
+
+def _g(x, digits=4):
+    if x is None:
+        return "-"
+    if isinstance(x, str):
+        return x
+    return "inf" if math.isinf(x) else f"{x:.{digits}g}"
+
+
+def _build(rep, s, ctx):
+    over = ", ".join(f"`{k}={v}`" for k, v in s["overrides"]) or "none"
+    rep.paragraph(f"Model `{s['model']}` from `{s['file']}` (copied here): {s['nodes']} nodes, "
+                  f"{s['dofs']} DOFs. Overrides: {over}.")
+
+
+def _modes(rep, s, ctx):
+    rep.table(["mode", "f (Hz)", "kind"], [[i, f"{m['f_hz']:.3f}", m["kind"]]
+                                          for i, m in enumerate(s["modes"], 1)])
+    for f in [f for f in ctx.files if f.startswith("mode") and f.endswith(".png")]:
+        rep.figure(f, f"Mode shape {f[4:-4]}")
+    rep.paragraph("Mesh and mode shapes for ParaView: `modes.vtu`.")
+
+
+def _frf(rep, s, ctx):
+    rep.paragraph(f"`{s['input']}` -> `{s['output']}`, {s['points']} log-spaced points over "
+                  f"{s['f_min_hz']:g}-{s['f_max_hz']:g} Hz, Rayleigh damping alpha = "
+                  f"{s['rayleigh'][0]:g} 1/s, beta = {s['rayleigh'][1]:g} s (Table 11), "
+                  f"{s['method']} method. Response at {s['f_min_hz']:g} Hz (below the first "
+                  f"mode, about the static gain): {s['response_at_f_min']:.4g} V/V. Peak "
+                  f"{s['peak']['magnitude']:.4g} V/V at {s['peak']['f_hz']:.2f} Hz. Data: `frf.csv`.")
+    rep.figure("frf.png", "Actuator -> sensor FRF of the model")
+
+
+def _fit(rep, s, ctx):
+    rep.paragraph(f"{s['n_poles']} poles, {s['n_zeros']} zeros, {s['n_points']} points: fit "
+                  f"{s['fit_percent']:.2f} % (eq. 2.76), MSE {_g(s['mse'])}, FPE {_g(s['fpe'])}, "
+                  f"AIC {s['aic']:.1f}, BIC {s['bic']:.1f}. Coefficients: `fit.json`.")
+    rep.paragraph(f"**Loop polarity.** The ROM's raw static gain is {s['dc_gain_raw']:.4g} V/V; "
+                  f"the thesis's ROM (eq. 3.4) has a positive one. Every loop below is "
+                  f"`u = -C(s) y` around G = {s['polarity']:+d} x ROM (static gain "
+                  f"{s['dc_gain_loop']:.4g} V/V): margins, tuning, the circuits and the time "
+                  "simulation (whose sensor is read with the same sign) use this one polarity.")
+    rep.table(["mode", "wn (rad/s)", "f (Hz)", "zeta (1e-3)", "residue r (1e-3)"],
+              [[i, f"{m['wn_rad_s']:.5g}", f"{m['f_hz']:.5g}", f"{1e3 * m['zeta']:.4g}",
+                f"{1e3 * m['residue']:.4g}"] for i, m in enumerate(s["modes"], 1)])
+    rep.figure("fit.png", "FRF data against the ROM")
+
+
+def _margin_rows(label, d):
+    m, s = d["margins"], d["sensitivity"]
+    return [label, "yes" if m["stable"] else "**NO**", _g(m["gm"]), _g(m["pm"]),
+            _g(m["dm"] * 1e6 if isinstance(m["dm"], float) else m["dm"]), _g(s["Ms"]),
+            _g(s["w_ms"], 5)]
+
+
+_MARGIN_HEAD = ["loop", "stable", "GM", "PM (deg)", "DM (us)", "Ms", "w at Ms (rad/s)"]
+
+
+def _margins(rep, s, ctx):
+    rep.table(_MARGIN_HEAD, [_margin_rows("plant alone (C = 1)", s)])
+    m = s["margins"]
+    rep.table(["crossover (rad/s)", "PM (deg)", "DM (us)"],
+              [[f"{w:.5g}", f"{p:.2f}", f"{d * 1e6:.1f}"]
+               for w, p, d in zip(m["pm_frequencies"], m["phase_margins"], m["delay_margins"])])
+    rep.table(["|S| peak (rad/s)", "dB", "robustness radius 1/M"],
+              [[f"{p['w_rad_s']:.5g}", f"{p['dB']:.2f}", f"{p['radius']:.3f}"]
+               for p in s["sensitivity"]["peaks"]])
+    rep.figure("margins_plant.png", "Bode with margins, |S| and |T|, Nyquist with robustness circles")
+
+
+def _zn(rep, s, ctx):
+    u, c = s["ultimate"], s["controller"]
+    rep.paragraph(f"Ultimate gain Ku = {u['Ku']:.4g}, Tu = {1e3 * u['Tu']:.4g} ms "
+                  f"({u['method']}); Table 2 PD row: Kp = {c['kp']:.4g}, Kd = {c['kd']:.4g} s "
+                  "(ideal derivative).")
+
+
+def _tune(rep, s, ctx):
+    tau = "ideal" if s["tau"] is None else f"tau = {s['tau']:.4g} s"
+    rep.paragraph(f"Kp = {s['kp']:.4g}, Kd = {s['kd']:.4g} s ({tau}), loop delay "
+                  f"{1e6 * s['delay']:.0f} us; IPOPT {s['status']}, {s['rounds']} round(s). Slowest "
+                  f"decay in {s['band_rad_s'][0]:.5g}-{s['band_rad_s'][1]:.5g} rad/s: "
+                  f"{_g(s['decay_rate'])} 1/s; active constraints: {', '.join(s['active']) or 'none'}.")
+    rep.table(["check", "Ms", "w at Ms (rad/s)", "stable"],
+              [[i, _g(c["Ms"]), _g(c["w_ms"], 5), c["stable_nyquist"]]
+               for i, c in enumerate(s["checks"], 1)])
+
+
+def _loop_margins(rep, s, ctx):
+    rep.table(_MARGIN_HEAD, [_margin_rows(label, d) for label, d in s.items()])
+    if "margins_tuned.png" in ctx.files:
+        rep.figure("margins_tuned.png", "The tuned loop: margins, sensitivity, Nyquist with circles")
+
+
+def _step_reduced(rep, s, ctx):
+    rep.paragraph(f"Step of {ctx.opt['step_volts']:g} V on the actuator, the ROM in the loop "
+                  "(python-control `step_response`, delay as Pade). Settling into +-70 mV of "
+                  "the final value (Table 22). Data: `step_reduced.csv`.")
+    rep.table(["loop", "settling (ms)", "peak sensor (V)", "MSE (V^2)", "peak controller (V)"],
+              [[k, f"{1e3 * m['settling_time_s']:.2f}", f"{m['peak_output']:.4g}",
+                f"{m['mse']:.4g}", f"{m.get('peak_actuator', 0.0):.4g}"] for k, m in s.items()])
+    rep.figure("step_reduced.png", "Closed-loop step response of the reduced model")
+
+
+def _simulate(rep, s, ctx):
+    c = s["controller"]
+    cut = "no low-pass" if c["cutoff_hz"] is None else f"low-pass at {c['cutoff_hz']:.4g} Hz"
+    rep.paragraph(f"The full model's modal path ({ctx.opt['sim_modes']} modes + static "
+                  f"correction, ZOH), {s['steps']} steps of {1e6 * s['dt_s']:g} us, the tuned PD "
+                  f"sampled ({c['law']} law, {cut}), +-12 V rails. Peak actuator "
+                  f"{s['peak_actuator_V']:.4g} V. Data: `simulation.csv`.")
+    if s["signals"]:
+        rep.table(["signal", "settling of the 200 Hz high-passed signal (ms)", "MSE"],
+                  [[k, f"{1e3 * v['settling_s']:.1f}", _g(v["mse"])] for k, v in s["signals"].items()])
+    rep.figure("simulation.png", "Step disturbance on the full model in the sampled loop")
+
+
+def _full_check(rep, s, ctx):
+    e = s["nrmse_modal_vs_full"]
+    rep.paragraph(f"{s['steps']} steps of the full-order model (HHT, Newmark) against the modal "
+                  f"path: NRMSE {100 * e['sensor_V']:.2f} % (sensor), {100 * e['tip_m']:.2f} % "
+                  f"(tip). Data: `simulation_full.csv`.")
+    rep.figure("simulation_full.png", "Full order against the modal path")
+
+
+def _netlists(rep, s, ctx):
+    p = s["pd"]
+    rep.paragraph(f"PD (Figure 73): R_in = {_g(p['r_in'])} ohm, R_p = {_g(p['r_p'])} ohm, "
+                  f"C_d = {_g(p['c_d'])} F, R_d = {_g(p['r_d'])} ohm, C_f = {_g(p['c_f'])} F. "
+                  f"RLC plant (Section 3.4.2): {s['rlc_modes']} modes. Decks: "
+                  + ", ".join(f"`{d}`" for d in s["decks"]) + "; bills of materials "
+                  "`pd.bom.csv`, `rlc.bom.csv`.")
+
+
+def _spice(rep, s, ctx):
+    rep.table(["circuit", "AC peak relative error", "step NRMSE"],
+              [["PD", f"{s['pd']['ac_peak_relative_error']:.3g}", "-"],
+               ["RLC", f"{s['rlc']['ac_peak_relative_error']:.3g}", f"{s['rlc']['step_nrmse']:.3g}"]])
+    rep.figure("spice.png", "ngspice against python-control")
+
+
+SECTIONS = {"build": _build, "modes": _modes, "frf": _frf, "fit": _fit, "margins": _margins,
+            "ziegler_nichols": _zn, "tune": _tune, "loop_margins": _loop_margins,
+            "step_reduced": _step_reduced, "simulate": _simulate, "full_check": _full_check,
+            "netlists": _netlists, "spice": _spice}
+
+_WHAT = {".png": "figure", ".csv": "data (CSV)", ".json": "data (JSON)", ".cir": "SPICE deck",
+         ".vtu": "mesh and mode shapes", ".toml": "the model file used", ".md": "this report",
+         ".html": "this report, self-contained"}
+
+
+def _what(name) -> str:
+    if name.endswith(".bom.csv"):
+        return "bill of materials"
+    return _WHAT.get(name[name.rfind("."):], "")

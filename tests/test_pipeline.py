@@ -1,0 +1,159 @@
+"""``avc run`` (issue 10 item 1): the report folder on a coarse plate, a failing step, the
+atomic folder, and (slow) the default thesis plate end to end."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+from html.parser import HTMLParser
+
+import pytest
+
+from avc.cli import main
+
+# A coarse thesis plate (855 DOFs): the patch edges at 8 and 68 mm stay element breaks.
+COARSE = ["--set", "beam.breaks_mm=[0, 8, 38, 68, 108]", "--set", "section.nx=2"]
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+class _Images(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.sources = []
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "img":
+            self.sources.append(dict(attrs)["src"])
+
+
+def _names_in_markdown(text):
+    """Targets of links and images, and code spans that look like file names."""
+    links = re.findall(r"\]\(([^)\s]+)\)", text)
+    spans = [s for s in re.findall(r"`([^`\s]+\.[a-z]{2,4})`", text) if "/" not in s]
+    return set(links) | set(spans)
+
+
+@pytest.fixture(scope="module")
+def coarse_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "report"
+    code = main(["run", *COARSE, "--quick", "--quiet", "--out", str(out)])
+    return code, out
+
+
+@pytest.mark.slow
+def test_coarse_run_writes_a_complete_report(coarse_run):
+    """Every step succeeds; report.md names only files that exist; report.html embeds every
+    figure of report.md as a PNG data URI; results.json holds the per-step timings."""
+    code, out = coarse_run
+    assert code == 0
+    md = (out / "report.md").read_text()
+    names = _names_in_markdown(md)
+    assert {"report.html", "results.json", "frf.csv", "fit.json", "pd.cir", "rlc.cir",
+            "simulation.csv", "thesis_plate.toml"} <= names
+    for name in names:
+        assert (out / name).is_file(), name
+    figures = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
+    parser = _Images()
+    parser.feed((out / "report.html").read_text())
+    assert len(parser.sources) == len(figures) >= 10
+    for src in parser.sources:
+        head, data = src.split(",", 1)
+        assert head == "data:image/png;base64"
+        assert base64.b64decode(data)[:8] == PNG
+    results = json.loads((out / "results.json").read_text())
+    assert all(s["status"] == "ok" for s in results["steps"].values())
+    assert set(results["timings_s"]) == set(results["steps"])
+    assert not list(out.parent.glob(".report.*"))       # no temporary folder left
+
+
+@pytest.mark.slow
+def test_coarse_run_numbers(coarse_run):
+    """Coarse plate: f1 within 6 % of the thesis's 98.53 Hz (Table 6; the coarse mesh is stiffer-
+    or softer-biased by a few %: Table 24 gives 91.76-98.60 Hz over its meshes); the 8-pole ROM
+    fits better than Table 12's 8-pole 89.48-92.91 % (> 90 %); the loop polarity makes the static
+    gain positive (the model's raw gain is negative, as the thesis_plate's -0.073 V/V); ngspice and
+    python-control agree within 1 % (TL07x op-amp, docs/circuits.md); the tuned ROM loop is stable
+    with Ms <= 2 (tuning constraint, 0.1 % tolerance)."""
+    _, out = coarse_run
+    steps = json.loads((out / "results.json").read_text())["steps"]
+    f1 = steps["modes"]["result"]["modes"][0]["f_hz"]
+    assert f1 == pytest.approx(98.53, rel=0.06)
+    fit = steps["fit"]["result"]
+    assert fit["fit_percent"] > 90
+    assert fit["polarity"] == -1 and fit["dc_gain_raw"] < 0 < fit["dc_gain_loop"]
+    assert steps["simulate"]["result"]["sensor_sign"] == fit["polarity"]
+    tuned = steps["loop_margins"]["result"]["tuned"]
+    assert tuned["margins"]["stable"] and tuned["sensitivity"]["Ms"] <= 2.0 * 1.001
+    spice = steps["spice"]["result"]
+    assert spice["pd"]["ac_peak_relative_error"] < 0.01
+    assert spice["rlc"]["ac_peak_relative_error"] < 0.01 and spice["rlc"]["step_nrmse"] < 0.01
+
+
+@pytest.mark.slow
+def test_failed_step_is_reported_and_earlier_results_stay(tmp_path):
+    """An impossible request (Ms <= 0.5 < 1) fails the tuning: the report says so with the
+    message, the steps that need the controller are skipped with the reason, the earlier results
+    (ROM, margins) are in the report, the exit status is 2 (a UserError), and the folder that was
+    there before is replaced whole (its old file is gone)."""
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "old.txt").write_text("old")
+    code = main(["run", *COARSE, "--quick", "--quiet", "--set", "run.ms_max=0.5",
+                 "--set", "run.points=150", "--set", "run.mode_pictures=0", "--out", str(out)])
+    assert code == 2
+    assert not (out / "old.txt").exists()
+    steps = json.loads((out / "results.json").read_text())["steps"]
+    assert steps["tune"]["status"] == "failed" and "Ms_max must exceed 1" in steps["tune"]["message"]
+    for name in ("loop_margins", "step_reduced", "simulate", "full_check", "netlists", "spice"):
+        assert steps[name]["status"] == "skipped", name
+    assert steps["simulate"]["message"] == "needs 'tune' (failed)"
+    assert steps["full_check"]["message"] == "needs 'simulate' (skipped)"
+    assert steps["fit"]["status"] == steps["margins"]["status"] == "ok"
+    md = (out / "report.md").read_text()
+    assert "**FAILED**: InvalidRequestError" in md and "Ms_max must exceed 1" in md
+    assert "fit.png" in md and (out / "fit.png").is_file()
+    assert "**SKIPPED**: needs 'tune' (failed)" in md
+
+
+def test_bad_model_key_leaves_the_old_folder(tmp_path, capsys):
+    """A model that cannot be built: one error line, exit status 2, the existing folder untouched,
+    no temporary folder left."""
+    out = tmp_path / "rep"
+    out.mkdir()
+    (out / "keep.txt").write_text("keep")
+    code = main(["run", "--set", "section.nx=-1", "--quiet", "--out", str(out)])
+    assert code == 2
+    assert (out / "keep.txt").read_text() == "keep"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("avc run: error:")
+
+
+def test_unknown_run_option_is_refused(tmp_path, capsys):
+    code = main(["run", "--set", "run.colour=3", "--quiet", "--out", str(tmp_path / "r")])
+    assert code == 2
+    assert "--set run.colour" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_default_model_end_to_end(tmp_path):
+    """`avc run` on models/thesis_plate.toml (5733 DOFs, Table 24's finest mesh): f1 within 2 % of
+    the thesis's 98.53 Hz (Table 6; avc: 97.3 Hz), the 8-pole ROM fit above 90 % (Table 12:
+    89.5-92.9 %), the raw static gain about -0.073 V/V (brief; +-10 %), and the tuned loop on the
+    full model either simulated stable or reported failed with a NumericalError message."""
+    out = tmp_path / "report"
+    code = main(["run", "--quiet", "--out", str(out)])
+    steps = json.loads((out / "results.json").read_text())["steps"]
+    assert steps["modes"]["result"]["modes"][0]["f_hz"] == pytest.approx(98.53, rel=0.02)
+    fit = steps["fit"]["result"]
+    assert fit["fit_percent"] > 90
+    assert steps["frf"]["result"]["response_at_f_min"] == pytest.approx(-0.073, rel=0.1)
+    sim = steps["simulate"]
+    if sim["status"] == "ok":
+        assert sim["result"]["peak_actuator_V"] < 12.0 + 1e-9
+        assert code == 0 or any(s["status"] == "failed" for s in steps.values())
+    else:
+        assert sim["status"] == "failed" and "Error" in sim["message"] and code == 3
+    assert (out / "report.html").is_file()
