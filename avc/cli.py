@@ -27,6 +27,7 @@ COMMAND_MODULES = (
     "avc.commands.systems",
     "avc.commands.simulate",
     "avc.commands.tolerance",
+    "avc.commands.run",
 )
 
 
