@@ -1,0 +1,111 @@
+"""The control gap (issue 9): predicted P-control limits of the ROM, the ROM with candidates, the full model,
+against the measured limits Kp = 2.5, 4, 2.5 ([experiment].real_stability_limit_Kp, Section 3.6.2.2)."""
+
+import numpy as np
+import pytest
+
+from avc.gap.control import (FemPlant, Loop, delay, delay_for_limit, lowpass, p_limit, rom_plant, sampled,
+                             study)
+
+PLATE = "models/thesis_plate.toml"
+
+
+@pytest.fixture(scope="module")
+def fem60():
+    return FemPlant(PLATE, 60)
+
+
+@pytest.fixture(scope="module")
+def limits(reference, fem60):
+    return {r.name.split(" (")[0] if r.name.startswith("ROM (") else r.name: r
+            for r in study(reference, PLATE, fem=fem60)}
+
+
+@pytest.fixture(scope="module")
+def measured(reference):
+    return reference["experiment"]["real_stability_limit_Kp"]
+
+
+def _find(limits, start):
+    (hit,) = [r for name, r in limits.items() if name.startswith(start)]
+    return hit
+
+
+def test_rom_has_no_finite_limit_and_its_3deg_gain_is_far_above_the_measured(reference, limits, measured):
+    rom = limits["ROM"]
+    # [rom.ziegler_nichols].derived_Ku_at_3deg = 17.37 (eq. 3.4 on a fine grid); tolerance 0.5 %
+    assert rom.method.startswith("3 deg")
+    assert rom.Kp == pytest.approx(reference["rom"]["ziegler_nichols"]["derived_Ku_at_3deg"], rel=5e-3)
+    assert rom.Kp > 4 * max(measured)
+
+
+def test_full_model_is_within_a_factor_4_of_the_measured_limit_while_the_rom_is_not(limits, measured):
+    full = _find(limits, "full FEM (60 modes + static")
+    assert full.method == "gain margin"
+    assert max(measured) < full.Kp < 4 * min(measured)           # 9.3: 2.3-3.7 x the measured 2.5-4
+    rom = limits["ROM"]
+    assert rom.Kp > 4 * min(measured)
+    # the modes above the fitted band, with the truncated ones' static part, carry it: 9.3 either way
+    high = _find(limits, "ROM + FEM modes above the band")
+    assert high.Kp == pytest.approx(full.Kp, rel=0.05)
+    # op-amp poles and the sensing chain move the full model's limit by less than 1 %
+    analog = _find(limits, "full FEM + op-amp")
+    assert analog.Kp == pytest.approx(full.Kp, rel=0.01)
+
+
+def test_the_sampled_loop_brings_the_limit_into_the_measured_range(limits, measured):
+    rom_sampled = _find(limits, "ROM + sampled loop")
+    assert min(measured) <= rom_sampled.Kp <= max(measured)        # 3.13
+    simulated = _find(limits, "full FEM + sampled loop")
+    # the time-domain loop of avc.simulate on thesis_plate went unstable near Kp = 1.0-1.13 (brief G2);
+    # the continuous ZOH-equivalent here: 1.23, within 25 %
+    assert 1.0 < simulated.Kp < 1.13 * 1.25
+
+
+@pytest.mark.slow
+def test_full_model_limit_converges_with_the_static_part_of_the_truncated_modes(fem60):
+    # 60 against 100 modes: with the static part the limit moves < 10 % (9.33, 8.97); without it by a
+    # factor 2.6 (29.2, 11.0)
+    a, b = fem60, FemPlant(PLATE, 100)
+    with_static = [p_limit(Loop(p.statespace(static=True))).Kp for p in (a, b)]
+    without = [p_limit(Loop(p.statespace())).Kp for p in (a, b)]
+    assert abs(with_static[0] / with_static[1] - 1) < 0.1
+    assert without[0] / without[1] > 2
+
+
+def test_zoh_equivalent_matches_the_exact_discrete_loop(reference):
+    """ZOH + one-sample delay as a continuous factor against the exact sampled loop (eigenvalues of the
+    ZOH-discretised ROM with u(k) = -Kp y(k-1)); Franklin, Powell & Workman (1998) Sec. 4.3.3: the
+    equivalent neglects aliasing, which the ROM's -40 dB/decade roll-off keeps small; tolerance 3 %."""
+    import control
+    ts = reference["simulation"]["time_step_s"]
+    G = rom_plant(reference["rom"])
+    Gd = control.c2d(control.ss(G), ts, "zoh")
+    A, B, C = np.asarray(Gd.A), np.asarray(Gd.B), np.asarray(Gd.C)
+    n = A.shape[0]
+
+    def unstable(kp):       # state [x, y(k-1)]: u(k) = -kp y(k-1)
+        M = np.block([[A, -kp * B], [C, np.zeros((1, 1))]])
+        return np.max(np.abs(np.linalg.eigvals(M))) >= 1
+    lo, hi = 0.0, 50.0
+    for _ in range(50):
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if unstable(mid) else (mid, hi)
+    assert n == 8
+    approx = p_limit(Loop(G, (sampled(ts),))).Kp
+    assert approx == pytest.approx(hi, rel=0.03)
+
+
+def test_delay_needed_for_the_measured_limit(fem60):
+    """The analog loop would need 8.6-18 us of extra delay on the full model to reach Kp = 4-2.5 (checked by
+    re-evaluating the limit at that delay; tolerance 1 %), against ~0.5 us of op-amp lag."""
+    full = Loop(fem60.statespace(static=True))
+    t = delay_for_limit(full, 2.5)
+    assert 5e-6 < t < 30e-6
+    assert p_limit(full.with_factors(delay(t))).Kp == pytest.approx(2.5, rel=0.01)
+
+
+def test_lowpass_adds_lag_and_lowers_the_limit(reference):
+    G = rom_plant(reference["rom"])
+    with_filter = p_limit(Loop(G, (sampled(20e-6), lowpass(2e3)))).Kp
+    assert with_filter < p_limit(Loop(G, (sampled(20e-6),))).Kp
