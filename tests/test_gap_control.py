@@ -4,8 +4,17 @@ against the measured limits Kp = 2.5, 4, 2.5 ([experiment].real_stability_limit_
 import numpy as np
 import pytest
 
-from avc.gap.control import (FemPlant, Loop, delay, delay_for_limit, lowpass, p_limit, rom_plant, sampled,
-                             study)
+from avc.gap.control import (
+    FemPlant,
+    Loop,
+    delay,
+    delay_for_limit,
+    lowpass,
+    p_limit,
+    rom_plant,
+    sampled,
+    study,
+)
 
 PLATE = "models/thesis_plate.toml"
 

@@ -286,7 +286,7 @@ def study(reference: dict, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), fe
 def markdown_table(limits, measured) -> str:
     """The study as a Markdown table: limit, frequency, method, ratio to the measured range."""
     lo, hi = min(measured), max(measured)
-    lines = ["| loop | P limit Kp | at (Hz) | how found | Kp / measured (%g-%g) |" % (lo, hi),
+    lines = [f"| loop | P limit Kp | at (Hz) | how found | Kp / measured ({lo:g}-{hi:g}) |",
              "|---|---|---|---|---|"]
     for r in limits:
         ratio = f"{r.Kp / hi:.2f}-{r.Kp / lo:.2f}" if np.isfinite(r.Kp) else "-"
