@@ -136,20 +136,25 @@ def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), 
         candidates = [(name,) for name, e in REGISTRY.items() if e.kind in kinds]
     base = nominal(predictor, meas, fit_idx, hold_idx)
     results = [fit_candidate(predictor, c, meas, fit_idx, hold_idx) for c in candidates]
+    return base, flag_and_sort(base, results, alpha)
+
+
+def flag_and_sort(base: FitResult, results, alpha: float = 0.01) -> list:
+    """Flag each fit significant (LR test at ``alpha`` and a lower BIC than ``base``); sort by BIC."""
     for r in results:
         drop = base.chi2_fit - r.chi2_fit
         r.significant = bool(drop > stats.chi2.ppf(1 - alpha, r.k) and r.bic < base.bic)
-    results.sort(key=lambda r: r.bic)
-    return base, results
+    return sorted(results, key=lambda r: r.bic)
 
 
 def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), candidates=None, max_effects: int = 3,
-                      alpha: float = 0.01):
+                      alpha: float = 0.01, ranked=None):
     """Add effects one at a time while the BIC falls and the chi^2 drop is significant.
 
+    ``ranked``: the ``(base, singles)`` of :func:`rank` when already computed.
     Returns the path: a list of :class:`FitResult`, starting from the nominal model.
     """
-    base, singles = rank(predictor, meas, candidates, fit_idx, hold_idx, alpha)
+    base, singles = ranked or rank(predictor, meas, candidates, fit_idx, hold_idx, alpha)
     n_modes = len(meas.f_hz)
     fit_idx = np.arange(n_modes) if fit_idx is None else np.asarray(fit_idx)
     hold_idx = np.asarray(hold_idx, dtype=int)
