@@ -84,18 +84,14 @@ class Frf:
     output: str
     rayleigh: tuple
     method: str
-
-    @property
-    def static_sign(self) -> int:
-        """Sign of the real part at the lowest frequency (below the first mode: the static sign)."""
-        return 1 if self.response[0].real >= 0 else -1
+    static_gain: float
 
     def to_dict(self) -> dict:
         k = int(np.argmax(np.abs(self.response)))
         return {"input": self.input, "output": self.output, "rayleigh": list(self.rayleigh),
                 "method": self.method, "points": int(self.f_hz.size),
                 "f_min_hz": float(self.f_hz[0]), "f_max_hz": float(self.f_hz[-1]),
-                "response_at_f_min": float(self.response[0].real),
+                "static_gain": self.static_gain, "response_at_f_min": float(self.response[0].real),
                 "peak": {"f_hz": float(self.f_hz[k]), "magnitude": float(abs(self.response[k]))}}
 
 
@@ -109,6 +105,7 @@ def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, met
     ----------
     Thesis eq. 2.72 and Section 3.2.1 (Figure 53), eq. 2.60 (Rayleigh damping).
     """
+    from avc.simulate.piezo import static_gain
     from avc.systems.plant import PiezoPlant
     f_hz = np.geomspace(*BAND_HZ, 2000) if f_hz is None else np.asarray(f_hz, float)
     plant = PiezoPlant(model.structure, inputs=[input] if input else None, rayleigh=rayleigh)
@@ -119,7 +116,8 @@ def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, met
                                   "--input/--output)", file=model.path)
     system = plant.select([input], [output])
     frd = system.frequency_response(2 * np.pi * f_hz, method)
-    return Frf(frd, f_hz, np.asarray(frd.frdata)[0, 0], input, output, tuple(rayleigh), method)
+    return Frf(frd, f_hz, np.asarray(frd.frdata)[0, 0], input, output, tuple(rayleigh), method,
+               static_gain(system))
 
 
 def fit(frd, poles=8, zeros=None, max_iter=300):
@@ -320,31 +318,63 @@ def discrete_controller(controller, dt=20e-6):
     return DiscretePD(controller.kp, controller.kd, dt, "backward", cutoff_hz=cutoff)
 
 
-def simulate(model: Model, controller, method="modal", dt=20e-6, n_steps=10_000, step_volts=8.0,
-             n_modes=40, rayleigh=RAYLEIGH) -> Simulation:
-    """Step disturbance of ``step_volts`` on the actuator, the full model in the sampled loop.
+@dataclass
+class SampledPlant:
+    """The model as the sampled loop sees it: actuator in; sensor (read with the polarity of
+    :func:`loop_plant`) and tip displacement out."""
 
-    The sensor is read with the polarity of :func:`loop_plant` (positive static gain).
-    ``method="modal"``: ZOH-exact modal reduction with static correction (the fast path);
-    ``"full"``: the full order by HHT-alpha (Newmark). An unstable sampled loop raises
-    :class:`~avc.errors.UnstableError` before the run.
+    plant: object
+    method: str
+    sensor: str
+    actuator: str
+    sensor_sign: int
+
+
+def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=RAYLEIGH) -> SampledPlant:
+    """``method="modal"``: ZOH-exact modal reduction with static correction (the fast path);
+    ``"full"``: the full order by HHT-alpha (Newmark), one factorisation.
 
     References
     ----------
-    Thesis Section 3.6.3, Figure 92 (8 V step, 10,000 steps of 20 us).
+    Thesis Sections 2.1.3.2 and 3.6.3; ``docs/simulate.md``.
     """
-    from avc.simulate import loop_system, simulate_loop
-    from avc.simulate.post import loop_metrics
+    from avc.simulate import loop_system
     from avc.systems.plant import PiezoPlant
     piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
     if not piezo.part.inputs or not piezo.sensors:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
     ls = loop_system(piezo, polarity="positive")
     plant = ls.modal_plant(dt, n_modes) if method == "modal" else ls.plant(dt)
-    pd = discrete_controller(controller, dt)
-    r = simulate_loop(plant, pd, n_steps, step_volts, sensor=ls.sensor, actuator=ls.actuator)
-    metrics = loop_metrics(r, signals=(ls.sensor, "tip")) if n_steps * dt >= 0.05 else {}
-    return Simulation(r, method, pd, ls.sensor, int(ls.sign), metrics)
+    return SampledPlant(plant, method, ls.sensor, ls.actuator, int(ls.sign))
+
+
+def sampled_stability(sampled: SampledPlant, controller) -> dict:
+    """Largest closed-loop ``|z|`` of the linear sampled loop (modal plant) under ``controller``,
+    its frequency, and whether the loop is stable (``|z| < 1``)."""
+    from avc.simulate import closed_loop_poles
+    pd = discrete_controller(controller, sampled.plant.ts)
+    z = closed_loop_poles(sampled.plant, pd, sampled.sensor, sampled.actuator)
+    worst = z[np.argmax(np.abs(z))]
+    return {"max_abs_z": float(abs(worst)), "stable": bool(abs(worst) < 1),
+            "f_hz": float(abs(np.angle(worst)) / (2 * np.pi * pd.ts))}
+
+
+def simulate(sampled: SampledPlant, controller, n_steps=10_000, step_volts=8.0) -> Simulation:
+    """Step disturbance of ``step_volts`` on the actuator, the model in the sampled PD loop
+    (:func:`discrete_controller`). An unstable sampled loop raises
+    :class:`~avc.errors.UnstableError` before the run.
+
+    References
+    ----------
+    Thesis Section 3.6.3, Figure 92 (8 V step, 10,000 steps of 20 us).
+    """
+    from avc.simulate import simulate_loop
+    from avc.simulate.post import loop_metrics
+    pd = discrete_controller(controller, sampled.plant.ts)
+    r = simulate_loop(sampled.plant, pd, n_steps, step_volts, sensor=sampled.sensor,
+                      actuator=sampled.actuator)
+    metrics = loop_metrics(r, signals=(sampled.sensor, "tip")) if n_steps * pd.ts >= 0.05 else {}
+    return Simulation(r, sampled.method, pd, sampled.sensor, sampled.sensor_sign, metrics)
 
 
 def compare_simulations(reference: Simulation, test: Simulation) -> dict:

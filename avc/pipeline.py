@@ -233,6 +233,10 @@ def _fit(ctx):
     plot_fit(frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent[0]:.2f} %")
     ctx.added("fit.json", "fit.png")
     sign = api.polarity(r.tf)
+    static = ctx.values["frf"].static_gain
+    if sign * static <= 0:
+        raise NumericalError(f"the ROM's static gain has the sign {sign:+d}, the model's ({static:.4g} V/V) "
+                             "the other: the fit is wrong at low frequency; the loop polarity is undefined")
     ctx.values.update(fit=r, plant=sign * r.tf, polarity=sign)
     import control
     summary.update(dc_gain_raw=float(np.real(control.dcgain(r.tf))), polarity=sign,
@@ -295,25 +299,26 @@ def _step_reduced(ctx):
 
 def _simulate(ctx):
     from avc.plots.pipeline import plot_simulation
-    sim = api.simulate(ctx.values["model"], ctx.values["tuned"], "modal", ctx.opt["dt_s"],
-                       int(ctx.opt["steps"]), ctx.opt["step_volts"], int(ctx.opt["sim_modes"]))
-    if sim.sensor_sign != ctx.values["polarity"]:
-        raise NumericalError(f"the model's static actuator -> sensor sign ({sim.sensor_sign:+d}) differs "
+    sampled = api.sampled_plant(ctx.values["model"], "modal", ctx.opt["dt_s"], int(ctx.opt["sim_modes"]))
+    if sampled.sensor_sign != ctx.values["polarity"]:
+        raise NumericalError(f"the model's static actuator -> sensor sign ({sampled.sensor_sign:+d}) differs "
                              f"from the ROM's ({ctx.values['polarity']:+d}): the loop polarity is ambiguous")
+    ctx.values["sampled"] = sampled
+    stability = {label: api.sampled_stability(sampled, c) for label, c in _controllers(ctx).items()}
+    sim = api.simulate(sampled, ctx.values["tuned"], int(ctx.opt["steps"]), ctx.opt["step_volts"])
     ctx.values["simulation"] = sim
     ctx.write("simulation.csv", _csv(sim.columns()))
     plot_simulation(sim, ctx.dir / "simulation.png")
     ctx.added("simulation.png")
-    return sim.to_dict()
+    return sim.to_dict() | {"sampled_stability": stability}
 
 
 def _full_check(ctx):
     from avc.plots.pipeline import plot_simulation
     n = int(ctx.opt["full_steps"])
-    full = api.simulate(ctx.values["model"], ctx.values["tuned"], "full", ctx.opt["dt_s"], n,
-                        ctx.opt["step_volts"])
-    modal = api.simulate(ctx.values["model"], ctx.values["tuned"], "modal", ctx.opt["dt_s"], n,
-                         ctx.opt["step_volts"], int(ctx.opt["sim_modes"]))
+    full_plant = api.sampled_plant(ctx.values["model"], "full", ctx.opt["dt_s"])
+    full = api.simulate(full_plant, ctx.values["tuned"], n, ctx.opt["step_volts"])
+    modal = api.simulate(ctx.values["sampled"], ctx.values["tuned"], n, ctx.opt["step_volts"])
     ctx.write("simulation_full.csv", _csv(full.columns()))
     plot_simulation(modal, ctx.dir / "simulation_full.png", full=full)
     ctx.added("simulation_full.png")

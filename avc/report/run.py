@@ -43,6 +43,10 @@ def _g(x, digits=4):
     return "inf" if math.isinf(x) else f"{x:.{digits}g}"
 
 
+def _ms(seconds) -> str:
+    return f"{1e3 * seconds:.1f}" if math.isfinite(seconds) else "not within the record"
+
+
 def _build(rep, s, ctx):
     over = ", ".join(f"`{k}={v}`" for k, v in s["overrides"]) or "none"
     rep.paragraph(f"Model `{s['model']}` from `{s['file']}` (copied here): {s['nodes']} nodes, "
@@ -61,8 +65,8 @@ def _frf(rep, s, ctx):
     rep.paragraph(f"`{s['input']}` -> `{s['output']}`, {s['points']} log-spaced points over "
                   f"{s['f_min_hz']:g}-{s['f_max_hz']:g} Hz, Rayleigh damping alpha = "
                   f"{s['rayleigh'][0]:g} 1/s, beta = {s['rayleigh'][1]:g} s (Table 11), "
-                  f"{s['method']} method. Response at {s['f_min_hz']:g} Hz (below the first "
-                  f"mode, about the static gain): {s['response_at_f_min']:.4g} V/V. Peak "
+                  f"{s['method']} method. Static gain (one stiffness solve): {s['static_gain']:.4g} V/V; "
+                  f"response at {s['f_min_hz']:g} Hz: {s['response_at_f_min']:.4g} V/V. Peak "
                   f"{s['peak']['magnitude']:.4g} V/V at {s['peak']['f_hz']:.2f} Hz. Data: `frf.csv`.")
     rep.figure("frf.png", "Actuator -> sensor FRF of the model")
 
@@ -71,8 +75,10 @@ def _fit(rep, s, ctx):
     rep.paragraph(f"{s['n_poles']} poles, {s['n_zeros']} zeros, {s['n_points']} points: fit "
                   f"{s['fit_percent']:.2f} % (eq. 2.76), MSE {_g(s['mse'])}, FPE {_g(s['fpe'])}, "
                   f"AIC {s['aic']:.1f}, BIC {s['bic']:.1f}. Coefficients: `fit.json`.")
-    rep.paragraph(f"**Loop polarity.** The ROM's raw static gain is {s['dc_gain_raw']:.4g} V/V; "
-                  f"the thesis's ROM (eq. 3.4) has a positive one. Every loop below is "
+    static = ctx.values["frf"].static_gain
+    rep.paragraph(f"**Loop polarity.** The model's raw actuator -> sensor static gain is {static:.4g} "
+                  f"V/V and the ROM's {s['dc_gain_raw']:.4g} V/V; the thesis's ROM (eq. 3.4) has a "
+                  f"positive one. Every loop below is "
                   f"`u = -C(s) y` around G = {s['polarity']:+d} x ROM (static gain "
                   f"{s['dc_gain_loop']:.4g} V/V): margins, tuning, the circuits and the time "
                   "simulation (whose sensor is read with the same sign) use this one polarity.")
@@ -133,7 +139,7 @@ def _step_reduced(rep, s, ctx):
                   "(python-control `step_response`, delay as Pade). Settling into +-70 mV of "
                   "the final value (Table 22). Data: `step_reduced.csv`.")
     rep.table(["loop", "settling (ms)", "peak sensor (V)", "MSE (V^2)", "peak controller (V)"],
-              [[k, f"{1e3 * m['settling_time_s']:.2f}", f"{m['peak_output']:.4g}",
+              [[k, _ms(m["settling_time_s"]), f"{m['peak_output']:.4g}",
                 f"{m['mse']:.4g}", f"{m.get('peak_actuator', 0.0):.4g}"] for k, m in s.items()])
     rep.figure("step_reduced.png", "Closed-loop step response of the reduced model")
 
@@ -145,9 +151,14 @@ def _simulate(rep, s, ctx):
                   f"correction, ZOH), {s['steps']} steps of {1e6 * s['dt_s']:g} us, the tuned PD "
                   f"sampled ({c['law']} law, {cut}), +-12 V rails. Peak actuator "
                   f"{s['peak_actuator_V']:.4g} V. Data: `simulation.csv`.")
+    rep.paragraph("Stability of the linear sampled loop (ZOH modal plant, the filter and the PD law) "
+                  "under each controller: largest closed-loop |z|.")
+    rep.table(["controller", "max |z|", "near (Hz)", "stable"],
+              [[k, f"{v['max_abs_z']:.6f}", f"{v['f_hz']:.0f}", "yes" if v["stable"] else "**NO**"]
+               for k, v in s["sampled_stability"].items()])
     if s["signals"]:
         rep.table(["signal", "settling of the 200 Hz high-passed signal (ms)", "MSE"],
-                  [[k, f"{1e3 * v['settling_s']:.1f}", _g(v["mse"])] for k, v in s["signals"].items()])
+                  [[k, _ms(v["settling_s"]), _g(v["mse"])] for k, v in s["signals"].items()])
     rep.figure("simulation.png", "Step disturbance on the full model in the sampled loop")
 
 
