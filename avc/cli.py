@@ -41,8 +41,15 @@ def _common_parser() -> argparse.ArgumentParser:
     return common
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line (exit status 2), like every other bad-input path."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="avc", description="Active vibration control of piezo-laminated structures.")
     from avc import __version__
     parser.add_argument("--version", action="version", version=f"avc {__version__}")
