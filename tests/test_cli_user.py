@@ -1,0 +1,134 @@
+"""Tests as a user (issue 10, item 5): every subcommand's ``--help`` and its bad-input paths.
+
+The subcommands are discovered from the parser of ``avc.cli`` (nested ones such as
+``netlist pd`` included), so a new command is covered as soon as it is registered; a command
+without an entry in :data:`BAD_INPUT` makes :func:`test_bad_input` fail.  Each bad-input call runs
+``python -m avc`` in a fresh folder, as a user would, and must exit with status 2, print exactly one
+line on stderr that names the problem, and leave no file behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from avc.cli import build_parser, main
+
+ROOT = Path(__file__).resolve().parent.parent
+MODEL = str(ROOT / "models" / "thesis_plate.toml")
+
+#: Files put in the working folder before each call (malformed on purpose).
+FIXTURES = {
+    "bad.csv": "freq,re\nabc,def\n",
+    "bad.toml": "[model\nname = \n",
+    "bad.json": '{"not": json',
+    "bad.cir": "* a deck without an output line\nR1 1 0 1k\n",
+}
+
+#: Per command: (arguments after the command, text the error line must contain).
+#: ``{model}`` is a valid model file; outputs named in the arguments must not appear.
+BAD_INPUT = {
+    "fit": [(["missing.csv", "--poles", "8", "-o", "fit.json"], "missing.csv"),
+            (["bad.csv", "--poles", "8", "-o", "fit.json"], "expected header"),
+            (["bad.csv", "--poles", "eight"], "--poles"),
+            (["bad.csv", "--set", "nosuch=1"], "--set nosuch")],
+    "modal": [(["missing.toml"], "missing.toml"),
+              (["bad.toml"], "not valid TOML"),
+              (["{model}", "--set", "section.nx=abc"], "section.nx"),
+              (["{model}", "--set", "section.nosuch=1"], "section.nosuch")],
+    "static": [(["missing.toml"], "missing.toml"),
+               (["{model}", "--volts", "actuator=abc"], "--volts"),
+               (["{model}", "--set", "nosuch.key=1"], "nosuch")],
+    "run": [(["missing.toml", "--out", "report"], "missing.toml"),
+            (["bad.toml", "--out", "report"], "not valid TOML"),
+            (["{model}", "--set", "run.nosuch=1", "--out", "report"], "run.nosuch")],
+    "netlist": [([], "KIND")],
+    "netlist pd": [(["-o", "pd.cir", "--kp", "abc"], "--kp"),
+                   (["-o", "pd.cir", "--kp", "-5"], "Kp"),
+                   (["-o", "pd.cir", "--set", "nosuch=1"], "--set nosuch")],
+    "netlist rlc": [(["missing.json", "-o", "rlc.cir"], "missing.json"),
+                    (["bad.json", "-o", "rlc.cir"], "invalid JSON")],
+    "netlist loop": [(["missing.json", "-o", "loop.cir"], "missing.json"),
+                     (["bad.json", "-o", "loop.cir"], "invalid JSON")],
+    "spice": [(["missing.cir", "--tran", "1e-6,1e-3", "-o", "out.csv"], "missing.cir"),
+              (["bad.cir", "--tran", "abc", "-o", "out.csv"], "--tran")],
+    "margins": [(["missing.json"], "missing.json"),
+                (["bad.json"], "invalid JSON"),
+                (["{model}", "--rayleigh", "x,y"], "--rayleigh")],
+    "tune": [(["missing.json"], "missing.json"),
+             (["bad.json"], "invalid JSON"),
+             (["bad.csv", "--set", "nosuch=1"], "--set nosuch")],
+    "frf": [(["missing.toml", "-o", "frf.csv"], "missing.toml"),
+            (["{model}", "--rayleigh", "a,b", "-o", "frf.csv"], "--rayleigh"),
+            (["{model}", "--set", "section.nosuch=1", "-o", "frf.csv"], "section.nosuch")],
+    "simulate": [(["missing.toml", "-o", "sim.csv"], "missing.toml"),
+                 (["bad.toml", "-o", "sim.csv"], "not valid TOML"),
+                 (["{model}", "--duration", "-1", "-o", "sim.csv"], "--duration")],
+    "tolerance": [(["missing.toml", "--out", "mc"], "missing.toml"),
+                  (["{model}", "--samples", "1", "--out", "mc"], "--samples"),
+                  (["{model}", "--clamp-range", "1,x", "--out", "mc"], "--clamp-range"),
+                  (["{model}", "--set", "beam.nosuch=1", "--out", "mc"], "beam.nosuch")],
+}
+
+
+def _subcommands(parser, prefix=()):
+    """(name words, parser) of every subcommand, depth first."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield prefix + (name,), sub
+                yield from _subcommands(sub, prefix + (name,))
+
+
+COMMANDS = {" ".join(words): sub for words, sub in _subcommands(build_parser())}
+
+
+def test_commands_are_discovered():
+    """The discovery sees the commands of the README table (a broken walk would test nothing)."""
+    assert {"run", "modal", "static", "fit", "margins", "tune", "netlist pd", "spice", "frf"} <= set(COMMANDS)
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_help_lists_every_option(command, capsys):
+    """``avc COMMAND --help`` exits 0 and names every option and positional argument."""
+    with pytest.raises(SystemExit) as exc:
+        main([*command.split(), "--help"])
+    assert exc.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: avc {command}")
+    for action in COMMANDS[command]._actions:
+        if action.option_strings:
+            missing = [o for o in action.option_strings if o not in text]
+            assert not missing, f"avc {command} --help does not list {missing}"
+        elif isinstance(action, argparse._SubParsersAction):
+            assert all(name in text for name in action.choices)
+        else:
+            assert (action.metavar or action.dest) in text
+
+
+def _files(folder: Path) -> set:
+    return {str(p.relative_to(folder)) for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_bad_input(command, tmp_path):
+    """Every bad-input entry: exit status 2, one line on stderr naming the problem, nothing written."""
+    assert command in BAD_INPUT, f"add bad-input entries for 'avc {command}' to BAD_INPUT"
+    for name, text in FIXTURES.items():
+        (tmp_path / name).write_text(text)
+    before = _files(tmp_path)
+    for args, expected in BAD_INPUT[command]:
+        argv = [a.format(model=MODEL) for a in args]
+        r = subprocess.run([sys.executable, "-m", "avc", *command.split(), *argv], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=120)
+        call = f"avc {command} {' '.join(argv)}"
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2, f"{call}: exit status {r.returncode}\n{r.stderr}"
+        assert len(lines) == 1, f"{call}: {len(lines)} lines on stderr:\n{r.stderr}"
+        assert lines[0].startswith(f"avc {command.split()[0]}") and "error" in lines[0], f"{call}: {lines[0]}"
+        assert expected in lines[0], f"{call}: {lines[0]!r} does not name {expected!r}"
+        assert _files(tmp_path) == before, f"{call} left {sorted(_files(tmp_path) - before)}"
