@@ -20,6 +20,17 @@ def test_simulate_writes_the_csv(tmp_path, capsys):
     assert data.shape == (1001, 4) and np.isclose(data[1, 0], 20e-6) and data[0, 3] == 8.0
 
 
+def test_polarity_option_flips_the_sensor(capsys):
+    # --polarity positive reads the sensor with the sign of a positive static gain (-1 on this model, whose raw
+    # actuator-to-sensor gain is negative); the tip is not flipped
+    runs = []
+    for polarity in ("raw", "positive"):
+        assert main(["simulate", "models/thesis_plate.toml", *COARSE, "--controller", "none", "--duration", "0.002",
+                     "--method", "modal", "--polarity", polarity, "--json"]) == 0
+        runs.append(json.loads(capsys.readouterr().out))
+    assert [r["sensor_sign"] for r in runs] == [1.0, -1.0] and runs[1]["polarity"] == "positive"
+
+
 def test_unstable_thesis_gains_are_a_numerical_error(capsys):
     """Eq. 3.18's designed PD makes this model's sampled loop unstable at 20 us: exit 3, no numbers."""
     assert main(["simulate", "models/thesis_plate.toml", *COARSE, "--kp", "29.22", "--kd", "1.25e-3",
