@@ -6,7 +6,8 @@ so a variant of the main job (another patch position, another controller, anothe
 few lines::
 
     from avc import api
-    model = api.build("models/thesis_plate.toml", [("layers.0.y_mm", [28, 88])])
+    patch = [28, 88]                               # mm along the plate: both patches moved
+    model = api.build("models/thesis_plate.toml", [("layers.0.y_mm", patch), ("layers.2.y_mm", patch)])
     G = api.loop_plant(api.fit(api.frf(model).frd, poles=8).tf)
     controller = api.tune(G).controller
 

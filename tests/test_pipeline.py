@@ -91,17 +91,20 @@ def test_coarse_run_numbers(coarse_run):
 
 
 @pytest.mark.slow
-def test_failed_step_is_reported_and_earlier_results_stay(tmp_path):
+def test_failed_step_is_reported_and_earlier_results_stay(tmp_path, capsys):
     """An impossible request (Ms <= 0.5 < 1) fails the tuning: the report says so with the
     message, the steps that need the controller are skipped with the reason, the earlier results
     (ROM, margins) are in the report, the exit status is 2 (a UserError), and the folder that was
-    there before is replaced whole (its old file is gone)."""
+    there before is replaced whole (its old file is gone); --json prints results.json."""
     out = tmp_path / "rep"
     out.mkdir()
     (out / "old.txt").write_text("old")
     code = main(["run", *COARSE, "--quick", "--quiet", "--set", "run.ms_max=0.5",
-                 "--set", "run.points=150", "--set", "run.mode_pictures=0", "--out", str(out)])
+                 "--set", "run.points=150", "--set", "run.mode_pictures=0", "--json", "--out", str(out)])
     assert code == 2
+    printed = capsys.readouterr()
+    assert json.loads(printed.out) == json.loads((out / "results.json").read_text())
+    assert "avc run: step tune failed: InvalidRequestError" in printed.err
     assert not (out / "old.txt").exists()
     steps = json.loads((out / "results.json").read_text())["steps"]
     assert steps["tune"]["status"] == "failed" and "Ms_max must exceed 1" in steps["tune"]["message"]
@@ -139,21 +142,21 @@ def test_unknown_run_option_is_refused(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_default_model_end_to_end(tmp_path):
-    """`avc run` on models/thesis_plate.toml (5733 DOFs, Table 24's finest mesh): f1 within 2 % of
-    the thesis's 98.53 Hz (Table 6; avc: 97.3 Hz), the 8-pole ROM fit above 90 % (Table 12:
-    89.5-92.9 %), the raw static gain about -0.073 V/V (brief; +-10 %), and the tuned loop on the
-    full model either simulated stable or reported failed with a NumericalError message."""
+    """`avc run --quick` on models/thesis_plate.toml (5733 DOFs, Table 24's finest mesh): f1 within
+    2 % of the thesis's 98.53 Hz (Table 6; avc: 97.3 Hz), the 8-pole ROM fit above 90 % (Table 12:
+    89.5-92.9 %), the raw static gain -0.073 V/V (the brief's figure; 3 %), and the tuned loop on
+    the full model either stable in the sampled loop (largest |z| < 1, simulated, the high-passed
+    sensor settled within the record) or reported failed with an error message and status 3."""
     out = tmp_path / "report"
-    code = main(["run", "--quiet", "--out", str(out)])
+    code = main(["run", "--quick", "--quiet", "--out", str(out)])
     steps = json.loads((out / "results.json").read_text())["steps"]
     assert steps["modes"]["result"]["modes"][0]["f_hz"] == pytest.approx(98.53, rel=0.02)
-    fit = steps["fit"]["result"]
-    assert fit["fit_percent"] > 90
-    assert steps["frf"]["result"]["response_at_f_min"] == pytest.approx(-0.073, rel=0.1)
+    assert steps["fit"]["result"]["fit_percent"] > 90
+    assert steps["frf"]["result"]["static_gain"] == pytest.approx(-0.073, rel=0.03)
     sim = steps["simulate"]
     if sim["status"] == "ok":
-        assert sim["result"]["peak_actuator_V"] < 12.0 + 1e-9
-        assert code == 0 or any(s["status"] == "failed" for s in steps.values())
+        assert sim["result"]["sampled_stability"]["tuned"]["max_abs_z"] < 1
+        assert sim["result"]["signals"]["sensor"]["settling_s"] < 0.05
     else:
         assert sim["status"] == "failed" and "Error" in sim["message"] and code == 3
     assert (out / "report.html").is_file()
