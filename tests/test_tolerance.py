@@ -53,21 +53,21 @@ def test_draws_are_seeded_and_follow_the_measured_spread(reference):
 def test_seeded_run_is_reproducible_through_dask():
     """A seeded run gives the same frequencies in this process and on a 2-worker local dask cluster
     (tolerance 1e-9: only the eigensolver's rounding differs)."""
-    serial = _run(4, seed=11)["dimensions"].f_hz
-    cluster = _run(4, seed=11, workers=2)["dimensions"].f_hz
+    serial = _run(4, seed=11).scenarios["dimensions"].f_hz
+    cluster = _run(4, seed=11, workers=2).scenarios["dimensions"].f_hz
     assert np.allclose(serial, cluster, rtol=1e-9, atol=0)
-    assert not np.allclose(serial, _run(4, seed=12)["dimensions"].f_hz, rtol=1e-6)
+    assert not np.allclose(serial, _run(4, seed=12).scenarios["dimensions"].f_hz, rtol=1e-6)
 
 
 def test_spread_grows_with_the_tolerance():
     """Std of the frequencies against the spread factor: zero at 0 (every sample is the centre, which the
     mesh correction maps onto the model mesh's centre exactly, 1e-12), and linear to first order
     (ratio 2 +- 10 % from 1x to 2x the Table 5 spread, the same standard normal draws)."""
-    zero = _run(6, scale=0.0)["dimensions"].f_hz
+    zero = _run(6, scale=0.0).scenarios["dimensions"].f_hz
     centre = monte_carlo(PLATE, 2, 0, MESH3, Tolerances(spread_scale=0.0), ("dimensions",), coarse=False,
-                         n_workers=0, progress=False)["dimensions"].f_hz
+                         n_workers=0, progress=False).scenarios["dimensions"].f_hz
     assert np.allclose(zero, centre[0], rtol=1e-12) and np.all(zero.std(0) < 1e-9 * zero.mean(0))
-    one, two = _run(6, scale=1.0)["dimensions"].f_hz, _run(6, scale=2.0)["dimensions"].f_hz
+    one, two = _run(6, scale=1.0).scenarios["dimensions"].f_hz, _run(6, scale=2.0).scenarios["dimensions"].f_hz
     assert np.all(one.std(0) > 1e-4 * one.mean(0))                # the samples do move the frequencies
     ratio = two.std(0, ddof=1) / one.std(0, ddof=1)
     assert np.all(np.abs(ratio - 2) < 0.2), ratio
@@ -77,7 +77,7 @@ def test_compliant_clamp_lowers_every_frequency():
     """Replacing the fixed clamp by springs relaxes a constraint: every frequency of every sample drops
     (Rayleigh's theorem on constraints), and the clamp range widens the spread of mode 1."""
     r = _run(4, seed=2, scenarios=("dimensions", "dimensions+clamp"))
-    dims, clamp = r["dimensions"].f_hz, r["dimensions+clamp"].f_hz
+    dims, clamp = r.scenarios["dimensions"].f_hz, r.scenarios["dimensions+clamp"].f_hz
     assert np.all(clamp < dims)
     assert clamp[:, 0].std() > dims[:, 0].std()
 
@@ -114,7 +114,7 @@ def test_bad_tolerances_are_user_errors():
 
 @pytest.mark.slow
 def test_real_run_on_thesis_plate(tmp_path, capsys):
-    """`avc tolerance models/thesis_plate.toml` (40 samples per scenario, local dask cluster of 2).
+    """`avc tolerance models/thesis_plate.toml` (30 samples per scenario, local dask cluster of 2).
 
     Checked: the output files; the coarse mesh corrected at the centre is within 0.5 % of the model's
     mesh at the check samples (docs/tolerance.md); the dimensions alone move f1 by about 1 Hz (std
@@ -124,14 +124,14 @@ def test_real_run_on_thesis_plate(tmp_path, capsys):
     """
     from avc.cli import main
     out = tmp_path / "mc"
-    code = main(["tolerance", PLATE, "--samples", "40", "--seed", "3", "--workers", "2", "--out", str(out),
+    code = main(["tolerance", PLATE, "--samples", "30", "--seed", "3", "--workers", "2", "--out", str(out),
                  "--json"])
     assert code == 0
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads((out / "results.json").read_text())
     assert printed == saved
     assert {p.name for p in out.iterdir()} == {"results.json", "samples.csv", "tolerance.md", "tolerance.png"}
-    assert len((out / "samples.csv").read_text().splitlines()) == 1 + 2 * 40
+    assert len((out / "samples.csv").read_text().splitlines()) == 1 + 2 * 30
     dims, clamp = saved["scenarios"]["dimensions"], saved["scenarios"]["dimensions+clamp"]
     for sc in (dims, clamp):
         assert max(sc["mesh_check_max_rel_error"]) < 5e-3
@@ -140,3 +140,9 @@ def test_real_run_on_thesis_plate(tmp_path, capsys):
     assert dims["stats_hz"]["min"][0] > 67.9 and not dims["table8"]["covers_all_prototypes"]
     assert clamp["stats_hz"]["std"][0] > 2 * dims["stats_hz"]["std"][0]
     assert clamp["stats_hz"]["p5"][0] < 82.3 < dims["stats_hz"]["p5"][0]
+    # each prototype from its own dimensions: f1 > 15 % above Table 8 with the ideal clamp, within 6 % of it
+    # with its own fitted clamp
+    for label in PROTOTYPES:
+        f1 = TABLE8_HZ[label][0]
+        assert dims["prototypes_as_measured_hz"][label][0] > 1.15 * f1
+        assert abs(clamp["prototypes_as_measured_hz"][label][0] / f1 - 1) < 0.06

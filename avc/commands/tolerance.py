@@ -80,19 +80,20 @@ def _write(folder: Path, result, out):
     from avc.plots.tolerance import plot_tolerance
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write(folder / "samples.csv", samples_csv(result))
-    plot_tolerance(result, folder / "tolerance.png")
+    plot_tolerance(result.scenarios, folder / "tolerance.png")
     atomic_write(folder / "tolerance.md", table_markdown(out) + "\n")
     atomic_write(folder / "results.json", json.dumps(out, indent=2) + "\n")
 
 
 def samples_csv(result) -> str:
     """One line per sample: scenario, the sampled values (SI) and f1, f2, f3 (Hz)."""
-    keys = sorted({(e, p) for sc in result.values() for s in sc.samples for e, v in s.items() for p in v})
+    scenarios = result.scenarios.values()
+    keys = sorted({(e, p) for sc in scenarios for s in sc.samples for e, v in s.items() for p in v})
     lines = ["scenario," + ",".join(f"{e}.{p}" for e, p in keys) + ",f1_hz,f2_hz,f3_hz"]
-    for name, sc in result.items():
+    for sc in scenarios:
         for s, f in zip(sc.samples, sc.f_hz):
             vals = [f"{s[e][p]:.6g}" if e in s else "" for e, p in keys]
-            lines.append(",".join([name, *vals, *(f"{x:.6g}" for x in f)]))
+            lines.append(",".join([sc.name, *vals, *(f"{x:.6g}" for x in f)]))
     return "\n".join(lines) + "\n"
 
 
@@ -115,6 +116,17 @@ def table_markdown(out: dict) -> str:
             cells.append(f"{t8['prototype_scatter']['std'][j]:.1f}")
             rows.append(cells)
     head += [f"{label} (Hz)" for label in labels] + ["prototypes' std (Hz)"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
+    lines = _md(head, rows) + ["", "Each prototype from its own Table 5 dimensions (and its own fitted clamp), "
+                               "on the model's mesh:", ""]
+    rows = []
+    for name, sc in out["scenarios"].items():
+        for label, f in sc["prototypes_as_measured_hz"].items():
+            meas = sc["table8"]["rows"][label]["f_hz"]
+            rows.append([name, label, ", ".join(f"{x:.1f}" for x in f), ", ".join(f"{x:g}" for x in meas),
+                         ", ".join(f"{(x / m - 1) * 100:+.1f}" for x, m in zip(f, meas))])
+    return "\n".join(lines + _md(["scenario", "prototype", "predicted f1, f2, f3 (Hz)", "Table 8 (Hz)",
+                                   "difference (%)"], rows))
+
+
+def _md(head, rows) -> list:
+    return ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)] + ["| " + " | ".join(r) + " |" for r in rows]

@@ -17,7 +17,8 @@ clamp) and ``dimensions+clamp``.  The samples are solved on a coarse mesh
 own mesh as well and the coarse frequencies are scaled by the ratio there
 (a multiplicative mesh correction), and ``check`` samples per scenario are
 solved on both meshes to measure what is left of the mesh error.
-:func:`compare_table8` sets the result beside Table 8.
+:func:`compare_table8` sets the result beside Table 8, and each prototype is
+also predicted from its own measured dimensions (and its own fitted clamp).
 
 References
 ----------
@@ -71,12 +72,14 @@ class Tolerances:
                                                     for k, vals in TABLE5_MM.items()})
     clamp_range: tuple = (min(CLAMP_FITTED), max(CLAMP_FITTED))
     spread_scale: float = 1.0
+    clamp_fitted: tuple = CLAMP_FITTED
 
     def __post_init__(self):
         for (effect, param), values in self.measured.items():
             _param(effect, param)
-            if len(values) < 2:
-                raise InvalidRequestError("need at least two measurements for a spread", key=f"{effect}.{param}")
+            if len(values) < 2 or len(values) != len(self.clamp_fitted):
+                raise InvalidRequestError(f"need at least two measurements for a spread, one per prototype "
+                                          f"({len(self.clamp_fitted)} fitted clamps)", key=f"{effect}.{param}")
         lo, hi = self.clamp_range
         p = _param("clamp_compliance", "stiffness")
         if not (p.lo <= lo <= hi <= p.hi):
@@ -92,6 +95,12 @@ class Tolerances:
         if clamp:
             out["clamp_compliance"] = {"stiffness": math.sqrt(self.clamp_range[0] * self.clamp_range[1])}
         return out
+
+    def prototypes(self) -> dict:
+        """Each prototype as a sample of each scenario: its measured dimensions (and its fitted clamp)."""
+        dims = [_nest({key: v[k] for key, v in self.measured.items()}) for k in range(len(self.clamp_fitted))]
+        clamp = [{**d, "clamp_compliance": {"stiffness": k}} for d, k in zip(dims, self.clamp_fitted)]
+        return {"dimensions": dims, "dimensions+clamp": clamp}
 
     def draw(self, n: int, seed: int) -> dict:
         """``n`` samples of each scenario; both share the dimension draws (common random numbers)."""
@@ -199,13 +208,20 @@ class Scenario:
                 "min": f.min(0).tolist(), "max": f.max(0).tolist()}
 
 
+@dataclass
+class MonteCarlo:
+    """The scenarios of a run and each prototype's prediction from its own Table 5 dimensions."""
+
+    scenarios: dict                   # name -> Scenario
+    prototypes: dict                  # scenario name -> (n_prototypes, 3) frequencies on the model's mesh
+
+
 def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: Tolerances | None = None,
                 scenarios=SCENARIOS, coarse: bool = True, check: int = 2, n_workers=None, scheduler=None,
-                progress: bool = True) -> dict:
+                progress: bool = True) -> MonteCarlo:
     """Sample ``tolerances`` and predict the first three bending frequencies.
 
-    Returns ``{scenario name: Scenario}``.  ``coarse=False`` solves every
-    sample on the model's own mesh (no correction, no checks).
+    ``coarse=False`` solves every sample on the model's own mesh (no correction, no checks).
 
     References
     ----------
@@ -222,12 +238,13 @@ def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: 
     ev = Evaluate(str(model), tuple(overrides))
     base = ev.predictor("model")
     ev = Evaluate(ev.model, ev.overrides, coarse_overrides(validate_model(base.raw, file=base.path)))
-    drawn = tol.draw(n_samples, seed)
+    drawn, protos = tol.draw(n_samples, seed), tol.prototypes()
     for name in scenarios:                        # bad effects or values fail here, before any solve
         validate_model(apply_effects(base.raw, effects_of(tol.centre(name != "dimensions"))), file=base.path)
     items = []
     for name in scenarios:                        # the slow model-mesh solves first
         centre = tol.centre(name != "dimensions")
+        items += [("model", s) for s in protos[name]]
         if coarse:
             items += [("model", centre), ("coarse", centre)] + [("model", s) for s in drawn[name][:check]]
         items += [("coarse" if coarse else "model", s) for s in drawn[name]]
@@ -235,13 +252,14 @@ def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: 
         out = sweep(ev, items, scheduler=scheduler, n_workers=n_workers, progress=progress, desc="tolerance")
     except SweepError as exc:
         raise NumericalError(str(exc)) from None
-    return _scenarios(scenarios, drawn, np.array(out), coarse, check)
+    return _collect(scenarios, drawn, len(tol.clamp_fitted), np.array(out), coarse, check)
 
 
-def _scenarios(names, drawn, f, coarse, check) -> dict:
-    result, pos = {}, 0
+def _collect(names, drawn, n_protos, f, coarse, check) -> MonteCarlo:
+    result, protos, pos = {}, {}, 0
     for name in names:
         n = len(drawn[name])
+        protos[name], pos = f[pos:pos + n_protos], pos + n_protos
         if coarse:
             ratio = f[pos] / f[pos + 1]
             checks, pos = f[pos + 2:pos + 2 + check], pos + 2 + check
@@ -251,7 +269,7 @@ def _scenarios(names, drawn, f, coarse, check) -> dict:
         err = np.max(np.abs(fs[:check] / checks - 1), axis=0) if coarse and check else None
         result[name] = Scenario(name, drawn[name], fs, ratio, err)
         pos += n
-    return result
+    return MonteCarlo(result, protos)
 
 
 def compare_table8(scenario: Scenario) -> dict:
@@ -275,16 +293,19 @@ def compare_table8(scenario: Scenario) -> dict:
             "std_ratio": (np.array(s["std"]) / np.array(scatter["std"])).tolist()}
 
 
-def summary(result: dict, tolerances: Tolerances, seed: int) -> dict:
-    """A JSON-ready summary: inputs, spreads, mesh checks and the Table 8 comparison per scenario."""
+def summary(result: MonteCarlo, tolerances: Tolerances, seed: int) -> dict:
+    """A JSON-ready summary: inputs, spreads, mesh checks, the Table 8 comparison and each prototype's
+    prediction from its own dimensions, per scenario."""
     out = {"seed": seed, "modes": ["bending 1", "bending 2", "bending 3"],
            "tolerances": {"measured_m": {f"{e}.{p}": list(v) for (e, p), v in tolerances.measured.items()},
                           "clamp_range_N_m3": list(tolerances.clamp_range),
+                          "clamp_fitted_N_m3": list(tolerances.clamp_fitted),
                           "spread_scale": tolerances.spread_scale},
            "scenarios": {}}
-    for name, sc in result.items():
+    for name, sc in result.scenarios.items():
         out["scenarios"][name] = {
             "samples": len(sc.samples), "stats_hz": sc.stats(), "mesh_ratio": sc.mesh_ratio.tolist(),
             "mesh_check_max_rel_error": None if sc.check_error is None else sc.check_error.tolist(),
-            "table8": compare_table8(sc)}
+            "table8": compare_table8(sc),
+            "prototypes_as_measured_hz": dict(zip(PROTOTYPES, result.prototypes[name].tolist()))}
     return out
