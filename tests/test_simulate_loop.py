@@ -136,6 +136,9 @@ def test_bad_input():
         DiscretePD(1.0, 0.0, TS, law="forward")
     with pytest.raises(InvalidRequestError, match="sampled at"):
         simulate_loop(plant, DiscretePD(1.0, 0.0, 10e-6), 10)
+    # a Rayleigh shortcut that does not match the system's damping (here 0.02 omega_i per mode)
+    with pytest.raises(InvalidRequestError, match="not Rayleigh"):
+        SecondOrderPlant(_system(), TS, ["sensor"], rayleigh=(1.0, 1e-6))
 
 
 def test_base_acceleration_input_column():
@@ -153,6 +156,10 @@ def test_base_acceleration_input_column():
     for plant in (SecondOrderPlant(sys, 1e-4, ["sensor"]), StateSpacePlant.from_system(sys, 1e-4, 3, ["sensor"])):
         res = simulate_loop(plant, None, 5000, disturbance=0.0, inputs={"base": 9.81})
         assert res.output("tip")[-1] == pytest.approx(static, rel=1e-6)
+    # the Rayleigh shortcut (D = 10 M + 0.002 K applied with two products) gives the same steps (tol 1e-12)
+    plain, short = (simulate_loop(SecondOrderPlant(sys, 1e-4, ["sensor"], rayleigh=r), None, 500,
+                                  inputs={"base": 9.81}).output("tip") for r in (None, (10.0, 0.002)))
+    assert np.max(np.abs(plain - short)) <= 1e-12 * np.max(np.abs(plain))
     with pytest.raises(InvalidRequestError, match="not outputs of the system"):
         SecondOrderPlant(sys, 1e-4, ["base"])
 

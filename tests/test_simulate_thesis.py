@@ -62,7 +62,6 @@ def _nrmse(a, b):
     return np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b ** 2))
 
 
-@pytest.mark.slow
 def test_table25_pd_damps_modes_2_and_3(plate, reference):
     # Table 25 (unit step, eq. 3.18 PD) and Table 26 (8 V step, eq. 3.19 PD), both gains mapped: the PD raises
     # the FFT damping of modes 2 and 3 on the sensor voltage; the designed PD lowers mode 2 (thesis 510 -> 475 Hz)
