@@ -132,7 +132,8 @@ def _run_steps(ctx, model, model_keys):
             rec.message = "needs " + ", ".join(f"'{n}' ({by_name[n].status})" for n in missing)
             _say(ctx, f"{i:2d}/{len(records)} {rec.name}: skipped ({rec.message})")
             continue
-        _say(ctx, f"{i:2d}/{len(records)} {rec.title} ...")
+        if rec.name != "build":          # a model that cannot be built gives one error line only
+            _say(ctx, f"{i:2d}/{len(records)} {rec.title} ...")
         t0 = time.perf_counter()
         try:
             rec.summary = fn(ctx, model, model_keys) if rec.name == "build" else fn(ctx)

@@ -92,11 +92,11 @@ def test_static_json(capsys):
 @pytest.mark.slow
 def test_run_writes_a_report(tmp_path):
     out = tmp_path / "rep"
-    assert main(["run", "--out", str(out), "--quiet"]) == 0
+    assert main(["run", "--out", str(out), "--quiet", "--quick"]) == 0
     files = {p.name for p in out.iterdir()}
     assert {"report.md", "results.json", "mode1.png", "modes.vtu", "thesis_plate.toml"} <= files
-    res = json.loads((out / "results.json").read_text())
-    assert res["modal"]["dofs"] == 5733 and res["modal"]["modes"][0]["kind"] == "bending"
+    steps = json.loads((out / "results.json").read_text())["steps"]
+    assert steps["build"]["result"]["dofs"] == 5733 and steps["modes"]["result"]["modes"][0]["kind"] == "bending"
     for line in (out / "report.md").read_text().splitlines():
         if line.startswith("!["):
             assert (out / line.split("(")[1].rstrip(")")).exists()
