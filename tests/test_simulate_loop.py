@@ -3,7 +3,6 @@
 import control
 import numpy as np
 import pytest
-
 import scipy.sparse as sp
 
 from avc.errors import InvalidRequestError, UnstableError

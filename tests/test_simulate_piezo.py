@@ -40,7 +40,7 @@ def test_sensor_polarity_is_explicit(plate, reference):
     piezo, raw, _ = plate
     pos = loop_system(piezo, polarity="positive")
     part = piezo.part
-    u, p = ExplicitCondensation(part).static(np.array([1.0]))
+    _, p = ExplicitCondensation(part).static(np.array([1.0]))
     assert static_gain(raw.system, 0) == pytest.approx(p[part.outputs["sensor"]], rel=1e-6)
     assert raw.sign == 1.0 and static_gain(raw.system, 0) < 0
     assert pos.sign == -1.0 and static_gain(pos.system, 0) == pytest.approx(-static_gain(raw.system, 0), rel=1e-12)

@@ -65,7 +65,7 @@ def _nrmse(a, b):
 def test_table25_pd_damps_modes_2_and_3(plate, reference):
     # Table 25 (unit step, eq. 3.18 PD) and Table 26 (8 V step, eq. 3.19 PD), both gains mapped: the PD raises
     # the FFT damping of modes 2 and 3 on the sensor voltage; the designed PD lowers mode 2 (thesis 510 -> 475 Hz)
-    ls, modal, scale = plate
+    _, modal, scale = plate
     sim = reference["simulation"]
     rows = {}
     for name, gains, step in (("design", sim["designed"]["PD"], 1.0), ("exper", sim["experimental"]["PD"],

@@ -46,7 +46,7 @@ class Ports:
 
     @classmethod
     def of(cls, system, sensors=()):
-        """The ports of a SecondOrderSystem (or ``control.StateSpace``) with the named sensors."""
+        """The ports of a SecondOrderSystem (its input and output names) with the named sensors."""
         sensors = set(sensors)
         missing = sensors.difference(system.outputs)
         if missing:

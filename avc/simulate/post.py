@@ -35,7 +35,7 @@ def loop_metrics(result, signals=("sensor", "tip"), bands=MODE_BANDS, cutoff_hz=
         x = result.output(name)
         xf = highpass(x, fs, cutoff_hz)
         peaks = fft_peaks(result.t, x - x.mean(), bands)
-        for peak, (lo, hi) in zip(peaks, bands):
+        for peak, (lo, hi) in zip(peaks, bands, strict=True):
             # the maximum on a band edge is the skirt of a neighbouring mode: no resonance peak left
             peak["resonant"] = bool(lo + EDGE * (hi - lo) < peak["f_hz"] < hi - EDGE * (hi - lo))
         out[name] = {"peaks": peaks,
