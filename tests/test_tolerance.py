@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from avc.errors import InvalidRequestError
-from avc.gap.tolerance import (CLAMP_FITTED, PROTOTYPES, TABLE5_MM, TABLE8_HZ, Scenario, Tolerances,
-                               compare_table8, monte_carlo)
+from avc.gap.tolerance import (CLAMP_FITTED, PROTOTYPES, TABLE5_EPOXY_MM, TABLE5_MM, TABLE8_HZ, Scenario,
+                               Tolerances, compare_table8, monte_carlo, with_bond)
 
 PLATE = "models/thesis_plate.toml"
 MESH3 = (("beam.breaks_mm", [0, 8, 28, 48, 68, 88, 108]), ("section.nx", 3))
@@ -28,6 +28,7 @@ def test_inputs_are_table5_and_table8(reference):
     assert TABLE5_MM[("substrate_thickness", "thickness")] == tuple(dims["aluminium_thickness_E"][:3])
     assert TABLE5_MM[("patch_thickness", "thickness")] == tuple(dims["piezo_thickness_C"][:3])
     assert TABLE5_MM[("patch_position", "offset")] == tuple(dims["clamp_to_piezo_F"][:3])
+    assert TABLE5_EPOXY_MM == tuple(dims["epoxy_thickness_D"][:3])
     protos = reference["prototypes"]
     assert [TABLE8_HZ[p] for p in PROTOTYPES] == [tuple(r) for r in protos["measured_hz"]]
     assert TABLE8_HZ["Adjusted"] == tuple(protos["adjusted_model_hz"])
@@ -80,6 +81,19 @@ def test_compliant_clamp_lowers_every_frequency():
     dims, clamp = r.scenarios["dimensions"].f_hz, r.scenarios["dimensions+clamp"].f_hz
     assert np.all(clamp < dims)
     assert clamp[:, 0].std() > dims[:, 0].std()
+
+
+def test_bond_tolerance_samples_the_epoxy_thickness():
+    """with_bond: every sample carries Table 5's epoxy thickness (D, mean 0.07 mm) and the fixed modulus;
+    the bond layers enter the model (five layers) and a seeded 3-sample run predicts finite modes."""
+    tol = with_bond(Tolerances())
+    centre = tol.centre(clamp=False)
+    assert centre["bond_layer"] == pytest.approx({"thickness": 0.07e-3, "E": 3e9}, rel=1e-12)
+    thickness = [p["bond_layer"]["thickness"] for p in tol.prototypes()["dimensions"]]
+    assert thickness == pytest.approx([0.07e-3, 0.06e-3, 0.08e-3], rel=1e-12)
+    r = monte_carlo(PLATE, 3, 4, MESH3, tol, ("dimensions",), check=0, n_workers=0, progress=False)
+    f = r.scenarios["dimensions"].f_hz
+    assert f.shape == (3, 3) and np.all(np.isfinite(f)) and np.all(np.diff(f, axis=1) > 0)
 
 
 def test_table8_comparison_on_known_samples():

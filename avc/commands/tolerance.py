@@ -25,6 +25,8 @@ def register(subparsers, common):
                    help="clamp stiffness range in N/m^3 (default: the values fitted on prototypes 1 and 3)")
     p.add_argument("--spread-scale", type=float, default=1.0, metavar="K",
                    help="factor on the dimensions' standard deviations (default 1)")
+    p.add_argument("--bond", action="store_true",
+                   help="also sample the epoxy thickness (Table 5 D) as a bond layer of 3 GPa between patch and substrate")
     p.add_argument("--scenarios", choices=("both", "dimensions", "clamp"), default="both",
                    help="dimensions alone, with the clamp range, or both (default)")
     p.add_argument("--mesh", choices=("coarse", "model"), default="coarse",
@@ -57,9 +59,10 @@ def _check_args(args):
 
 def run_tolerance(args) -> int:
     from avc.cli import split_overrides
-    from avc.gap.tolerance import SCENARIOS, Tolerances, monte_carlo, summary
+    from avc.gap.tolerance import SCENARIOS, Tolerances, monte_carlo, summary, with_bond
     _check_args(args)
     tol = Tolerances(clamp_range=_clamp_range(args.clamp_range), spread_scale=args.spread_scale)
+    tol = with_bond(tol) if args.bond else tol
     scenarios = {"both": SCENARIOS, "dimensions": SCENARIOS[:1], "clamp": SCENARIOS[1:]}[args.scenarios]
     result = monte_carlo(args.model, args.samples, args.seed, split_overrides(args.overrides), tol, scenarios,
                          coarse=args.mesh == "coarse", check=args.check, n_workers=args.workers,

@@ -46,6 +46,8 @@ TABLE5_MM = {
     ("patch_thickness", "thickness"): (0.53, 0.49, 0.48),
     ("patch_position", "offset"): (8.65, 8.05, 8.10),
 }
+#: Table 5, D = epoxy thickness (mm), prototypes 1, 2, 3: sampled by the tolerances of :func:`with_bond`.
+TABLE5_EPOXY_MM = (0.07, 0.06, 0.08)
 #: Clamp stiffness (N/m^3) of the ``clamp_compliance`` effect fitted on prototypes 1, 2, 3 (issue 10).
 CLAMP_FITTED = (8.1e12, 2.2e13, 3.2e13)
 #: Table 8: first three bending frequencies (Hz).
@@ -66,6 +68,7 @@ class Tolerances:
     """Measured dimensions (SI) per (effect, parameter), a clamp stiffness range and a spread factor.
 
     ``spread_scale`` multiplies the dimensions' standard deviations (1 = the prototypes' spread).
+    ``fixed`` completes effects with a parameter that is not sampled (the bond's modulus).
     """
 
     measured: dict = field(default_factory=lambda: {k: tuple(v * 1e-3 for v in vals)
@@ -73,8 +76,11 @@ class Tolerances:
     clamp_range: tuple = (min(CLAMP_FITTED), max(CLAMP_FITTED))
     spread_scale: float = 1.0
     clamp_fitted: tuple = CLAMP_FITTED
+    fixed: dict = field(default_factory=dict)    # (effect, parameter) -> value of an unsampled parameter
 
     def __post_init__(self):
+        for effect, param in self.fixed:
+            _param(effect, param)
         for (effect, param), values in self.measured.items():
             _param(effect, param)
             if len(values) < 2 or len(values) != len(self.clamp_fitted):
@@ -91,14 +97,14 @@ class Tolerances:
 
     def centre(self, clamp: bool) -> dict:
         """The mean dimensions (and the clamp range's geometric mean) as a sample."""
-        out = _nest({k: float(np.mean(v)) for k, v in self.measured.items()})
+        out = self._nest({k: float(np.mean(v)) for k, v in self.measured.items()})
         if clamp:
             out["clamp_compliance"] = {"stiffness": math.sqrt(self.clamp_range[0] * self.clamp_range[1])}
         return out
 
     def prototypes(self) -> dict:
         """Each prototype as a sample of each scenario: its measured dimensions (and its fitted clamp)."""
-        dims = [_nest({key: v[k] for key, v in self.measured.items()}) for k in range(len(self.clamp_fitted))]
+        dims = [self._nest({key: v[k] for key, v in self.measured.items()}) for k in range(len(self.clamp_fitted))]
         clamp = [{**d, "clamp_compliance": {"stiffness": k}} for d, k in zip(dims, self.clamp_fitted)]
         return {"dimensions": dims, "dimensions+clamp": clamp}
 
@@ -109,9 +115,15 @@ class Tolerances:
         columns = {k: self._truncated_normal(k, v, n, rng) for k, v in sorted(self.measured.items())}
         lo, hi = np.log(self.clamp_range)
         stiffness = np.exp(lo + (hi - lo) * np.random.default_rng(clamp_seed).uniform(size=n))
-        dims = [_nest({k: float(c[i]) for k, c in columns.items()}) for i in range(n)]
+        dims = [self._nest({k: float(c[i]) for k, c in columns.items()}) for i in range(n)]
         clamp = [{**d, "clamp_compliance": {"stiffness": float(s)}} for d, s in zip(dims, stiffness)]
         return {"dimensions": dims, "dimensions+clamp": clamp}
+
+    def _nest(self, flat: dict) -> dict:
+        out: dict = {}
+        for (effect, param), value in {**self.fixed, **flat}.items():
+            out.setdefault(effect, {})[param] = value
+        return out
 
     def _truncated_normal(self, key, values, n, rng):
         p = _param(*key)
@@ -120,6 +132,15 @@ class Tolerances:
         while np.any(bad := (x < p.lo) | (x > p.hi)):       # reject outside the effect's physical bounds
             x[bad] = mean + std * rng.standard_normal(int(bad.sum()))
         return x
+
+
+def with_bond(tol: Tolerances, modulus: float | None = None) -> Tolerances:
+    """``tol`` with Table 5's epoxy thickness (D) sampled as the ``bond_layer`` effect (modulus fixed,
+    the effect's nominal 3 GPa by default)."""
+    E = _param("bond_layer", "E").nominal if modulus is None else modulus
+    measured = {**tol.measured, ("bond_layer", "thickness"): tuple(v * 1e-3 for v in TABLE5_EPOXY_MM)}
+    return Tolerances(measured, tol.clamp_range, tol.spread_scale, tol.clamp_fitted,
+                      {**tol.fixed, ("bond_layer", "E"): E})
 
 
 def _param(effect: str, param: str):
@@ -131,16 +152,13 @@ def _param(effect: str, param: str):
     raise InvalidRequestError("unknown parameter of this effect", key=f"{effect}.{param}")
 
 
-def _nest(flat: dict) -> dict:
-    out: dict = {}
-    for (effect, param), value in flat.items():
-        out.setdefault(effect, {})[param] = value
-    return out
-
-
 def effects_of(sample: dict) -> list:
-    """``{effect: {param: value}}`` as the (Effect, values) list of :meth:`Predictor.predict`."""
-    return [(REGISTRY[name], values) for name, values in sample.items()]
+    """``{effect: {param: value}}`` as the (Effect, values) list of :meth:`Predictor.predict`.
+
+    The bond layer goes last: the substrate thickness puts the grounded planes on the substrate's
+    faces, and the bond then moves them out by its thickness onto the patches.
+    """
+    return [(REGISTRY[name], sample[name]) for name in sorted(sample, key=lambda name: name == "bond_layer")]
 
 
 def coarse_overrides(spec: dict, max_span: float = 0.04, nx: int = 2, element: str = "B4") -> tuple:
@@ -300,6 +318,7 @@ def summary(result: MonteCarlo, tolerances: Tolerances, seed: int) -> dict:
            "tolerances": {"measured_m": {f"{e}.{p}": list(v) for (e, p), v in tolerances.measured.items()},
                           "clamp_range_N_m3": list(tolerances.clamp_range),
                           "clamp_fitted_N_m3": list(tolerances.clamp_fitted),
+                          "fixed": {f"{e}.{p}": v for (e, p), v in tolerances.fixed.items()},
                           "spread_scale": tolerances.spread_scale},
            "scenarios": {}}
     for name, sc in result.scenarios.items():
