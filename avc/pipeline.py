@@ -105,8 +105,8 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True) -> 
     from avc.commands.fem import default_model
     model = Path(model) if model else default_model()
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise InvalidRequestError("the output exists and is not a folder", file=out)
+    _check_output(out)
+    out = out.resolve()
     model_keys, opt = run_options(overrides, quick)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
@@ -119,6 +119,20 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True) -> 
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return RunResult(out, records, ctx.values, status)
+
+
+def _check_output(out: Path):
+    """The folder is replaced whole: refuse the working folder, its parents, a file, and a
+    non-empty folder that is not an earlier report (no ``results.json``)."""
+    where = out.resolve()
+    if where == Path.cwd().resolve() or where in Path.cwd().resolve().parents:
+        raise InvalidRequestError("the report folder would replace the working folder; give a new "
+                                  "folder, e.g. --out report", key="--out")
+    if out.exists() and not out.is_dir():
+        raise InvalidRequestError("the output exists and is not a folder", file=out)
+    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").is_file():
+        raise InvalidRequestError("the folder exists and is not an avc report (no results.json); it "
+                                  "would be replaced whole: give another --out or remove it", file=out)
 
 
 def _run_steps(ctx, model, model_keys):
@@ -225,6 +239,8 @@ def _frf(ctx):
 
 
 def _fit(ctx):
+    import control
+
     from avc.io.tfjson import write_tf_json
     from avc.plots.identify import plot_fit
     frd = ctx.values["frf"].frd
@@ -239,7 +255,6 @@ def _fit(ctx):
         raise NumericalError(f"the ROM's static gain has the sign {sign:+d}, the model's ({static:.4g} V/V) "
                              "the other: the fit is wrong at low frequency; the loop polarity is undefined")
     ctx.values.update(fit=r, plant=sign * r.tf, polarity=sign)
-    import control
     summary.update(dc_gain_raw=float(np.real(control.dcgain(r.tf))), polarity=sign,
                    dc_gain_loop=float(np.real(control.dcgain(sign * r.tf))))
     return summary

@@ -99,6 +99,7 @@ def test_failed_step_is_reported_and_earlier_results_stay(tmp_path, capsys):
     out = tmp_path / "rep"
     out.mkdir()
     (out / "old.txt").write_text("old")
+    (out / "results.json").write_text("{}")          # an earlier report
     code = main(["run", *COARSE, "--quick", "--quiet", "--set", "run.ms_max=0.5",
                  "--set", "run.points=150", "--set", "run.mode_pictures=0", "--json", "--out", str(out)])
     assert code == 2
@@ -131,6 +132,20 @@ def test_bad_model_key_leaves_the_old_folder(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("avc run: error:")
+
+
+@pytest.mark.parametrize("where", ["other", "cwd", "parent"])
+def test_a_folder_that_is_not_a_report_is_not_replaced(tmp_path, monkeypatch, capsys, where):
+    """The folder is replaced whole, so a non-empty folder without results.json, the working
+    folder and its parents are refused (status 2) and keep their files."""
+    work = tmp_path / "work"
+    (work / "other").mkdir(parents=True)
+    (work / "other" / "mine.txt").write_text("mine")
+    monkeypatch.chdir(work)
+    out = {"other": "other", "cwd": ".", "parent": ".."}[where]
+    assert main(["run", "--quiet", "--out", out]) == 2
+    assert (work / "other" / "mine.txt").read_text() == "mine"
+    assert "--out" in capsys.readouterr().err or where == "other"
 
 
 def test_unknown_run_option_is_refused(tmp_path, capsys):
