@@ -235,8 +235,8 @@ def tune(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=
     Thesis Sections 3.5 and 3.6.2.2; ``docs/control.md`` (``tune_pd``).
     """
     from avc.tuning import tune_pd
-    weight = uncertainty_weight() if weight == "default" else weight
-    band = settling_band(system) if band == "modes 2-3" else band
+    weight = uncertainty_weight() if isinstance(weight, str) and weight == "default" else weight
+    band = settling_band(system) if isinstance(band, str) and band == "modes 2-3" else band
     return tune_pd(system, ms_max=ms_max, kp_bounds=kp_bounds, kd_bounds=kd_bounds, tau=tau,
                    delay=delay, weight=weight, band=band, **options)
 
