@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "avc.commands.simulate",
     "avc.commands.tolerance",
     "avc.commands.run",
+    "avc.commands.blind",
 )
 
 
