@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "avc.commands.tolerance",
     "avc.commands.run",
     "avc.commands.blind",
+    "avc.commands.gap",
 )
 
 

@@ -45,8 +45,10 @@ class Param:
 
     def from_unit(self, u: float) -> float:
         if self.log:
-            return math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
-        return self.lo + u * (self.hi - self.lo)
+            value = math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo)))
+        else:
+            value = self.lo + u * (self.hi - self.lo)
+        return min(max(value, self.lo), self.hi)          # no round-off outside the bounds
 
 
 @dataclass

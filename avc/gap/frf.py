@@ -260,6 +260,7 @@ register(Effect("actuator_bandwidth", (Param("f_c", 200.0, 1e6, 1e6, log=True, u
                 "first-order pole of the actuator amplifier", kind="chain"))
 register(Effect("sensing_chain", (Param("R", 1e3, 1e9, 1e9, log=True, unit="Ohm"),), _sensing,
                 "sensor capacitance C_p read by the input resistance R: high-pass s R C_p / (1 + s R C_p)",
-                kind="chain"))
+                kind="chain", meta={"sensor": True}))
 register(Effect("dielectric_loss", (Param("tan_delta", 1e-4, 0.1, 1e-4, log=True),), _dielectric,
-                "dielectric loss of the sensor patch, eps (1 - j tan delta) (eq. 3.2)", kind="chain"))
+                "dielectric loss of the sensor patch, eps (1 - j tan delta) (eq. 3.2)", kind="chain",
+                meta={"sensor": True}))

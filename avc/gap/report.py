@@ -1,0 +1,156 @@
+"""The diagnosis report: Markdown and JSON, with plots, written atomically into a folder.
+
+For each prototype: the per-mode errors (nominal, top-ranked effect, selected
+combination), the ranking table (parameters, 1-sigma ranges, implausible values
+flagged, AIC/BIC, significance, fit and held-out gap), the gap curve of forward
+selection, and for an FRF its localisation (signature, peaks, zeros, k_eff^2,
+band residuals), the pole correction, the chain ranking and a Bode diagram of
+measured against nominal against corrected.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from avc.io.files import atomic_write
+
+
+def write_report(diagnoses, out_dir, plots: bool = True) -> dict:
+    """Write ``report.md``, ``report.json`` and the PNGs; returns the JSON dict."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    diagnoses = diagnoses if isinstance(diagnoses, list) else [diagnoses]
+    data = {"prototypes": [d.to_dict() for d in diagnoses]}
+    lines = ["# Sim-to-real gap diagnosis", "", f"Model: `{diagnoses[0].model}`.", ""]
+    for d, j in zip(diagnoses, data["prototypes"]):
+        lines += _prototype(d, j, out, plots)
+    atomic_write(out / "report.md", "\n".join(lines) + "\n")
+    atomic_write(out / "report.json", json.dumps(data, indent=1) + "\n")
+    return data
+
+
+def _fmt(x, spec=".3g"):
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    return format(x, spec)
+
+
+def _values(values: dict) -> str:
+    return "; ".join(f"{e}.{p} = {v:.3g}" for e, pv in values.items() for p, v in pv.items()) or "-"
+
+
+def _ranking(rows, gap_name) -> list:
+    head = ["candidate", "fitted values", "1-sigma ranges", "k", "chi2 fit", "AIC", "BIC", "significant",
+            f"{gap_name} fit", f"{gap_name} held out", "flags"]
+    out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        ranges = "; ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in r["uncertainty"].items()) or "-"
+        out.append("| " + " | ".join([" + ".join(r["candidate"]) or "nominal", _values(r["values"]), ranges,
+                                      str(r["k"]), _fmt(r["chi2_fit"]), _fmt(r["aic"]), _fmt(r["bic"]),
+                                      _fmt(r["significant"]), _fmt(r["gap_fit"], ".4f"),
+                                      _fmt(r["gap_hold"], ".4f"), "; ".join(r["implausible"]) or "-"]) + " |")
+    return out
+
+
+def _modes_table(j) -> list:
+    out = ["| mode | measured f (Hz) | nominal f (Hz) | error | top effect f (Hz) | error | selected f (Hz) | error "
+           "| measured zeta | nominal zeta |", "|" + "---|" * 10]
+    for n, t, s in zip(j["errors_nominal"], j["errors_top"], j["errors_selected"]):
+        out.append(f"| {n['label']} | {n['f_meas']:.1f} | {n['f_model']:.1f} | {100 * n['df']:+.2f} % "
+                   f"| {t['f_model']:.1f} | {100 * t['df']:+.2f} % | {s['f_model']:.1f} | {100 * s['df']:+.2f} % "
+                   f"| {_fmt(n['zeta_meas'])} | {_fmt(n['zeta_model'])} |")
+    return out
+
+
+def _measures(m) -> list:
+    out = ["| model | mean abs f error fit | held out | mean abs zeta error fit | held out |", "|---|---|---|---|---|"]
+    for name, v in m.items():
+        out.append(f"| {name} | {_fmt(v['f_error_pct_fit'], '.2f')} % | {_fmt(v['f_error_pct_hold'], '.2f')} % "
+                   f"| {_fmt(v['zeta_error_pct_fit'], '.1f')} % | {_fmt(v['zeta_error_pct_hold'], '.1f')} % |")
+    return out
+
+
+def _modal(d, j, out, plots) -> list:
+    lines = [f"### Modal table `{j['table']}` ({j['source']})", "", *_modes_table(j), "",
+             "Gap measures (fit and held-out modes):", "", *_measures(j["measures"]), "",
+             "Ranking (best BIC first; gap = mean abs relative frequency error):", "",
+             *_ranking(j["ranking"], "f error"), "",
+             "Forward selection: " + " -> ".join(" + ".join(r["candidate"]) or "nominal" for r in j["path"]), ""]
+    if "surrogate_accuracy" in j:
+        worst = max(j["surrogate_accuracy"].values())
+        lines += [f"Ranked on surrogates (largest interpolation error {100 * worst:.2f} %), "
+                  "selected effects re-fitted on the FEM.", ""]
+    if plots:
+        from avc.plots.gap import plot_gap_curve, plot_mode_errors
+        labels = [e["label"] for e in j["errors_nominal"]]
+        errs = {k: [100 * e["df"] for e in j[f"errors_{k}"]] for k in ("nominal", "top", "selected")}
+        name = f"{d.prototype}_modes.png"
+        plot_mode_errors(labels, errs, out / name, title=f"{d.prototype}: frequency error per mode")
+        curve = f"{d.prototype}_gap_curve.png"
+        plot_gap_curve([" + ".join(c["effects"]) or "nominal" for c in j["curve"]],
+                       [c["f_error_pct_fit"] for c in j["curve"]], [c["f_error_pct_hold"] for c in j["curve"]],
+                       out / curve, "mean abs f error (%)", f"{d.prototype}: gap as effects are added")
+        lines += [f"![per-mode errors]({name})", "", f"![gap curve]({curve})", ""]
+    return lines
+
+
+def _signature(label, loc) -> list:
+    s = loc["signature"]
+    scores = ", ".join(f"{k} {v:.2f}" for k, v in s["scores"].items())
+    return [f"- {label}: **{s['label']}** (scores {scores}; present: {', '.join(s['present']) or 'none'})"]
+
+
+def _frf(d, j, out, plots) -> list:
+    lines = [f"### FRF `{j['name']}` ({j['kind']}, {j['input']} -> {j['output']}; {j['source']})", ""]
+    if j["polarity"] < 0:
+        lines += ["The measured FRF has the opposite sign to the model's (electrode wiring or poling "
+                  "convention); compared with the sign inverted.", ""]
+    lines += ["Signature of the departure:", "", *_signature("nominal model", j["nominal"]),
+              *_signature("poles corrected (" + (" + ".join(j["poles"]["path"][-1]["candidate"]) or "none") + ")",
+                          j["aligned"]),
+              *_signature("chain effects added", j["corrected"]), "",
+              "| peak | f_r meas (Hz) | f_r model (Hz) | f_a meas (Hz) | f_a model (Hz) | k_eff^2 meas | k_eff^2 model "
+              "| zeta meas | zeta model | residue error |", "|" + "---|" * 10]
+    for e in j["nominal"]["errors"]:
+        lines.append(f"| {e['label']} | {e['f_meas']:.1f} | {e['f_model']:.1f} | {_fmt(e['fa_meas'], '.1f')} "
+                     f"| {_fmt(e['fa_model'], '.1f')} | {_fmt(e['k2_meas'])} | {_fmt(e['k2_model'])} "
+                     f"| {_fmt(e['zeta_meas'])} | {_fmt(e['zeta_model'])} | {_fmt(e['dresidue'], '+.2f')} |")
+    lines += ["", "Band residuals, model - measured (nominal / corrected):", "",
+              "| band (Hz) | mean dB | RMS dB | mean deg | RMS deg |", "|---|---|---|---|---|"]
+    for a, b in zip(j["nominal"]["bands"], j["corrected"]["bands"]):
+        lines.append(f"| {a['band_hz'][0]:.0f}-{a['band_hz'][1]:.0f} | {a['mag_db_mean']:+.2f} / "
+                     f"{b['mag_db_mean']:+.2f} | {a['mag_db_rms']:.2f} / {b['mag_db_rms']:.2f} | "
+                     f"{a['phase_deg_mean']:+.1f} / {b['phase_deg_mean']:+.1f} | {a['phase_deg_rms']:.1f} / "
+                     f"{b['phase_deg_rms']:.1f} |")
+    lines += ["", "Pole correction on the FRF's resonances:", "", *_ranking(j["poles"]["ranking"][:5], "f error"), "",
+              "Chain candidates on the FRF residual (gap = log-spectral distance, Np/rad):", "",
+              *_ranking(j["ranking"], "LSD"), "", "Gap curve (log-spectral distance):", "",
+              "| effects | fit | held out |", "|---|---|---|"]
+    lines += [f"| {' + '.join(c['effects']) or 'nominal'} | {_fmt(c['lsd_fit'], '.3f')} | {_fmt(c['lsd_hold'], '.3f')} |"
+              for c in j["curve"]]
+    lines.append("")
+    if plots:
+        from avc.plots.gap import plot_frfs, plot_gap_curve
+        H = d.frf["_H"]
+        name = f"{d.prototype}_frf.png"
+        plot_frfs(j["freq_hz"], {"measured": H["measured"], "nominal": H["nominal"], "corrected": H["corrected"]},
+                  out / name, f"{d.prototype}: {j['input']} -> {j['output']}")
+        curve = f"{d.prototype}_frf_gap_curve.png"
+        plot_gap_curve([" + ".join(c["effects"]) or "nominal" for c in j["curve"]], [c["lsd_fit"] for c in j["curve"]],
+                       [c["lsd_hold"] for c in j["curve"]], out / curve, "log-spectral distance",
+                       f"{d.prototype}: FRF gap as effects are added")
+        lines += [f"![FRF]({name})", "", f"![FRF gap curve]({curve})", ""]
+    return lines
+
+
+def _prototype(d, j, out, plots) -> list:
+    lines = [f"## Prototype {d.prototype}", "", f"Held-out modes: {d.holdout or 'none'}.", ""]
+    if j["modal"]:
+        lines += _modal(d, j["modal"], out, plots)
+    if j["frf"]:
+        lines += _frf(d, j["frf"], out, plots)
+    lines += [f"Note: {n}" for n in d.notes]
+    return lines + [""]
