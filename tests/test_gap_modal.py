@@ -93,28 +93,3 @@ def test_noise_only_claims_nothing():
     _base, results = rank(p, meas, candidates=[(n,) for n in AnalyticPredictor.signatures], fit_idx=[0, 1, 2, 3],
                           hold_idx=[4])
     assert not any(r.significant for r in results)
-
-
-@pytest.mark.slow
-def test_blind_single_effect_suite():
-    """20 seeded single-effect blind cases (issue 9): diagnosis on surrogates of the 1215-DOF model,
-    data from the 1701-DOF model with 0.2 % noise; hidden effect first in >= 90 %, median held-out
-    gap reduction >= 70 %."""
-    from avc.gap.blind import draw_case
-    from avc.gap.surrogate import SurrogatePredictor
-    sp = SurrogatePredictor(Predictor(PLATE, COARSE, modes=MODES))
-    truth = Predictor(PLATE, TRUTH, modes=MODES)
-    rng = np.random.default_rng(2026)
-    # pzt_coupling moves the open-circuit frequencies by < 0.5 % over its whole box: with modal
-    # tables alone it is invisible at 0.2 % noise (it shows in the FRF's zeros, k_eff)
-    names = [n for n, e in REGISTRY.items() if e.kind == "structure" and n != "pzt_coupling"]
-    hits, shrink = 0, []
-    for k in range(20):
-        name = names[k % len(names)]
-        case = draw_case(truth, [name], rng)
-        base, results = rank(sp, case.measured, fit_idx=[0, 1, 3], hold_idx=[2, 4])
-        hit = results[0].candidate == (name,)
-        hits += hit
-        shrink.append(1 - results[0].f_error_hold / base.f_error_hold if hit else 0.0)
-    assert hits >= 18, hits
-    assert np.median(shrink) >= 0.7, shrink

@@ -126,8 +126,11 @@ def nominal(predictor, meas: Measured, fit_idx, hold_idx) -> FitResult:
                      _ferr(pred, meas, hold_idx))
 
 
-def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), alpha: float = 0.01):
-    """Nominal result and the candidates' fits, best (lowest BIC) first, with significance flags."""
+def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), alpha: float = 0.01, scan: int = 5):
+    """Nominal result and the candidates' fits, best (lowest BIC) first, with significance flags.
+
+    ``scan``: starting points of each fit's coarse scan (see :func:`fit_candidate`).
+    """
     n_modes = len(meas.f_hz)
     fit_idx = np.arange(n_modes) if fit_idx is None else np.asarray(fit_idx)
     hold_idx = np.asarray(hold_idx, dtype=int)
@@ -135,7 +138,7 @@ def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), 
         kinds = getattr(meas, "kinds", ("structure", "damping") if meas.zeta is not None else ("structure",))
         candidates = [(name,) for name, e in REGISTRY.items() if e.kind in kinds]
     base = nominal(predictor, meas, fit_idx, hold_idx)
-    results = [fit_candidate(predictor, c, meas, fit_idx, hold_idx) for c in candidates]
+    results = [fit_candidate(predictor, c, meas, fit_idx, hold_idx, scan) for c in candidates]
     return base, flag_and_sort(base, results, alpha)
 
 
@@ -148,13 +151,13 @@ def flag_and_sort(base: FitResult, results, alpha: float = 0.01) -> list:
 
 
 def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), candidates=None, max_effects: int = 3,
-                      alpha: float = 0.01, ranked=None):
+                      alpha: float = 0.01, ranked=None, scan: int = 5):
     """Add effects one at a time while the BIC falls and the chi^2 drop is significant.
 
     ``ranked``: the ``(base, singles)`` of :func:`rank` when already computed.
     Returns the path: a list of :class:`FitResult`, starting from the nominal model.
     """
-    base, singles = ranked or rank(predictor, meas, candidates, fit_idx, hold_idx, alpha)
+    base, singles = ranked or rank(predictor, meas, candidates, fit_idx, hold_idx, alpha, scan)
     n_modes = len(meas.f_hz)
     fit_idx = np.arange(n_modes) if fit_idx is None else np.asarray(fit_idx)
     hold_idx = np.asarray(hold_idx, dtype=int)
@@ -165,7 +168,8 @@ def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), cand
     pool = [r.candidate[0] for r in singles[1:]]
     while len(path) - 1 < max_effects and pool:
         current = path[-1]
-        trials = [fit_candidate(predictor, current.candidate + (name,), meas, fit_idx, hold_idx) for name in pool]
+        trials = [fit_candidate(predictor, current.candidate + (name,), meas, fit_idx, hold_idx, scan)
+                  for name in pool]
         best = min(trials, key=lambda r: r.bic)
         drop = current.chi2_fit - best.chi2_fit
         if best.bic >= current.bic or drop <= stats.chi2.ppf(1 - alpha, best.k - current.k):

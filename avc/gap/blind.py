@@ -1,21 +1,61 @@
 """Blind cases: hidden effects drawn at random, synthetic measurements, diagnosis scored.
 
-:func:`draw_case` picks parameter values for the hidden effects uniformly in
-their boxes and keeps a draw only if the effect is *visible*: the mean
-relative frequency change it causes is at least ``visibility`` times the
-noise level (magnitudes then range from barely visible to large).  The
-measurements come from ``truth`` (another mesh than the diagnosing model: a
-model-form difference) with relative Gaussian noise.
+A case hides zero, one or two effects in the *truth* model (a model-form
+difference from the diagnosing model: another mesh or expansion of the same
+file), takes its modal table, adds relative Gaussian noise, and hands only the
+measured table to :func:`diagnose`, which ranks every candidate and runs
+forward selection.  :func:`draw_case` picks parameter values uniformly in the
+effects' boxes and keeps a draw only if it is *visible*: the mean relative
+frequency change is at least ``visibility`` times the noise level (for two
+hidden effects: each of them alone, too), so the magnitudes range from barely
+visible to large.  Each case has its own seed
+(``[seed, index]``), so cases can be drawn in parallel and re-drawn one by one.
+
+Scores (:func:`score`): a single-effect case is a hit when the hidden effect
+ranks first, and its held-out gap shrink is ``1 - e_hold(fit) / e_hold(nominal)``
+with the hidden effect fitted; a two-effect case is a hit when both hidden
+effects are among the first three of the diagnosis; a noise-only case is a
+hit when no effect is claimed significant.
+
+The uncertainty given to the diagnosis is
+``sigma_f = max(floor, sqrt(noise^2 + model_form^2))``, where the model-form
+part is the diagnosing model's own discretisation error, estimated against a
+finer model (:func:`model_form_sigma`): the diagnosis never sees the truth model.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import itertools
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from avc.gap.attribution import Measured
+from avc.gap.attribution import (
+    Measured,
+    fit_candidate,
+    forward_selection,
+    rank,
+)
 from avc.gap.effects import REGISTRY
+
+#: The thesis plate's blind setting: truth on the 1701-DOF mesh of Table 24 (six B3 elements, three L9 per
+#: layer), diagnosis on a 1215-DOF mesh (four B4 elements, two L9 per layer), bending 1-3 and torsion 1-3;
+#: single-effect and noise cases fitted on bending 1-2, torsion 1-2 and checked on bending 3, torsion 3,
+#: two-effect cases fitted on all six.  ``REFINED`` refines the diagnosis mesh for its model-form sigma.
+THESIS_TRUTH = (("beam.breaks_mm", [0, 8, 28, 48, 68, 88, 108]), ("section.nx", 3))
+THESIS_DIAGNOSIS = (("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2), ("beam.element", "B4"))
+THESIS_REFINED = (("beam.breaks_mm", [0, 8, 23, 38, 53, 68, 88, 108]), ("section.nx", 3), ("beam.element", "B4"))
+MODES = (("bending", 3), ("torsion", 3))
+FIT, HOLD = (0, 1, 3, 4), (2, 5)
+SPLITS = {"single": (FIT, HOLD), "noise": (FIT, HOLD), "pair": (tuple(range(6)), ())}
+#: the structural effects hidden and diagnosed; the PZT coupling scale moves the open-circuit frequencies by
+#: < 0.5 % over its whole box (invisible in modal tables at 0.2 % noise), so it is left out
+EFFECTS = ("clamp_compliance", "bond_layer", "tip_mass", "substrate_thickness", "patch_thickness", "patch_position",
+           "pzt_stiffness")
+
+#: scan points of every fit in a diagnosis (``fit_candidate``'s ``scan``): 25 gives 25 starts for one
+#: parameter, 5 x 5 for two and 3 x 3 x 3 for three
+SCAN = 25
 
 
 @dataclass
@@ -23,9 +63,27 @@ class BlindCase:
     hidden: dict            # {effect: {param: value}}
     measured: Measured
     visibility: float       # mean |relative change| / noise
+    kind: str = "single"    # "single", "pair" or "noise"
+    index: int = 0
 
 
-def draw_case(truth, names, rng, noise: float = 0.002, visibility: float = 3.0, tries: int = 20) -> BlindCase:
+@dataclass
+class Diagnosis:
+    """What the diagnosis says: its ranking, the effects it claims, the fitted values, held-out errors."""
+
+    ranking: list                 # effect names: forward-selection path, then the rest by the BIC of path + it
+    claimed: list                 # effects of the forward-selection path (significant)
+    values: dict                  # fitted parameters of the claimed combination
+    hold_nominal: float           # mean |relative error| on the held-out modes, nominal model
+    hold_claimed: float           # ... with the claimed effects
+    hold_by_effect: dict = field(default_factory=dict)   # ... with each single effect fitted
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def draw_case(truth, names, rng, noise: float = 0.002, visibility: float = 3.0, tries: int = 20,
+              sigma_f: float = 0.005) -> BlindCase:
     """A visible blind case with the effects ``names`` hidden in ``truth``'s modal table."""
     f_nominal = truth.predict([]).f_hz
     for _ in range(tries):
@@ -35,7 +93,106 @@ def draw_case(truth, names, rng, noise: float = 0.002, visibility: float = 3.0, 
             hidden[name] = {p.name: p.from_unit(float(rng.uniform(0.05, 0.95))) for p in e.params}
         f = truth.predict([(REGISTRY[n], v) for n, v in hidden.items()]).f_hz
         vis = float(np.mean(np.abs(f / f_nominal - 1))) / noise
-        if vis >= visibility:
-            meas = Measured(f * (1 + noise * rng.standard_normal(f.size)), sigma_f=max(noise, 0.005))
-            return BlindCase(hidden, meas, vis)
+        if vis >= visibility and (len(names) == 1 or all(
+                np.mean(np.abs(truth.predict([(REGISTRY[n], v)]).f_hz / f_nominal - 1)) >= visibility * noise
+                for n, v in hidden.items())):
+            meas = Measured(f * (1 + noise * rng.standard_normal(f.size)), sigma_f=sigma_f)
+            return BlindCase(hidden, meas, vis, "pair" if len(names) > 1 else "single")
     raise ValueError(f"no visible draw of {names} in {tries} tries")
+
+
+def noise_case(truth, rng, noise: float = 0.002, sigma_f: float = 0.005) -> BlindCase:
+    """No hidden effect: the truth model's nominal table with noise only."""
+    f = truth.predict([]).f_hz
+    return BlindCase({}, Measured(f * (1 + noise * rng.standard_normal(f.size)), sigma_f=sigma_f), 0.0, "noise")
+
+
+def model_form_sigma(model, finer, floor: float = 0.005, noise: float = 0.002) -> float:
+    """``max(floor, sqrt(noise^2 + rms(f_model / f_finer - 1)^2))``: noise and the model's discretisation error."""
+    rel = model.predict([]).f_hz / finer.predict([]).f_hz - 1
+    return float(max(floor, np.hypot(noise, np.sqrt(np.mean(rel ** 2)))))
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """What to draw: ``kind``, the hidden effect names, and the case's own seed ``[seed, index]``."""
+
+    kind: str
+    names: tuple
+    seed: int
+    index: int
+
+
+def plan(n_single: int, n_pair: int, n_noise: int, seed: int, names) -> list[CaseSpec]:
+    """Case specs: single effects cycling through ``names``, pairs through a seeded shuffle of all pairs."""
+    names = list(names)
+    pairs = list(itertools.combinations(names, 2))
+    order = np.random.default_rng(seed).permutation(len(pairs))
+    specs = [CaseSpec("single", (names[k % len(names)],), seed, k) for k in range(n_single)]
+    specs += [CaseSpec("pair", pairs[order[k % len(pairs)]], seed, n_single + k) for k in range(n_pair)]
+    specs += [CaseSpec("noise", (), seed, n_single + n_pair + k) for k in range(n_noise)]
+    return specs
+
+
+def draw(truth, spec: CaseSpec, noise: float = 0.002, sigma_f: float = 0.005, visibility: float = 3.0) -> BlindCase:
+    """The case of ``spec`` (its own generator: reproducible alone and in parallel)."""
+    rng = np.random.default_rng([spec.seed, spec.index])
+    if spec.kind == "noise":
+        case = noise_case(truth, rng, noise, sigma_f)
+    else:
+        case = draw_case(truth, list(spec.names), rng, noise, visibility, sigma_f=sigma_f)
+    case.index = spec.index
+    return case
+
+
+def diagnose(predictor, measured: Measured, fit_idx, hold_idx, candidates, alpha: float = 0.01,
+             scan: int = SCAN) -> Diagnosis:
+    """Rank every candidate, then forward selection (:mod:`avc.gap.attribution`), without the truth.
+
+    ``scan`` starting points per fit (:data:`SCAN`: 5 per parameter for two parameters, 3 for three).
+    """
+    base, singles = rank(predictor, measured, candidates, fit_idx, hold_idx, alpha, scan)
+    return _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, singles, scan)
+
+
+def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, singles, scan) -> Diagnosis:
+    path = forward_selection(predictor, measured, fit_idx, hold_idx, candidates, alpha=alpha, ranked=(base, singles),
+                             scan=scan)
+    claimed = list(path[-1].candidate)
+    rest = [r.candidate[0] for r in singles if r.candidate[0] not in claimed]
+    if claimed:     # the others in the order of what each would add to the claimed effects
+        trials = [fit_candidate(predictor, tuple(claimed) + (name,), measured, fit_idx, hold_idx, scan)
+                  for name in rest]
+        rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.bic)]
+    return Diagnosis(claimed + rest, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
+                     {r.candidate[0]: r.f_error_hold for r in singles})
+
+
+def score(case: BlindCase, diag: Diagnosis) -> dict:
+    """Hit or miss for the case's kind, and the held-out shrink (see the module docstring)."""
+    hidden = list(case.hidden)
+    if case.kind == "noise":
+        hit = not diag.claimed
+        shrink = None
+    elif case.kind == "single":
+        hit = diag.ranking[0] == hidden[0]
+        shrink = 1 - diag.hold_by_effect[hidden[0]] / diag.hold_nominal if hit else 0.0
+    else:
+        hit = set(hidden) <= set(diag.ranking[:3])
+        shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
+        shrink = shrink if np.isfinite(shrink) else None           # no held-out modes
+    return {"hit": bool(hit), "shrink": None if shrink is None else float(shrink)}
+
+
+def summary(cases, scores) -> dict:
+    """Hit rates per kind and the median held-out shrink of the single-effect cases."""
+    out = {}
+    for kind in ("single", "pair", "noise"):
+        s = [sc for c, sc in zip(cases, scores) if c.kind == kind]
+        if s:
+            out[kind] = {"cases": len(s), "hits": sum(x["hit"] for x in s),
+                         "hit_rate": sum(x["hit"] for x in s) / len(s)}
+            shrinks = [x["shrink"] for x in s if x["shrink"] is not None]
+            if shrinks:
+                out[kind]["median_shrink"] = float(np.median(shrinks))
+    return out

@@ -205,9 +205,12 @@ def _layer_thickness(which):
 
 def _patch_position(raw, v):
     """Move the patches along y so that they start at ``offset`` (their length is kept)."""
-    idx = piezo_layers(raw)
-    y0, y1 = _mm(raw["layers"][idx[0]], "y")
+    patches = piezo_layers(raw)
+    y0, y1 = _mm(raw["layers"][patches[0]], "y")
     shift = v["offset"] - y0
+    # the patches and every layer spanning them (a bond layer) move together
+    idx = [i for i, la in enumerate(raw["layers"]) if _mm(la, "y") is not None
+           and all(abs(a - b) < 1e-9 for a, b in zip(_mm(la, "y"), (y0, y1)))]
     for i in idx:
         ya, yb = _mm(raw["layers"][i], "y")
         _set_length(raw["layers"][i], "y", [ya + shift, yb + shift])

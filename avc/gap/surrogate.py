@@ -4,15 +4,19 @@ Fitting a candidate calls the FEM a few hundred times; a blind suite of tens
 of cases would call it thousands of times.  :class:`SurrogatePredictor`
 replaces, for each structural effect, the map from its parameters (in the
 unit box) to the relative frequency change by a tensor Chebyshev interpolant
-built once from ``order`` points per parameter (``order**k`` FEM solves),
+built once from ``order`` points per parameter (``order**k`` FEM solves, through
+``mapper(fn, items)`` when given, e.g. :func:`avc.parallel.sweep` on dask),
 and combines several effects multiplicatively (interactions neglected:
 their cost shows up as model-form error, which the blind tests include).
+With ``reference`` (a finer model) the ratios multiply that model's nominal
+table instead of the base's: the coarse mesh supplies only the relative changes.
 :meth:`SurrogatePredictor.accuracy` measures the interpolation error against
 the FEM at random points.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
 
 import numpy as np
@@ -25,26 +29,31 @@ from avc.gap.predict import ModalTable
 class SurrogatePredictor:
     """The :class:`~avc.gap.predict.Predictor` interface, on interpolants of ``base``."""
 
-    def __init__(self, base, effects=None, order: int = 11, order_2d: int = 7):
+    def __init__(self, base, effects=None, order: int = 11, order_2d: int = 7, mapper=None, reference=None):
         self.base = base
         self.labels = base.labels
         self.damping = base.damping
-        self.f0 = base.predict([]).f_hz
+        self.f_base = base.predict([]).f_hz
+        # the nominal table the ratios multiply: the base's, or a finer model's (bias-corrected surrogate)
+        self.f0 = self.f_base if reference is None else reference.predict([]).f_hz
         names = effects or [n for n, e in REGISTRY.items() if e.kind == "structure"]
-        self.models = {}
+        plan = []
         for name in names:
             e = REGISTRY[name]
             q = order if len(e.params) == 1 else order_2d
             nodes = np.cos(np.pi * (np.arange(q) + 0.5) / q)[::-1]          # Chebyshev points in (-1, 1)
-            grid = list(itertools.product(nodes, repeat=len(e.params)))
-            ratios = np.array([self._true(e, (np.array(g) + 1) / 2) / self.f0 for g in grid])
-            V = self._vander(np.array(grid), q, len(e.params))
+            plan.append((name, q, np.array(list(itertools.product(nodes, repeat=len(e.params))))))
+        tasks = [(name, (g + 1) / 2) for name, _q, grid in plan for g in grid]
+        solved = iter((mapper or _serial)(functools.partial(_solve, base), tasks))
+        self.models = {}
+        for name, q, grid in plan:
+            ratios = np.array([next(solved) / self.f_base for _ in grid])
+            V = self._vander(grid, q, grid.shape[1])
             coef, *_ = np.linalg.lstsq(V, np.log(ratios), rcond=None)
             self.models[name] = (q, coef)
 
     def _true(self, e, u):
-        values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
-        return self.base.predict([(e, values)]).f_hz
+        return _solve(self.base, (e.name, u))
 
     @staticmethod
     def _vander(x, q, k):
@@ -78,6 +87,18 @@ class SurrogatePredictor:
             for _ in range(n):
                 u = rng.uniform(0, 1, len(e.params))
                 values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
-                errs.append(np.max(np.abs(self.ratio(e, values) * self.f0 / self._true(e, u) - 1)))
+                errs.append(np.max(np.abs(self.ratio(e, values) * self.f_base / self._true(e, u) - 1)))
             out[name] = float(max(errs))
         return out
+
+
+def _serial(fn, items):
+    return [fn(item) for item in items]
+
+
+def _solve(base, task):
+    """The FEM frequencies with effect ``name`` at unit-box point ``u`` (picklable for parallel sweeps)."""
+    name, u = task
+    e = REGISTRY[name]
+    values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
+    return base.predict([(e, values)]).f_hz

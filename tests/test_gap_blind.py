@@ -1,0 +1,140 @@
+"""Blind suites of the gap diagnosis (issue 9): 20 single-effect, 12 two-effect and 2 noise-only cases.
+
+Truth: the 1701-DOF thesis plate (Table 24 mesh 3: six B3 elements, three L9 per layer) with the hidden
+effects, its first three bending and three torsion frequencies, 0.2 % relative noise.  Diagnosis: Chebyshev
+surrogates (:mod:`avc.gap.surrogate`) of a 1215-DOF model (four B4 elements, two L9 per layer: a
+model-form difference), never told the truth.  Single-effect cases are fitted on bending 1-2 and torsion
+1-2 and checked on bending 3 and torsion 3; two-effect cases are fitted on all six modes.  The
+piezoelectric-coupling scale is left out: it moves the open-circuit frequencies by < 0.5 % over its whole
+box, invisible in modal tables at this noise (it shows in an FRF's zeros).
+"""
+
+import numpy as np
+import pytest
+
+from avc.gap.attribution import Measured
+from avc.gap.blind import (
+    EFFECTS,
+    FIT,
+    HOLD,
+    MODES,
+    SPLITS,
+    THESIS_DIAGNOSIS,
+    THESIS_REFINED,
+    THESIS_TRUTH,
+    BlindCase,
+    Diagnosis,
+    draw,
+    model_form_sigma,
+    plan,
+    score,
+    summary,
+)
+from avc.gap.predict import Predictor
+from avc.gap.surrogate import SurrogatePredictor
+from avc.gap.sweep import mapper, rank_parallel, run_blind
+
+PLATE = "models/thesis_plate.toml"
+COARSE, REFINED, TRUTH = THESIS_DIAGNOSIS, THESIS_REFINED, THESIS_TRUTH
+NAMES = list(EFFECTS)
+SEED = 2026
+
+
+@pytest.fixture(scope="module")
+def coarse():
+    return Predictor(PLATE, COARSE, modes=MODES)
+
+
+@pytest.fixture(scope="module")
+def surrogate(coarse):
+    return SurrogatePredictor(coarse, NAMES, mapper=mapper(n_workers=2, progress=False))
+
+
+@pytest.fixture(scope="module")
+def truth():
+    return Predictor(PLATE, TRUTH, modes=MODES)
+
+
+def test_plan_cycles_effects_and_draws_reproducibly():
+    specs = plan(14, 3, 1, SEED, NAMES)
+    assert [s.names[0] for s in specs[:7]] == NAMES and len({s.names for s in specs[14:17]}) == 3
+    assert specs[-1].kind == "noise" and len({s.index for s in specs}) == len(specs)
+
+    class Linear:                       # a fast stand-in: each effect's unit value shifts the modes
+        def predict(self, effects):
+            from avc.gap.predict import ModalTable
+            f = np.array([100.0, 500.0, 1400.0])
+            for e, v in effects:
+                f = f * (1 - 0.05 * e.params[0].to_unit(v[e.params[0].name]))
+            return ModalTable(f, np.zeros(3), ["a", "b", "c"])
+    a, b = draw(Linear(), specs[15]), draw(Linear(), specs[15])
+    assert a.hidden == b.hidden and np.array_equal(a.measured.f_hz, b.measured.f_hz)
+    assert a.visibility >= 3.0 and set(a.hidden) == set(specs[15].names)
+
+
+def test_scores_follow_the_case_kind():
+    meas = Measured(np.ones(3))
+    diag = Diagnosis(["tip_mass", "bond_layer", "clamp_compliance", "patch_position"], ["tip_mass"], {}, 0.04, 0.01,
+                     {"tip_mass": 0.01, "bond_layer": 0.03, "clamp_compliance": 0.04, "patch_position": 0.04})
+    single = score(BlindCase({"tip_mass": {}}, meas, 5.0, "single"), diag)
+    assert single["hit"] and single["shrink"] == pytest.approx(0.75)
+    assert not score(BlindCase({"bond_layer": {}}, meas, 5.0, "single"), diag)["hit"]
+    assert score(BlindCase({"clamp_compliance": {}, "tip_mass": {}}, meas, 5.0, "pair"), diag)["hit"]
+    assert not score(BlindCase({"patch_position": {}, "tip_mass": {}}, meas, 5.0, "pair"), diag)["hit"]
+    assert not score(BlindCase({}, meas, 0.0, "noise"), diag)["hit"]          # tip_mass claimed on noise
+
+
+@pytest.mark.slow
+def test_surrogate_accuracy(surrogate):
+    """Interpolation error of the surrogates against the coarse FEM at random points: <= 0.3 % (well below the
+    0.5 % uncertainty of the diagnosis)."""
+    acc = surrogate.accuracy(n=2, seed=1)
+    assert max(acc.values()) < 3e-3, acc
+
+
+@pytest.mark.slow
+def test_blind_single_effect_suite(surrogate, truth):
+    """20 seeded single-effect cases and one noise-only case: hidden effect first in >= 90 %, median held-out
+    gap shrink >= 70 % (issue 9), nothing claimed on noise."""
+    run = run_blind(surrogate, truth, plan(20, 0, 1, SEED, NAMES), FIT, HOLD, [(n,) for n in NAMES],
+                    n_workers=2, progress=False)
+    s = run.summary
+    assert s["single"]["cases"] == 20 and s["single"]["hits"] >= 18, run.to_dict()["summary"]
+    assert s["single"]["median_shrink"] >= 0.7, s
+    assert s["noise"]["hits"] == 1
+    # magnitudes from barely visible (3 x noise) to large
+    vis = [c.visibility for c in run.cases if c.kind == "single"]
+    assert min(vis) < 6 and max(vis) > 50
+
+
+@pytest.mark.slow
+def test_blind_two_effect_suite(surrogate, truth):
+    """12 seeded two-effect cases (each effect visible alone), fitted on all six modes: both hidden effects among
+    the first three of the diagnosis (forward selection, then the rest by what each adds) in >= 80 %."""
+    run = run_blind(surrogate, truth, plan(0, 12, 0, SEED, NAMES), FIT, HOLD, [(n,) for n in NAMES],
+                    splits=SPLITS, n_workers=2, progress=False)
+    assert run.summary["pair"]["cases"] == 12
+    assert run.summary["pair"]["hits"] >= 10, [(list(c.hidden), d.ranking[:3]) for c, d in
+                                               zip(run.cases, run.diagnoses)]
+
+
+@pytest.mark.slow
+def test_noise_only_on_the_fem_claims_nothing(coarse, truth):
+    """No hidden effect, diagnosis on the coarse FEM itself (no surrogate) with a model-form sigma: the coarse
+    model's discretisation error against a refinement of itself (1.0 %) combined with the 0.2 % noise."""
+    sigma = model_form_sigma(coarse, Predictor(PLATE, REFINED, modes=MODES))
+    assert 0.005 < sigma < 0.02
+    rng = np.random.default_rng([SEED, 99])
+    f = truth.predict([]).f_hz
+    meas = Measured(f * (1 + 0.002 * rng.standard_normal(f.size)), sigma_f=sigma)
+    base, ranked = rank_parallel(coarse, meas, [(n,) for n in NAMES], FIT, HOLD, n_workers=2, progress=False)
+    assert len(ranked) == len(NAMES)
+    assert not any(r.significant for r in ranked), [(r.candidate, r.chi2_fit, base.chi2_fit) for r in ranked]
+
+
+def test_summary_counts():
+    cases = [BlindCase({"a": {}}, None, 1.0, "single"), BlindCase({"a": {}}, None, 1.0, "single"),
+             BlindCase({}, None, 0.0, "noise")]
+    s = summary(cases, [{"hit": True, "shrink": 0.9}, {"hit": False, "shrink": 0.0}, {"hit": True, "shrink": None}])
+    assert s["single"] == {"cases": 2, "hits": 1, "hit_rate": 0.5, "median_shrink": pytest.approx(0.45)}
+    assert s["noise"]["hits"] == 1
