@@ -95,4 +95,4 @@ def test_readme_commands_from_a_fresh_clone(tmp_path):
     _sh(run, clone, env, timeout=1800)
     out = shlex.split(run)[shlex.split(run).index("--out") + 1]
     named = check_report(clone / out)
-    assert named, "the report names no figure or data file"
+    assert any(n.endswith(".png") for n in named), f"the report names no figure: {named}"
