@@ -120,17 +120,18 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
     get = _predictors(model, overrides, surrogate, cache, say)
     check_channels(man, read_model_raw(model), model)
     diag = Diagnosis(str(model), proto.name, holdout)
+    names = _names(candidates, ("structure", "damping"))
     if proto.modal:
         table = _table(proto, modal_table)
+        _indices(len(table.f_hz), holdout)
         say(f"{proto.name}: modal table {table.name!r}, {len(table.f_hz)} modes")
         meas = table.measured(use_zeta=use_zeta)
         diag.modal = {"table": table.name, "source": table.source, "f_hz": meas.f_hz, "zeta": meas.zeta,
-                      **_modal_part(get, meas, holdout, max_effects, say, _names(candidates, ("structure", "damping")))}
+                      **_modal_part(get, meas, holdout, max_effects, say, names)}
     if proto.frf:
         frf = proto.frf[0]
         say(f"{proto.name}: FRF {frf.name!r} ({frf.kind}, {frf.freq_hz.size} points)")
-        diag.frf = _frf_part(model, overrides, get, frf, holdout, frf_sigma, max_effects, say,
-                             _names(candidates, ("structure", "damping")))
+        diag.frf = _frf_part(model, overrides, get, frf, holdout, frf_sigma, max_effects, say, names)
         if len(proto.frf) > 1:
             diag.notes.append(f"only the first FRF ({frf.name}) is diagnosed; "
                               f"{', '.join(f.name for f in proto.frf[1:])} were read and validated")

@@ -1,0 +1,124 @@
+"""``diagnose`` and ``avc diagnose`` (issue 9, parts 4-6): real data, a synthetic run, bad input.
+
+Real data: the three prototypes of the thesis (Table 8 frequencies, [prototypes].measured_hz),
+fitted on bending modes 1-2 and checked on mode 3, on the coarse 1100-DOF plate (4 B4 beam
+elements, 2 L9 per layer; its nominal bending frequencies 95.8 / 510.9 / 1360.8 Hz are 2.7 %,
+3.0 % and 4.9 % below the 5278-DOF thesis_plate's 98.5 / 526.5 / 1430.6 Hz of Table 6), ranked on
+surrogates with the leading three candidates re-fitted on the FEM.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from avc.cli import main
+from avc.gap.diagnose import diagnose_all
+from avc.gap.effects import REGISTRY
+from avc.gap.predict import Predictor
+
+ROOT = Path(__file__).resolve().parent.parent
+PLATE = ROOT / "models" / "thesis_plate.toml"
+THESIS = ROOT / "models" / "prototypes" / "thesis_prototypes.toml"
+DATA = ROOT / "tests" / "data" / "gap"
+COARSE = [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2), ("beam.element", "B4")]
+COARSE_SET = ["--set", "beam.breaks_mm=[0, 8, 38, 68, 108]", "--set", "section.nx=2", "--set", "beam.element=B4"]
+
+
+@pytest.fixture(scope="module")
+def real():
+    return diagnose_all(PLATE, THESIS, holdout=[3], overrides=COARSE, use_zeta=False, surrogate=True,
+                        max_effects=2, progress=None)
+
+
+@pytest.mark.slow
+def test_nominal_model_misses_mode_1_by_13_to_31_percent(reference):
+    """Issue 9: the nominal thesis_plate model misses mode 1 of the prototypes (Table 8) by 13-31 %
+    (1 - f_measured / f_model), to 0.5 percentage points."""
+    f1 = Predictor(PLATE, modes=(("bending", 1),)).predict([]).f_hz[0]
+    miss = 1 - np.array([m[0] for m in reference["prototypes"]["measured_hz"]]) / f1
+    assert miss.max() == pytest.approx(0.31, abs=0.005) and miss.min() == pytest.approx(0.13, abs=0.005)
+
+
+@pytest.mark.slow
+def test_real_prototypes_clamp_compliance_ranks_first(real):
+    """Session-1 result (brief G1): clamp_compliance ranks first for all three prototypes, with a
+    physical stiffness (1e12 to 1e14 N/m^3; session 1: 8.1e12 / 2.2e13 / 3.2e13) that orders as the
+    manufacturing quality (prototype 1 the softest clamp), and fits modes 1-2 to 0.1 %."""
+    k = []
+    for d in real:
+        top = d.modal["_top"]
+        assert top.candidate == ("clamp_compliance",) and top.significant, d.prototype
+        assert top.f_error_fit < 1e-3
+        k.append(top.values["clamp_compliance"]["stiffness"])
+    assert all(1e12 < x < 1e14 for x in k) and k[0] < k[1] < k[2], k
+
+
+@pytest.mark.slow
+def test_real_prototypes_held_out_mode_3(real):
+    """Held-out mode 3 (Table 8): the clamp correction shrinks the error for prototypes 1 and 2 by more
+    than half (session 1: 17.3 -> 7.3 %, 4.4 -> 0.84 %); for prototype 3, whose nominal mode 3 is
+    already close, it does not (session 1: 0.6 -> 4.4 %): mode 3 of prototype 3 wants a stiffer
+    clamp than modes 1-2 do."""
+    before = [d.modal["measures"]["nominal"]["f_error_pct_hold"] for d in real]
+    after = [d.modal["measures"]["top"]["f_error_pct_hold"] for d in real]
+    assert after[0] < 0.5 * before[0] and after[1] < 0.5 * before[1], (before, after)
+    assert after[2] > before[2], (before, after)
+
+
+@pytest.mark.slow
+def test_real_frf_of_prototype_3_localises(real):
+    """Prototype 3's FRF (eq. 3.4): the nominal model's departure is a pole shift (mode 1 of the model
+    18 % above the FRF's 80.6 Hz peak), the FRF has the opposite sign to the model, the pole
+    correction is the clamp compliance, and the log-spectral distance falls on fit and held-out data
+    at each step of the gap curve's first two steps."""
+    frf = real[2].frf
+    assert frf["nominal"]["signature"].primary == "pole"
+    assert frf["polarity"] == -1
+    assert frf["poles"]["path"][1]["candidate"] == ["clamp_compliance"]
+    first = frf["nominal"]["errors"][0]
+    assert first["f_meas"] == pytest.approx(80.6, abs=0.5) and first["df"] > 0.15
+    curve = frf["curve"]
+    assert curve[1]["lsd_fit"] < 0.6 * curve[0]["lsd_fit"] and curve[1]["lsd_hold"] < 0.6 * curve[0]["lsd_hold"]
+    assert curve[-1]["lsd_fit"] <= curve[1]["lsd_fit"]
+
+
+@pytest.mark.slow
+def test_cli_diagnose_synthetic(tmp_path):
+    """A measured table made from the coarse model with a clamp of 3e13 N/m^3: ``avc diagnose`` finds
+    the clamp (fitted stiffness within 10 %), the held-out mode-3 error falls below 0.1 %, and the
+    report (Markdown, JSON, plots) is written."""
+    truth = Predictor(PLATE, COARSE, modes=(("bending", 3),)).predict(
+        [(REGISTRY["clamp_compliance"], {"stiffness": 3e13})])
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(f'[[prototype]]\nname = "synthetic"\n[[prototype.modal]]\nname = "t"\n'
+                        f'f_hz = [{", ".join(f"{x:.6f}" for x in truth.f_hz)}]\n')
+    out = tmp_path / "report"
+    code = main(["diagnose", str(PLATE), "--measured", str(manifest), "--holdout", "3", "--no-zeta",
+                 "--candidates", "clamp_compliance,tip_mass", "--max-effects", "1", "--out", str(out), *COARSE_SET])
+    assert code == 0
+    data = json.loads((out / "report.json").read_text())
+    top = data["prototypes"][0]["modal"]["ranking"][0]
+    assert top["candidate"] == ["clamp_compliance"]
+    assert top["values"]["clamp_compliance"]["stiffness"] == pytest.approx(3e13, rel=0.1)
+    assert data["prototypes"][0]["modal"]["measures"]["top"]["f_error_pct_hold"] < 0.1
+    assert "clamp_compliance" in (out / "report.md").read_text()
+    assert (out / "synthetic_modes.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize("args,text", [
+    (["--measured", str(DATA / "nowhere.toml")], "manifest not found"),
+    (["--measured", str(DATA / "manifest_missing.toml")], "not found"),
+    (["--measured", str(DATA / "manifest_shape.toml")], "expected 2 columns"),
+    (["--measured", str(DATA / "manifest_channel.toml")], "strain_gauge"),
+    (["--measured", str(THESIS), "--holdout", "7"], "held-out modes"),
+    (["--measured", str(THESIS), "--prototype", "prot9"], "no prototype"),
+    (["--measured", str(THESIS), "--candidates", "gremlins"], "no candidate effect"),
+])
+def test_cli_bad_input_exits_2(tmp_path, capsys, args, text):
+    out = tmp_path / "out"
+    assert main(["diagnose", str(PLATE), *args, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert text in err.strip().splitlines()[-1] and "Traceback" not in err
+    assert not (out / "report.json").exists()
