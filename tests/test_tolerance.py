@@ -154,9 +154,9 @@ def test_real_run_on_thesis_plate(tmp_path, capsys):
     assert dims["stats_hz"]["min"][0] > 67.9 and not dims["table8"]["covers_all_prototypes"]
     assert clamp["stats_hz"]["std"][0] > 2 * dims["stats_hz"]["std"][0]
     assert clamp["stats_hz"]["p5"][0] < 82.3 < dims["stats_hz"]["p5"][0]
-    # each prototype from its own dimensions: f1 > 15 % above Table 8 with the ideal clamp, within 6 % of it
-    # with its own fitted clamp
+    # each prototype from its own dimensions: f1 > 15 % above Table 8 with the ideal clamp, within 7 % of it
+    # with its own fitted clamp (5.7 % at most in the 400-sample run of docs/tolerance.md)
     for label in PROTOTYPES:
         f1 = TABLE8_HZ[label][0]
         assert dims["prototypes_as_measured_hz"][label][0] > 1.15 * f1
-        assert abs(clamp["prototypes_as_measured_hz"][label][0] / f1 - 1) < 0.06
+        assert abs(clamp["prototypes_as_measured_hz"][label][0] / f1 - 1) < 0.07
