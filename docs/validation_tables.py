@@ -499,8 +499,9 @@ def simulation_section(ref):
             z = _largest_pole(plant, kp, kd, ts)
             rows.append(Row(f"{group} {name} (Kp {kp:g}, Kd {kd:g}): largest closed-loop abs(z)",
                             "eqs. 3.18-3.19", "stable (< 1)", f"{z:.4f}", f"{z - 1:+.4f}", "< 1",
-                            "" if z < 1 else "unstable on avc's plate model at 20 us with eq. 3.17 as printed "
-                            "(sign of its difference term, sensor polarity: simulate.md)", z < 1))
+                            "" if z < 1 else "this model's plant gain is 4.5x the thesis's (Table 24 tip): the "
+                            "gains exceed its limits (P: 1/abs(G(0)), D: modes of 2.8-3.5 kHz); scaled by the "
+                            "gain ratio they are stable but the designed D (simulate.md)", z < 1))
     sig = inspect.signature(simulate_loop).parameters
     rows.append(exact("disturbance_step_V", src, sim["disturbance_step_V"], sig["disturbance"].default))
     rows.append(exact("high-pass corner (Hz)", "Section 3.6.2.2", 200.0,
@@ -518,9 +519,10 @@ def simulation_section(ref):
                      text(f"open loop, {signal} mode {mode} abs(H) (dB)", "Table 25", db,
                           f"{got['magnitude_db']:.1f}", "normalisation of the thesis's FFT unknown")]
     rows.append(text("table25_PD", "Table 25", sim["table25_PD"], "-",
-                     "the thesis's PD is unstable on this model (rows above): no closed-loop record to compare"))
-    return [("simulation", "The thesis plate (`models/thesis_plate.toml`, open-circuit sensor, Rayleigh 4.5, "
-             "2.25e-6), 40 modes + static correction sampled at 20 us (ZOH), eq. 3.17 law with the "
+                     "eq. 3.18's PD is unstable on this model as printed (rows above); simulate.md compares "
+                     "Table 25 with the gains scaled by the plant-gain ratio"))
+    return [("simulation", "The thesis plate (`models/thesis_plate.toml`, open-circuit sensor read with its raw "
+             "polarity, Rayleigh 4.5, 2.25e-6), 40 modes + static correction sampled at 20 us (ZOH), eq. 3.17 law with the "
              "2 kHz filter; open loop: 0.2 s after an 8 V step, `loop_metrics` FFT peaks.", rows)]
 
 
@@ -548,8 +550,9 @@ def experiment_section(ref):
     limit = _p_limit(_plate_modal_plant(ts), ts)
     for k, kp in enumerate(ex["real_stability_limit_Kp"]):
         rows.append(num(f"P stability limit, prototype {k + 1}", "Section 3.6.2.2", kp, limit, ".3f", rel=0.1,
-                        note="one model for all prototypes, without the electronics (op-amps, converters) "
-                        "whose phase lag most likely limited the real loops"))
+                        note="the model's limit is the static positive-feedback one, 1/abs(G(0)) (raw sensor "
+                        "polarity, simulate.md); the prototypes' lower limits point at dynamics the model "
+                        "lacks (not investigated)"))
     for prot, cases in ex["transient_control"].items():
         rows.append(text(f"transient_control {prot}", "Table 22",
                          "; ".join(f"{c}: {v[0]:g} ms, {v[1]:g}e-4 V^2" for c, v in cases.items()), "-",

@@ -65,3 +65,14 @@ def test_index_links_every_page():
             assert page.name in links, page.name
     for link in links:
         assert (DOCS / link).exists() or link in ("pipeline.md", "gap.md", "gap-blind.md"), link
+
+
+@pytest.mark.slow
+def test_getting_started_script_runs():
+    # the "first script" of docs/getting-started.md runs as printed (from the repository root) and
+    # prints the thesis plate's DOF count of Section 3.1 first
+    page = (DOCS / "getting-started.md").read_text()
+    script = re.search(r"## A first script.*?```python\n(.*?)```", page, re.S).group(1)
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.splitlines()[0] == "5733"
