@@ -124,6 +124,14 @@ def _measured_dims(dims):
     return rows
 
 
+def _section_text(s):
+    """``"L9 cells 10 mm wide, N per layer"`` from the section with the patches."""
+    sec = max(s.sections.values(), key=lambda q: len(q.cells))
+    widths = {round(1e3 * np.ptp(c.coords[:, 0]), 6) for c in sec.cells}
+    per_layer = len(sec.cells) // len({c.region for c in sec.cells})
+    return f"{sec.cells[0].etype.name} cells {', '.join(f'{w:g}' for w in sorted(widths))} mm wide, {per_layer} per layer"
+
+
 def _fem_mesh(s, mesh):
     src = "Section 3.1"
     n_patch = max(len(sec.cells) for sec in s.sections.values())
@@ -132,6 +140,7 @@ def _fem_mesh(s, mesh):
     return [text("beam_elements", src, mesh["beam_elements"], f"{len(s.beam.conn)} {etype}",
                  "beam breaks of `models/thesis_plate.toml`"),
             exact("beam_nodes", src, mesh["beam_nodes"], len(np.unique(np.round(s.dofmap.node_xyz[:, 1], 9)))),
+            text("section", src, mesh["section"], _section_text(s), "from the model's section cells"),
             exact("section cells without patch", src, 6, n_bare),
             exact("section cells with patch", src, 18, n_patch),
             text("boundary", src, mesh["boundary"], "`[[bc]]` of the model file", "same conditions"),
@@ -192,7 +201,9 @@ def _elastic_constants(C):
 
 def materials_section(ref):
     from avc.cuf.structure import load_structure
-    mats = load_structure(PLATE).materials
+    plate = load_structure(PLATE)
+    mats = plate.materials
+    spec_poling = plate.spec["materials"]["pzt5h"]["poling"]
     al, pzt = mats["aluminium"], mats["pzt5h"]
     E, nu = _elastic_constants(al.C)
     ra = ref["materials"]["aluminium"]
@@ -207,10 +218,12 @@ def materials_section(ref):
             num("e15_C_m2", src, rp["e15_C_m2"], pzt.e[0, 4], ".2f", rel=1e-6),
             num("eps11_F_m", src, rp["eps11_F_m"], pzt.eps[0, 0], ".3e", rel=1e-6),
             num("eps33_F_m", src, rp["eps33_F_m"], pzt.eps[2, 2], ".3e", rel=1e-6),
-            num("rho_kg_m3", "Table 3", rp["rho_kg_m3"], pzt.rho, ".1f", rel=1e-6)]
+            num("rho_kg_m3", "Table 3", rp["rho_kg_m3"], pzt.rho, ".1f", rel=1e-6),
+            text("poling", src, rp["poling"], f"`poling = \"{spec_poling}\"`", "both patches, model file")]
     th = ref["materials"]["pzt5h_thesis"]
-    printed = [text(f"printed {k}", "Table 3", th[k], "not used", th["note"])
+    printed = [text(k, "Table 3", th[k], "not used", th["note"])
                for k in ("printed_elastic_GPa", "printed_piezo_C_m2", "printed_permittivity_nF_m")]
+    printed.append(num("rho_kg_m3", "Table 3", th["rho_kg_m3"], pzt.rho, ".1f", rel=1e-6))
     intro = "Read back from the materials avc builds from `models/thesis_plate.toml` (stiffness inverted for E, nu)."
     return [("materials.aluminium", intro, alu), ("materials.pzt5h_thesis", "", printed),
             ("materials.pzt5h", intro, lit)]
@@ -492,6 +505,7 @@ def simulation_section(ref):
     rows = [text("time_step_s", src, ts, "any (`simulate_loop` takes the plant's)", "a setting"),
             num("filter pole a (y_f(k-1) weight)", "eqs. 3.15-3.16", 0.78, a, ".5f", absolute=0.005),
             num("filter weight 1 - a (y(k-1))", "eqs. 3.15-3.16", 0.22, b, ".5f", absolute=0.005),
+            text("duration_s", src, sim["duration_s"], "the open-loop record below", "a setting"),
             text("pd_law", "eq. 3.17", sim["pd_law"], "`DiscretePD(law=\"thesis\")`",
                  "as printed; its difference has the opposite sign of a derivative (simulate.md)")]
     for group in ("designed", "experimental"):
@@ -585,13 +599,20 @@ def box_beam_section(ref):
     props = classical.section_properties(next(iter(s.sections.values())), s.materials)
     u = classical.clamped_clamped_center_deflection(1.0, bb["length_m"], props.EI_x)
     E, nu = _elastic_constants(next(iter(s.materials.values())).C)
+    cells = next(iter(s.sections.values())).cells
+    corners = np.vstack([c.coords for c in cells])
+    wall = min(min(np.ptp(c.coords[:, 0]), np.ptp(c.coords[:, 1])) for c in cells)
     rows += [num("EBBT u_z*1e8 (m), P L^3/(192 E I)", src, bb["uz_e8_m"]["EBBT"], u * 1e8, ".4f", rel=1e-3),
              text("EBBT DOFs", src, bb["dofs"]["EBBT"], "-", "a closed form, no DOFs"),
              text("solid", src, f"{bb['uz_e8_m']['solid']:g} ({bb['dofs']['solid']} DOFs)", "-",
                   "the book's 3D solid model; avc's LE results approach it from below (cuf.md)"),
              num("E_GPa", "literature", bb["E_GPa"], E, ".2f", rel=1e-6),
              num("nu", "literature", bb["nu"], nu, ".3f", rel=1e-6),
-             num("length_m", src, bb["length_m"], np.ptp(s.dofmap.node_xyz[:, 1]), ".2f", rel=1e-6)]
+             num("length_m", src, bb["length_m"], np.ptp(s.dofmap.node_xyz[:, 1]), ".2f", rel=1e-6),
+             num("side_m", src, bb["side_m"], np.ptp(corners[:, 0]), ".2f", rel=1e-6),
+             num("wall_thickness_m", src, bb["wall_thickness_m"], wall, ".3f", rel=1e-6),
+             text("load", src, bb["load"], f"`[[loads]]`: {s.spec['loads'][0]['force']} N at {s.spec['loads'][0]['at']} m",
+                  "model file")]
     return [("box_beam", "`models/box_beam.toml` (10 B4, full integration), static 1 N; 9 and 11 L9: the "
              "bottom side split in 2 and 4.", rows)]
 
