@@ -1,0 +1,90 @@
+"""One prototype against every candidate (issue 9), on dask with 1 and 2 workers.
+
+Prototype 1 of the thesis (Table 8 frequencies, Table 9 half-power damping), bending modes 1-2 fitted and
+mode 3 held out, every candidate of :data:`avc.gap.effects.REGISTRY` (the damping model included)
+fitted by :func:`avc.gap.sweep.rank_parallel` directly on the FEM (no surrogate) of a 1215-DOF mesh of
+``thesis_plate`` (four B4 elements, two L9 per layer); one sweep item per candidate.  The mesh's accuracy
+against the 5733-DOF ``thesis_plate`` is measured in the same run: nominal frequencies and the
+relative change of each candidate at its box centre.  The baseline is the 1-worker run; the speed-up is
+its time over the 2-worker time.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import time                                            # noqa: E402
+import tomllib                                         # noqa: E402
+from pathlib import Path                               # noqa: E402
+
+import numpy as np                                     # noqa: E402
+
+from avc.gap.attribution import Measured               # noqa: E402
+from avc.gap.blind import THESIS_DIAGNOSIS             # noqa: E402
+from avc.gap.effects import REGISTRY                   # noqa: E402
+from avc.gap.predict import Predictor                  # noqa: E402
+from avc.gap.sweep import rank_parallel                # noqa: E402
+from benchmarks._report import table, write_section    # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+PLATE = ROOT / "models" / "thesis_plate.toml"
+MODES = [("bending", 3)]
+
+
+def prototype(reference, i=0) -> Measured:
+    f = np.array(reference["prototypes"]["measured_hz"][i])
+    zeta = np.array([z for _f, z in reference["damping"]["harmonic"][f"prot{i + 1}"]]) * 1e-3
+    return Measured(f, zeta)
+
+
+def accuracy(coarse, fine) -> list:
+    """Rows: nominal frequencies, then each structural candidate's relative change at its box centre."""
+    rows = [["nominal (Hz)", *(f"{a:.1f} / {b:.1f}" for a, b in zip(coarse.predict([]).f_hz, fine.predict([]).f_hz))]]
+    for name, e in REGISTRY.items():
+        if e.kind != "structure":
+            continue
+        v = {p.name: p.from_unit(0.5) for p in e.params}
+        dc = coarse.predict([(e, v)]).f_hz / coarse.predict([]).f_hz - 1
+        df = fine.predict([(e, v)]).f_hz / fine.predict([]).f_hz - 1
+        rows.append([f"{name} at box centre: change (%)", *(f"{a * 100:+.2f} / {b * 100:+.2f}" for a, b in zip(dc, df))])
+    return rows
+
+
+def main():
+    reference = tomllib.loads((ROOT / "tests" / "data" / "thesis_reference.toml").read_text())
+    meas = prototype(reference)
+    coarse = Predictor(PLATE, THESIS_DIAGNOSIS, modes=MODES)
+    runs = {}
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        base, ranked = rank_parallel(Predictor(PLATE, THESIS_DIAGNOSIS, modes=MODES), meas, fit_idx=[0, 1],
+                                     hold_idx=[2], n_workers=workers, progress=True)
+        runs[workers] = (time.perf_counter() - t0, base, ranked)
+        print(f"{workers} worker(s): {runs[workers][0]:.1f} s")
+    t1, base, ranked = runs[1]
+    t2 = runs[2][0]
+    same = [r.candidate for r in ranked] == [r.candidate for r in runs[2][2]]
+    fine = Predictor(PLATE, (), modes=MODES)
+    rows = [[", ".join(r.candidate), f"{r.bic:.1f}", "yes" if r.significant else "no",
+             f"{r.f_error_fit * 100:.2f}", f"{r.f_error_hold * 100:.2f}",
+             "; ".join(f"{p} = {v:.3g}" for e in r.values.values() for p, v in e.items())] for r in ranked]
+    body = (
+        f"Prototype 1 (Table 8: {', '.join(f'{f:g}' for f in meas.f_hz)} Hz; Table 9 damping), bending 1-2 "
+        f"fitted, bending 3 held out; {len(ranked)} candidates fitted on the FEM of the 1215-DOF mesh, one dask "
+        "sweep item each.\n\n"
+        + table(["dask workers", "wall time (s)", "speed-up vs 1 worker"],
+                [["1 (baseline)", f"{t1:.1f}", "1.00"], ["2", f"{t2:.1f}", f"{t1 / t2:.2f}"]])
+        + f"\n\nSame ranking with 1 and 2 workers: {'yes' if same else 'NO'}. Nominal: BIC {base.bic:.1f}, "
+        f"fit error {base.f_error_fit * 100:.2f} %, held-out (bending 3) error {base.f_error_hold * 100:.2f} %.\n\n"
+        + table(["candidate", "BIC", "significant", "fit error (%)", "held-out error (%)", "fitted values"], rows)
+        + "\n\nAccuracy of the 1215-DOF mesh against the 5733-DOF `thesis_plate` (coarse / fine, bending 1-3):\n\n"
+        + table(["quantity", "bending 1", "bending 2", "bending 3"], accuracy(coarse, fine)))
+    write_section("bench_gap", "Gap diagnosis: one prototype against every candidate", body)
+    print(body)
+
+
+if __name__ == "__main__":
+    main()
