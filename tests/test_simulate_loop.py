@@ -6,7 +6,8 @@ import pytest
 import scipy.sparse as sp
 
 from avc.errors import InvalidRequestError, UnstableError
-from avc.simulate import DiscretePD, Ports, SecondOrderPlant, StateSpacePlant, lowpass_zoh, simulate_loop
+from avc.simulate import (DiscretePD, Ports, SecondOrderPlant, StateSpacePlant, closed_loop_poles, lowpass_zoh,
+                          simulate_loop)
 from avc.systems.second_order import SecondOrderSystem
 
 TS = 20e-6
@@ -97,6 +98,12 @@ def test_hht_difference_is_second_order():
         errs.append(np.max(np.abs(y - exact)) / np.max(np.abs(exact)))
     slope = np.polyfit(np.log([1, 2, 4, 8]), np.log(errs), 1)[0]
     assert -2.15 < slope < -1.85, errs
+    # the stability check of a full-order plant runs on its modal reduction: the same poles as the exact
+    # state space of the same plant (2 of its 3 modes kept + static correction; tol 1e-6 on |z|max)
+    full = SecondOrderPlant(_system(), TS, ["sensor"], check_modes=2)
+    pd = DiscretePD(*STABLE["backward"], TS, "backward")
+    assert np.max(np.abs(closed_loop_poles(full, pd))) == pytest.approx(
+        np.max(np.abs(closed_loop_poles(_plant(), pd))), abs=1e-6)
     assert errs[0] < 0.05     # 2.1 % at 20 us with alpha = 0.1 (phase error at omega h = 0.18 over 56 cycles)
 
 

@@ -41,8 +41,10 @@ class LoopResult:
 
 
 def closed_loop_poles(model, controller, sensor="sensor", actuator="actuator") -> np.ndarray:
-    """Eigenvalues of the linear sampled loop around a :class:`StateSpacePlant` ``model``."""
+    """Eigenvalues of the linear sampled loop around ``model`` (a StateSpacePlant, or a
+    SecondOrderPlant through its ZOH-exact modal reduction :meth:`linear_model`)."""
     import control
+    model = model.linear_model()
     i, j = model.ports.sensor_index(sensor), model.ports.input_index(actuator)
     if not np.isclose(model.ts, controller.ts):
         raise InvalidRequestError(f"plant sampled at {model.ts} s, controller at {controller.ts} s", key="dt")
