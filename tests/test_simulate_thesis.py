@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from avc.cuf.structure import load_structure
-from avc.simulate import DiscretePD, closed_loop_poles, loop_system, simulate_loop
+from avc.simulate import DiscretePD, StateSpacePlant, closed_loop_poles, loop_system, simulate_loop
 from avc.simulate.piezo import static_gain
 from avc.simulate.post import loop_metrics
 from avc.systems.plant import PiezoPlant
@@ -52,6 +52,25 @@ def test_stability_of_the_thesis_gains(plate, reference):
     # eq. 3.19: P (3) is stable as printed; D and PD only mapped
     assert [abs(_rho(modal, kp, kd)) < 1 for kp, kd in sim["experimental"].values()] == [True, False, False]
     assert all(abs(_rho(modal, scale * kp, scale * kd)) < 1 for kp, kd in sim["experimental"].values())
+
+
+def _flipped(modal):
+    """The same sampled plant with the sensor read with the positive polarity."""
+    C, D = modal.C.copy(), modal.D.copy()
+    C[0], D[0] = -C[0], -D[0]
+    return StateSpacePlant(modal.Ad, modal.Bd, C, D, modal.ts, modal.ports)
+
+
+@pytest.mark.parametrize("polarity, law, direction, limit", [
+    ("raw", "thesis", (1, 0), 13.54), ("raw", "thesis", (0, 1), 1.354e-4), ("raw", "backward", (0, 1), 1.350e-4),
+    ("positive", "thesis", (1, 0), 1.00), ("positive", "backward", (1, 0), 1.13),
+    ("positive", "backward", (0, 1), 3.017e-4)])
+def test_stability_limits(plate, polarity, law, direction, limit):
+    # the limits of docs/simulate.md (bisection, 40-mode model): stable at 0.98 x, unstable at 1.02 x
+    _, modal, _ = plate
+    plant = modal if polarity == "raw" else _flipped(modal)
+    kp, kd = limit * np.asarray(direction, float)
+    assert abs(_rho(plant, 0.98 * kp, 0.98 * kd, law)) < 1 < abs(_rho(plant, 1.02 * kp, 1.02 * kd, law))
 
 
 def _peaks(result, signal="sensor"):
