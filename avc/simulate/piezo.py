@@ -90,8 +90,8 @@ def loop_system(plant, sensor=None, actuator=None, probes=TIP, polarity="raw") -
     if polarity == "positive":
         sign = float(np.sign(static_gain(sys, 0, sys.inputs.index(actuator))) or 1.0)
     S = sp.diags(np.r_[sign, np.ones(len(probes))])
-    sys = SecondOrderSystem(sys.M, sys.D, sys.K, sys.B, S @ sys.C_d, S @ sys.C_v, np.asarray(S @ sys.F), None, sys.inputs,
-                            [sensor, *probes], sys.damping_name)
+    sys = SecondOrderSystem(sys.M, sys.D, sys.K, sys.B, S @ sys.C_d, S @ sys.C_v, np.asarray(S @ sys.F),
+                            sys.D_lowrank, sys.inputs, [sensor, *probes], sys.damping_name)
     rayleigh = plant.damping["rayleigh"] if plant.damping["stiffness"] == "K_uu" else None
     return LoopSystem(sys, sensor, actuator, sign, rayleigh)
 
