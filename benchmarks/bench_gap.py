@@ -16,18 +16,18 @@ import os
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
-import time                                            # noqa: E402
-import tomllib                                         # noqa: E402
-from pathlib import Path                               # noqa: E402
+import time  # noqa: E402
+import tomllib  # noqa: E402
+from pathlib import Path  # noqa: E402
 
-import numpy as np                                     # noqa: E402
+import numpy as np  # noqa: E402
 
-from avc.gap.attribution import Measured               # noqa: E402
-from avc.gap.blind import THESIS_DIAGNOSIS             # noqa: E402
-from avc.gap.effects import REGISTRY                   # noqa: E402
-from avc.gap.predict import Predictor                  # noqa: E402
-from avc.gap.sweep import rank_parallel                # noqa: E402
-from benchmarks._report import table, write_section    # noqa: E402
+from avc.gap.attribution import Measured  # noqa: E402
+from avc.gap.blind import THESIS_DIAGNOSIS  # noqa: E402
+from avc.gap.effects import REGISTRY  # noqa: E402
+from avc.gap.predict import Predictor  # noqa: E402
+from avc.gap.sweep import rank_parallel  # noqa: E402
+from benchmarks._report import table, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PLATE = ROOT / "models" / "thesis_plate.toml"

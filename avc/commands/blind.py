@@ -93,8 +93,8 @@ def report(result: dict) -> str:
     """The Markdown report of a blind run (summary, then one row per case)."""
     s = result["setting"]
     lines = [f"# Blind suite, seed {s['seed']}", "",
-             f"Truth: `{s['model']}` with {s['truth_mesh']}; diagnosis: surrogates of {s['diagnosis_mesh']}; "
-             f"modes {', '.join(s['modes'])}; noise {s['noise']:g} (relative).", "",
+             (f"Truth: `{s['model']}` with {s['truth_mesh']}; diagnosis: surrogates of {s['diagnosis_mesh']}; "
+              f"modes {', '.join(s['modes'])}; noise {s['noise']:g} (relative)."), "",
              "| kind | cases | hits | hit rate | median held-out shrink |", "|---|---|---|---|---|"]
     for kind, v in result["summary"].items():
         med = f"{v['median_shrink']:.2f}" if "median_shrink" in v else "-"

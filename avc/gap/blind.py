@@ -151,6 +151,7 @@ def diagnose(predictor, measured: Measured, fit_idx, hold_idx, candidates, alpha
 
     ``scan`` starting points per fit (:data:`SCAN`: 5 per parameter for two parameters, 3 for three).
     """
+    fit_idx, hold_idx = np.asarray(fit_idx, dtype=int), np.asarray(hold_idx, dtype=int)
     base, singles = rank(predictor, measured, candidates, fit_idx, hold_idx, alpha, scan)
     return _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, singles, scan)
 
