@@ -20,6 +20,7 @@ from avc.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parent.parent
 MODEL = str(ROOT / "models" / "thesis_plate.toml")
+GAP_DATA = str(ROOT / "tests" / "data" / "gap")
 
 #: Files put in the working folder before each call (malformed on purpose).
 FIXTURES = {
@@ -30,7 +31,7 @@ FIXTURES = {
 }
 
 #: Per command: (arguments after the command, text the error line must contain).
-#: ``{model}`` is a valid model file; outputs named in the arguments must not appear.
+#: ``{model}`` is a valid model file, ``{gap}`` the folder of the gap tests' manifests; outputs named in the arguments must not appear.
 BAD_INPUT = {
     "fit": [(["missing.csv", "--poles", "8", "-o", "fit.json"], "missing.csv"),
             (["bad.csv", "--poles", "8", "-o", "fit.json"], "expected header"),
@@ -68,6 +69,17 @@ BAD_INPUT = {
     "simulate": [(["missing.toml", "-o", "sim.csv"], "missing.toml"),
                  (["bad.toml", "-o", "sim.csv"], "not valid TOML"),
                  (["{model}", "--duration", "-1", "-o", "sim.csv"], "--duration")],
+    "diagnose": [(["missing.toml", "--measured", "{gap}/manifest_ok.toml", "--out", "dg"], "missing.toml"),
+                 (["{model}", "--measured", "missing.toml", "--out", "dg"], "missing.toml"),
+                 (["{model}", "--measured", "bad.toml", "--out", "dg"], "bad.toml"),
+                 (["{model}", "--measured", "{gap}/manifest_ok.toml", "--holdout", "x", "--out", "dg"], "--holdout"),
+                 (["{model}", "--measured", "{gap}/manifest_ok.toml", "--set", "section.nosuch=1", "--out", "dg"],
+                  "section.nosuch")],
+    "blind": [(["--model", "missing.toml", "--cases", "2", "--seed", "0", "--out", "bl"], "missing.toml"),
+              (["--model", "{model}", "--cases", "x", "--seed", "0", "--out", "bl"], "--cases"),
+              (["--model", "{model}", "--cases", "2", "--seed", "0", "--noise", "-1", "--out", "bl"], "--noise"),
+              (["--model", "{model}", "--cases", "2", "--seed", "0", "--set", "nosuch.key=1", "--out", "bl"],
+               "nosuch")],
     "tolerance": [(["missing.toml", "--out", "mc"], "missing.toml"),
                   (["{model}", "--samples", "1", "--out", "mc"], "--samples"),
                   (["{model}", "--clamp-range", "1,x", "--out", "mc"], "--clamp-range"),
@@ -122,7 +134,7 @@ def test_bad_input(command, tmp_path):
         (tmp_path / name).write_text(text)
     before = _files(tmp_path)
     for args, expected in BAD_INPUT[command]:
-        argv = [a.format(model=MODEL) for a in args]
+        argv = [a.format(model=MODEL, gap=GAP_DATA) for a in args]
         r = subprocess.run([sys.executable, "-m", "avc", *command.split(), *argv], cwd=tmp_path,
                            capture_output=True, text=True, timeout=120)
         call = f"avc {command} {' '.join(argv)}"
