@@ -22,7 +22,7 @@ also predicted from its own measured dimensions (and its own fitted clamp).
 
 References
 ----------
-Thesis, Section 3.2.1 (Table 5, measured dimensions of the prototypes) and
+Thesis, Section 2.5.2 (Table 5, measured dimensions of the prototypes) and
 Section 3.3.1 (Table 8, natural frequencies of the prototypes, the ideal and
 the adjusted model).
 """
