@@ -31,7 +31,8 @@ FIXTURES = {
 }
 
 #: Per command: (arguments after the command, text the error line must contain).
-#: ``{model}`` is a valid model file, ``{gap}`` the folder of the gap tests' manifests; outputs named in the arguments must not appear.
+#: ``{model}`` is a valid model file, ``{gap}`` the folder of the gap tests' manifests; outputs
+#: named in the arguments must not appear.
 BAD_INPUT = {
     "fit": [(["missing.csv", "--poles", "8", "-o", "fit.json"], "missing.csv"),
             (["bad.csv", "--poles", "8", "-o", "fit.json"], "expected header"),

@@ -26,7 +26,7 @@ def register(subparsers, common):
     p.add_argument("--spread-scale", type=float, default=1.0, metavar="K",
                    help="factor on the dimensions' standard deviations (default 1)")
     p.add_argument("--bond", action="store_true",
-                   help="also sample the epoxy thickness (Table 5 D) as a bond layer of 3 GPa between patch and substrate")
+                   help="also sample the epoxy thickness (Table 5 D) as a 3 GPa bond layer under each patch")
     p.add_argument("--scenarios", choices=("both", "dimensions", "clamp"), default="both",
                    help="dimensions alone, with the clamp range, or both (default)")
     p.add_argument("--mesh", choices=("coarse", "model"), default="coarse",
@@ -119,8 +119,8 @@ def table_markdown(out: dict) -> str:
             cells.append(f"{t8['prototype_scatter']['std'][j]:.1f}")
             rows.append(cells)
     head += [f"{label} (Hz)" for label in labels] + ["prototypes' std (Hz)"]
-    lines = _md(head, rows) + ["", "Each prototype from its own Table 5 dimensions (and its own fitted clamp), "
-                               "on the model's mesh:", ""]
+    note = "Each prototype from its own Table 5 dimensions (and its own fitted clamp), on the model's mesh:"
+    lines = _md(head, rows) + ["", note, ""]
     rows = []
     for name, sc in out["scenarios"].items():
         for label, f in sc["prototypes_as_measured_hz"].items():

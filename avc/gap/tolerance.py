@@ -29,6 +29,7 @@ the adjusted model).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -174,7 +175,7 @@ def coarse_overrides(spec: dict, max_span: float = 0.04, nx: int = 2, element: s
     keep = set(ends) | {y for la in spec["layers"] if la.get("y") for y in la["y"] if ends[0] < y < ends[1]}
     pts = sorted(keep)
     breaks = []
-    for a, b in zip(pts, pts[1:]):
+    for a, b in itertools.pairwise(pts):
         k = max(1, math.ceil((b - a) / max_span - 1e-9))
         breaks.extend(a + (b - a) * i / k for i in range(k))
     breaks.append(pts[-1])
