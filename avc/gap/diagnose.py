@@ -53,6 +53,9 @@ from avc.gap.predict import Predictor
 
 #: With surrogates, the leading candidates re-fitted (and re-ranked) on the FEM itself.
 REFIT = 3
+#: Relative uncertainty of half-power damping ratios read from an FRF's peaks: 15 %, the error on
+#: mode 1 of eq. 3.4, where a zero 4 % above the pole widens the peak (tests/test_gap_localise.py).
+PEAK_SIGMA_ZETA = 0.15
 
 
 @dataclass
@@ -92,7 +95,7 @@ def _plain(x):
 
 
 def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_table=None, use_zeta=True,
-             surrogate=False, frf_sigma=0.05, max_effects=3, candidates=None, progress=print,
+             surrogate=False, frf_sigma=0.05, max_effects=3, candidates=None, refit=REFIT, progress=print,
              cache=None) -> Diagnosis:
     """Diagnose ``prototype`` of ``manifest`` against ``model`` (module docstring).
 
@@ -105,8 +108,8 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
     modal_table : name of the modal table (default: the prototype's first).
     use_zeta : fit damping ratios too (when the table has them).
     surrogate : rank on Chebyshev surrogates of the FEM (:mod:`avc.gap.surrogate`); the
-        :data:`REFIT` leading candidates and the selected combinations are then re-fitted and
-        re-ranked on the FEM itself.
+        ``refit`` leading candidates (:data:`REFIT` by default) and the selected combinations are
+        then re-fitted and re-ranked on the FEM itself.
     frf_sigma : log-magnitude (Np) and phase (rad) uncertainty of the FRF residuals.
     candidates : names of the structural and damping effects to consider (default: all).
     progress : callable taking one message, or None.
@@ -117,7 +120,7 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
     proto = man.prototype(prototype)
     holdout = sorted(int(h) for h in holdout)
     cache = {} if cache is None else cache
-    get = _predictors(model, overrides, surrogate, cache, say)
+    get = _predictors(model, overrides, surrogate, cache, say, refit)
     check_channels(man, read_model_raw(model), model)
     diag = Diagnosis(str(model), proto.name, holdout)
     names = _names(candidates, ("structure", "damping"))
@@ -149,8 +152,9 @@ def diagnose_all(model, manifest, holdout=(), prototypes=None, **kw) -> list[Dia
     return [diagnose(model, man, holdout, name, cache=cache, **kw) for name in names]
 
 
-def _predictors(model, overrides, surrogate, cache, say):
-    """``get(n)`` -> (FEM predictor, ranking predictor) of the first n bending modes, cached."""
+def _predictors(model, overrides, surrogate, cache, say, refit):
+    """``get(n)`` -> (FEM predictor, ranking predictor) of the first n bending modes, cached;
+    ``get.refit``: how many leading candidates to re-fit on the FEM after a surrogate ranking."""
     def get(n):
         if n not in cache:
             base = Predictor(model, overrides, modes=(("bending", n),))
@@ -161,6 +165,7 @@ def _predictors(model, overrides, surrogate, cache, say):
                 ranking = SurrogatePredictor(base)
             cache[n] = (base, ranking)
         return cache[n]
+    get.refit = refit
     return get
 
 
@@ -201,17 +206,19 @@ def _modal_part(get, meas, holdout, max_effects, say, names) -> dict:
     candidates = [(n,) for n in names if meas.zeta is not None or REGISTRY[n].kind != "damping"]
     say(f"ranking candidates on {len(meas.f_hz)} modes (fit {[i + 1 for i in fit]}, held out {holdout})")
     nominal, ranked = rank(predictor, meas, candidates, fit_idx=fit, hold_idx=hold)
+    on_fem = {r.candidate for r in ranked} if predictor is base else {r.candidate for r in ranked[:get.refit]}
     if predictor is not base:
-        say(f"re-fitting the {REFIT} leading candidates on the FEM")
+        say(f"re-fitting the {get.refit} leading candidates on the FEM")
         nominal = attribution.nominal(base, meas, fit, hold)
-        ranked = attribution.flag_and_sort(nominal, [_refit(base, meas, fit, hold, r) for r in ranked[:REFIT]]) \
-            + ranked[REFIT:]
+        ranked = attribution.flag_and_sort(nominal, [_refit(base, meas, fit, hold, r) if r.candidate in on_fem
+                                                     else r for r in ranked])
     path = forward_selection(predictor, meas, fit, hold, candidates, max_effects=max_effects, ranked=(nominal, ranked))
     path = [r for r in path if r.k < r.n]
     if predictor is not base and len(path) > 2:
         say("re-fitting the selected combinations on the FEM")
         path = path[:2] + [_refit(base, meas, fit, hold, r) for r in path[2:]]
-    out = {"ranking": [_row(r) for r in ranked], "path": [_row(r) for r in path]}
+    out = {"ranking": [dict(_row(r), fitted_on="FEM" if r.candidate in on_fem else "surrogate") for r in ranked],
+           "path": [_row(r) for r in path]}
     if predictor is not base:
         out["surrogate_accuracy"] = predictor.accuracy()
     tables = {"nominal": base.predict([]), "top": base.predict(_effects(ranked[0])),
@@ -281,7 +288,7 @@ def _frf_part(model, overrides, get, frf, holdout, sigma, max_effects, say, name
     n_peaks = feat_meas.f_r.size
     peak_hold = [h for h in holdout if h <= n_peaks]
     zeta = feat_meas.zeta if np.all(np.isfinite(feat_meas.zeta)) else None
-    peaks = Measured(feat_meas.f_r, zeta)
+    peaks = Measured(feat_meas.f_r, zeta, sigma_zeta=PEAK_SIGMA_ZETA)
     say(f"correcting the poles on the FRF's {n_peaks} resonances")
     poles = _modal_part(get, peaks, peak_hold, max_effects, say, names)
     structural = _effects(poles["_path"][-1])

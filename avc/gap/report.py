@@ -42,17 +42,22 @@ def _values(values: dict) -> str:
     return "; ".join(f"{e}.{p} = {v:.3g}" for e, pv in values.items() for p, v in pv.items()) or "-"
 
 
-def _ranking(rows, gap_name) -> list:
+def _ranking(rows, gap_name, scale=1.0) -> list:
     head = ["candidate", "fitted values", "1-sigma ranges", "k", "chi2 fit", "AIC", "BIC", "significant",
-            f"{gap_name} fit", f"{gap_name} held out", "flags"]
+            f"{gap_name} fit", f"{gap_name} held out", "fitted on", "flags"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         ranges = "; ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in r["uncertainty"].items()) or "-"
         out.append("| " + " | ".join([" + ".join(r["candidate"]) or "nominal", _values(r["values"]), ranges,
                                       str(r["k"]), _fmt(r["chi2_fit"]), _fmt(r["aic"]), _fmt(r["bic"]),
-                                      _fmt(r["significant"]), _fmt(r["gap_fit"], ".4f"),
-                                      _fmt(r["gap_hold"], ".4f"), "; ".join(r["implausible"]) or "-"]) + " |")
+                                      _fmt(r["significant"]), _fmt(_times(r["gap_fit"], scale), ".3f"),
+                                      _fmt(_times(r["gap_hold"], scale), ".3f"), r.get("fitted_on", "FEM"),
+                                      "; ".join(r["implausible"]) or "-"]) + " |")
     return out
+
+
+def _times(x, scale):
+    return None if x is None else x * scale
 
 
 def _modes_table(j) -> list:
@@ -76,8 +81,8 @@ def _measures(m) -> list:
 def _modal(d, j, out, plots) -> list:
     lines = [f"### Modal table `{j['table']}` ({j['source']})", "", *_modes_table(j), "",
              "Gap measures (fit and held-out modes):", "", *_measures(j["measures"]), "",
-             "Ranking (best BIC first; gap = mean abs relative frequency error):", "",
-             *_ranking(j["ranking"], "f error"), "",
+             "Ranking (best BIC first; mean abs frequency error in %):", "",
+             *_ranking(j["ranking"], "f error %", 100), "",
              "Forward selection: " + " -> ".join(" + ".join(r["candidate"]) or "nominal" for r in j["path"]), ""]
     if "surrogate_accuracy" in j:
         worst = max(j["surrogate_accuracy"].values())
@@ -125,7 +130,7 @@ def _frf(d, j, out, plots) -> list:
                      f"{b['mag_db_mean']:+.2f} | {a['mag_db_rms']:.2f} / {b['mag_db_rms']:.2f} | "
                      f"{a['phase_deg_mean']:+.1f} / {b['phase_deg_mean']:+.1f} | {a['phase_deg_rms']:.1f} / "
                      f"{b['phase_deg_rms']:.1f} |")
-    lines += ["", "Pole correction on the FRF's resonances:", "", *_ranking(j["poles"]["ranking"][:5], "f error"), "",
+    lines += ["", "Pole correction on the FRF's resonances:", "", *_ranking(j["poles"]["ranking"][:5], "f error %", 100), "",
               "Chain candidates on the FRF residual (gap = log-spectral distance, Np/rad):", "",
               *_ranking(j["ranking"], "LSD"), "", "Gap curve (log-spectral distance):", "",
               "| effects | fit | held out |", "|---|---|---|"]
