@@ -83,8 +83,20 @@ def test_unknown_prototype():
 
 def test_candidate_out_of_bounds_is_refused():
     """A chain candidate's parameter outside its physical box (here a gain of 50) is a clear error."""
-    from avc.gap.effects import REGISTRY
     import avc.gap.frf  # noqa: F401  (registers the chain candidates)
+    from avc.gap.effects import REGISTRY
     with pytest.raises(InvalidRequestError, match="outside the physical bounds") as err:
         REGISTRY["actuator_gain"].check({"gain": 50.0})
     assert err.value.key == "actuator_gain.gain"
+
+
+def test_time_records_are_read_and_their_channels_checked(tmp_path):
+    """A time record's channels must be columns of its CSV (here 'tip_vz' is not)."""
+    with pytest.raises(DataFileError, match="'tip_vz' not among the columns") as err:
+        load_manifest(DATA / "manifest_time.toml")
+    assert err.value.key == "prototype.p.time[1].channels"
+    text = (DATA / "manifest_time.toml").read_text().split("[[prototype.time]]\nname = \"missing_channel\"")[0]
+    (tmp_path / "decay.csv").write_text((DATA / "decay.csv").read_text())
+    (tmp_path / "m.toml").write_text(text)
+    rec, = load_manifest(tmp_path / "m.toml").prototypes[0].time
+    assert np.allclose(rec.t, [0, 1e-3, 2e-3]) and np.allclose(rec.channels["sensor"], [0, 0.5, 0.2])

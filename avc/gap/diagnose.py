@@ -45,11 +45,23 @@ from avc.errors import InvalidRequestError
 from avc.gap import attribution
 from avc.gap.attribution import Measured, forward_selection, rank
 from avc.gap.effects import REGISTRY
-from avc.gap.frf import FrfMeasured, FrfPredictor, band_indices, log_spectral_distance, polarity
-from avc.gap.localise import band_residuals, chain_trend, classify, frf_errors, frf_features, modal_errors
+from avc.gap.frf import (
+    FrfMeasured,
+    FrfPredictor,
+    band_indices,
+    log_spectral_distance,
+    polarity,
+)
+from avc.gap.localise import (
+    band_residuals,
+    chain_trend,
+    classify,
+    frf_errors,
+    frf_features,
+    modal_errors,
+)
 from avc.gap.manifest import check_channels, load_manifest, read_model_raw
 from avc.gap.predict import Predictor
-
 
 #: With surrogates, the leading candidates re-fitted (and re-ranked) on the FEM itself.
 REFIT = 3
@@ -267,7 +279,7 @@ def _row(r) -> dict:
             "implausible": flags}
 
 
-def _localise(freq, H_meas, H_model, feat_meas, holdout_bands):
+def _localise(freq, H_meas, H_model, feat_meas):
     feat = frf_features(freq, H_model)
     errors = frf_errors(feat, feat_meas)
     trend = chain_trend(freq, H_model, H_meas, [feat_meas, feat])
@@ -283,7 +295,7 @@ def _frf_part(model, overrides, get, frf, holdout, sigma, max_effects, say, name
     feat_meas = frf_features(f, frf.H)
     out = {"name": frf.name, "kind": frf.kind, "source": frf.source, "input": frf.input, "output": frf.output,
            "polarity": sign, "freq_hz": f, "features_measured": feat_meas,
-           "nominal": _localise(f, frf.H, sign * nominal.H, feat_meas, holdout)}
+           "nominal": _localise(f, frf.H, sign * nominal.H, feat_meas)}
     # 1. the poles: structural and damping effects fitted on the FRF's own resonances
     n_peaks = feat_meas.f_r.size
     peak_hold = [h for h in holdout if h <= n_peaks]
@@ -296,7 +308,7 @@ def _frf_part(model, overrides, get, frf, holdout, sigma, max_effects, say, name
     # 2. what remains: chain and damping candidates on the FRF residual
     pred = FrfPredictor(model, f, overrides, frf.kind, frf.input, frf.output, base_effects=structural)
     aligned = pred.predict([])
-    out["aligned"] = _localise(f, frf.H, sign * aligned.H, feat_meas, holdout)
+    out["aligned"] = _localise(f, frf.H, sign * aligned.H, feat_meas)
     meas = FrfMeasured(f, frf.H, sigma, sigma, sign)
     fit, hold = band_indices(f, feat_meas.f_r, peak_hold)
     candidates = [(n,) for n, e in REGISTRY.items() if e.kind == "chain"
@@ -306,9 +318,11 @@ def _frf_part(model, overrides, get, frf, holdout, sigma, max_effects, say, name
     base, ranked = rank(pred, meas, candidates, fit, hold)
     path = forward_selection(pred, meas, fit, hold, candidates, max_effects=max_effects)
     corrected = pred.predict(_effects(path[-1]))
-    out["corrected"] = _localise(f, frf.H, sign * corrected.H, feat_meas, holdout)
+    out["corrected"] = _localise(f, frf.H, sign * corrected.H, feat_meas)
     out["ranking"], out["path"] = [_row(r) for r in ranked], [_row(r) for r in path]
-    lsd = lambda H, idx: log_spectral_distance(sign * H[idx], frf.H[idx]) if len(idx) else None  # noqa: E731
+
+    def lsd(H, idx):
+        return log_spectral_distance(sign * H[idx], frf.H[idx]) if len(idx) else None
     curve = [{"effects": [], "lsd_fit": lsd(nominal.H, fit), "lsd_hold": lsd(nominal.H, hold)}]
     curve.append({"effects": [e.name for e, _ in structural], "lsd_fit": base.f_error_fit,
                   "lsd_hold": base.f_error_hold})

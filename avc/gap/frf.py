@@ -217,7 +217,7 @@ def band_indices(freq_hz, f_modes, holdout):
     (in log frequency) than to any fitted mode."""
     freq_hz = np.asarray(freq_hz)
     f_modes = np.asarray(f_modes, float)
-    hold = set(int(m) for m in holdout)
+    hold = {int(m) for m in holdout}
     if not hold:
         return np.arange(freq_hz.size), np.zeros(0, int)
     if not hold <= set(range(1, f_modes.size + 1)):

@@ -61,8 +61,8 @@ def _times(x, scale):
 
 
 def _modes_table(j) -> list:
-    out = ["| mode | measured f (Hz) | nominal f (Hz) | error | top effect f (Hz) | error | selected f (Hz) | error "
-           "| measured zeta | nominal zeta |", "|" + "---|" * 10]
+    out = [("| mode | measured f (Hz) | nominal f (Hz) | error | top effect f (Hz) | error | selected f (Hz) "
+            "| error | measured zeta | nominal zeta |"), "|" + "---|" * 10]
     for n, t, s in zip(j["errors_nominal"], j["errors_top"], j["errors_selected"]):
         out.append(f"| {n['label']} | {n['f_meas']:.1f} | {n['f_model']:.1f} | {100 * n['df']:+.2f} % "
                    f"| {t['f_model']:.1f} | {100 * t['df']:+.2f} % | {s['f_model']:.1f} | {100 * s['df']:+.2f} % "
@@ -86,8 +86,8 @@ def _modal(d, j, out, plots) -> list:
              "Forward selection: " + " -> ".join(" + ".join(r["candidate"]) or "nominal" for r in j["path"]), ""]
     if "surrogate_accuracy" in j:
         worst = max(j["surrogate_accuracy"].values())
-        lines += [f"Ranked on surrogates (largest interpolation error {100 * worst:.2f} %), "
-                  "selected effects re-fitted on the FEM.", ""]
+        lines += [(f"Ranked on surrogates (largest interpolation error {100 * worst:.2f} %); the rows "
+                   "marked FEM and the selected combinations re-fitted on the FEM."), ""]
     if plots:
         from avc.plots.gap import plot_gap_curve, plot_mode_errors
         labels = [e["label"] for e in j["errors_nominal"]]
@@ -111,14 +111,14 @@ def _signature(label, loc) -> list:
 def _frf(d, j, out, plots) -> list:
     lines = [f"### FRF `{j['name']}` ({j['kind']}, {j['input']} -> {j['output']}; {j['source']})", ""]
     if j["polarity"] < 0:
-        lines += ["The measured FRF has the opposite sign to the model's (electrode wiring or poling "
-                  "convention); compared with the sign inverted.", ""]
+        lines += [("The measured FRF has the opposite sign to the model's (electrode wiring or poling "
+                   "convention); compared with the sign inverted."), ""]
     lines += ["Signature of the departure:", "", *_signature("nominal model", j["nominal"]),
               *_signature("poles corrected (" + (" + ".join(j["poles"]["path"][-1]["candidate"]) or "none") + ")",
                           j["aligned"]),
               *_signature("chain effects added", j["corrected"]), "",
-              "| peak | f_r meas (Hz) | f_r model (Hz) | f_a meas (Hz) | f_a model (Hz) | k_eff^2 meas | k_eff^2 model "
-              "| zeta meas | zeta model | residue error |", "|" + "---|" * 10]
+              ("| peak | f_r meas (Hz) | f_r model (Hz) | f_a meas (Hz) | f_a model (Hz) | k_eff^2 meas "
+               "| k_eff^2 model | zeta meas | zeta model | residue error |"), "|" + "---|" * 10]
     for e in j["nominal"]["errors"]:
         lines.append(f"| {e['label']} | {e['f_meas']:.1f} | {e['f_model']:.1f} | {_fmt(e['fa_meas'], '.1f')} "
                      f"| {_fmt(e['fa_model'], '.1f')} | {_fmt(e['k2_meas'])} | {_fmt(e['k2_model'])} "
