@@ -240,7 +240,8 @@ def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: 
                 progress: bool = True) -> MonteCarlo:
     """Sample ``tolerances`` and predict the first three bending frequencies.
 
-    ``coarse=False`` solves every sample on the model's own mesh (no correction, no checks).
+    ``coarse=False`` solves every sample on the model's own mesh (no correction, no checks).  With
+    ``scheduler``, the workers read the model file at its absolute path here.
 
     References
     ----------
@@ -256,10 +257,12 @@ def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: 
     check = min(max(check, 0), n_samples) if coarse else 0
     ev = Evaluate(str(model), tuple(overrides))
     base = ev.predictor("model")
-    ev = Evaluate(ev.model, ev.overrides, coarse_overrides(validate_model(base.raw, file=base.path)))
+    coarse_mesh = coarse_overrides(validate_model(base.raw, file=base.path))
+    ev = Evaluate(str(base.path.resolve()), ev.overrides, coarse_mesh)   # workers read the model at this path
     drawn, protos = tol.draw(n_samples, seed), tol.prototypes()
     for name in scenarios:                        # bad effects or values fail here, before any solve
-        validate_model(apply_effects(base.raw, effects_of(tol.centre(name != "dimensions"))), file=base.path)
+        for sample in [tol.centre(name != "dimensions"), *protos[name]]:
+            validate_model(apply_effects(base.raw, effects_of(sample)), file=base.path)
     items = []
     for name in scenarios:                        # the slow model-mesh solves first
         centre = tol.centre(name != "dimensions")
