@@ -32,7 +32,7 @@ def register(subparsers, common):
     p.add_argument("--mesh", choices=("coarse", "model"), default="coarse",
                    help="solve the samples on a coarse mesh corrected at the centre (default) or on the model's")
     p.add_argument("--check", type=int, default=2, metavar="K",
-                   help="samples per scenario also solved on the model's mesh to measure the coarse error")
+                   help="samples per scenario also solved on the model's mesh to measure the coarse error (default 2)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local dask workers (default: one per core; 0 = in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (tcp://host:8786)")
