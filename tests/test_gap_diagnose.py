@@ -88,7 +88,7 @@ def test_real_frf_of_prototype_3_localises(real):
 
 
 @pytest.mark.slow
-def test_cli_diagnose_synthetic(tmp_path):
+def test_cli_diagnose_synthetic(tmp_path, capsys):
     """A measured table made from the coarse model with a clamp of 3e13 N/m^3: ``avc diagnose`` finds
     the clamp (fitted stiffness within 10 %), the held-out mode-3 error falls below 0.1 %, and the
     report (Markdown, JSON, plots) is written."""
@@ -99,9 +99,11 @@ def test_cli_diagnose_synthetic(tmp_path):
                         f'f_hz = [{", ".join(f"{x:.6f}" for x in truth.f_hz)}]\n')
     out = tmp_path / "report"
     code = main(["diagnose", str(PLATE), "--measured", str(manifest), "--holdout", "3", "--no-zeta",
-                 "--candidates", "clamp_compliance,tip_mass", "--max-effects", "1", "--out", str(out), *COARSE_SET])
+                 "--candidates", "clamp_compliance,tip_mass", "--max-effects", "1", "--out", str(out), "--json",
+                 *COARSE_SET])
     assert code == 0
     data = json.loads((out / "report.json").read_text())
+    assert json.loads(capsys.readouterr().out) == data
     top = data["prototypes"][0]["modal"]["ranking"][0]
     assert top["candidate"] == ["clamp_compliance"]
     assert top["values"]["clamp_compliance"]["stiffness"] == pytest.approx(3e13, rel=0.1)

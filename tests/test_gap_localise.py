@@ -117,3 +117,14 @@ def test_noise_only_frf_claims_no_chain_effect(coarse):
     _base, results = rank(coarse, meas, fit_idx=fit, hold_idx=hold)
     assert not any(r.significant for r in results), [(r.candidate, r.chi2_fit, _base.chi2_fit) for r in results]
     assert log_spectral_distance(H0, H) < 0.02
+
+
+def test_base_to_tip_transmissibility():
+    """Base -> tip FRF: the absolute transmissibility tends to 1 (rigid motion with the base) at low
+    frequency (1 Hz: |T - 1| < 1e-3, the quasi-static (f/f_1)^2 ~ 1e-4 term) and peaks at the
+    same bending resonances as the voltage FRF (to 0.1 %)."""
+    f = np.concatenate([[1.0], F])
+    T = FrfPredictor(PLATE, f, COARSE, kind="displacement", input="base_z", output="tip_uz").predict([]).H
+    assert abs(T[0] - 1) < 1e-3
+    V = FrfPredictor(PLATE, F, COARSE).predict([]).H
+    assert np.allclose(frf_features(F, T[1:]).f_r, frf_features(F, V).f_r, rtol=1e-3)
