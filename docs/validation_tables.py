@@ -129,7 +129,8 @@ def _section_text(s):
     sec = max(s.sections.values(), key=lambda q: len(q.cells))
     widths = {round(1e3 * np.ptp(c.coords[:, 0]), 6) for c in sec.cells}
     per_layer = len(sec.cells) // len({c.region for c in sec.cells})
-    return f"{sec.cells[0].etype.name} cells {', '.join(f'{w:g}' for w in sorted(widths))} mm wide, {per_layer} per layer"
+    shown = ", ".join(f"{w:g}" for w in sorted(widths))
+    return f"{sec.cells[0].etype.name} cells {shown} mm wide, {per_layer} per layer"
 
 
 def _fem_mesh(s, mesh):
@@ -186,10 +187,10 @@ def plate_section(ref):
              _plate_geometry(s, pl["geometry"])),
             ("plate.measured_dimensions_mm", "", _measured_dims(pl["measured_dimensions_mm"])),
             ("plate.fem_mesh", "", _fem_mesh(s, pl["fem_mesh"])),
-            ("plate.modal", "`Structure.modal(10, electrodes=\"thesis\")`: every potential free but the "
-             "grounded planes (the thesis's conditions).", table6),
-            ("plate.mesh_convergence", "The five meshes of `benchmarks/bench_piezo.py` (same DOF counts as "
-             "Table 24); tip: open circuit, sensor floating; frequencies: thesis conditions.",
+            ("plate.modal", ("`Structure.modal(10, electrodes=\"thesis\")`: every potential free but the "
+             "grounded planes (the thesis's conditions)."), table6),
+            ("plate.mesh_convergence", ("The five meshes of `benchmarks/bench_piezo.py` (same DOF counts as "
+             "Table 24); tip: open circuit, sensor floating; frequencies: thesis conditions."),
              _mesh_convergence(pl["mesh_convergence"]))]
 
 
@@ -249,8 +250,8 @@ def prototypes_section(ref):
         for k, v in enumerate(pr[key]):
             rows.append(text(f"{key}, prototype {k + 1}", table, ", ".join(f"{x:g}" for x in v), "input",
                              "measured (no records available); `docs/gap.md` diagnoses the difference"))
-    return [("prototypes", "`models/thesis_plate_adjusted.toml` (Table 8's boundary) and "
-             "`models/thesis_plate.toml`, thesis electrical conditions.", rows)]
+    return [("prototypes", ("`models/thesis_plate_adjusted.toml` (Table 8's boundary) and "
+             "`models/thesis_plate.toml`, thesis electrical conditions."), rows)]
 
 
 PROTS = ("prot1", "prot2", "prot3")
@@ -292,11 +293,11 @@ def damping_section(ref):
                 RAYLEIGH_TABLE_11[1] * 1e6, ".2f", absolute=1e-9),
             text("empirical_correction", "eq. 3.3", d["rayleigh"]["empirical_correction"], "not used",
                  "an empirical amplitude correction fitted to the measurements; avc keeps the model's amplitude")]
-    return [("damping.harmonic", "`avc.identify.damping.zeta_from_q` (zeta = 1/(2Q)); the tolerance is the "
-             "rounding of the printed Q.", harm),
+    return [("damping.harmonic", ("`avc.identify.damping.zeta_from_q` (zeta = 1/(2Q)); the tolerance is the "
+             "rounding of the printed Q."), harm),
             ("damping.transient", "", trans),
-            ("damping.rayleigh", "`avc.identify.rayleigh_fit` on the rows of Tables 9 and 10 (rows weighted "
-             "by 1/w, identify.md); implementation: the Rayleigh default of `avc.simulate.piezo`.", ray)]
+            ("damping.rayleigh", ("`avc.identify.rayleigh_fit` on the rows of Tables 9 and 10 (rows weighted "
+             "by 1/w, identify.md); implementation: the Rayleigh default of `avc.simulate.piezo`."), ray)]
 
 
 
@@ -382,8 +383,14 @@ def _rom_stability(ref, G):
 
 def _rom_zn(ref, G):
     import control
+
     from avc.analysis import allmargin, sensitivity_peaks, settling_time
-    from avc.tuning import PDController, disturbance_response, ultimate_gain, ziegler_nichols
+    from avc.tuning import (
+        PDController,
+        disturbance_response,
+        ultimate_gain,
+        ziegler_nichols,
+    )
     zn, src = ref["rom"]["ziegler_nichols"], "Section 3.5"
     u = ultimate_gain(G, 3.0)
     rows = [num("Ku (3 deg rule)", src, zn["Ku"], u.Ku, ".3f", rel=0.06,
@@ -419,15 +426,15 @@ def _rom_zn(ref, G):
 
 def rom_section(ref):
     G = rom_tf(ref)
-    return [("rom", "`avc.identify.tfest` (8 poles, 6 zeros) on 1000 log-spaced points of eq. 3.4 "
+    return [("rom", ("`avc.identify.tfest` (8 poles, 6 zeros) on 1000 log-spaced points of eq. 3.4 "
              "(45 Hz - 2 kHz) with 1 % complex relative noise (seed 0): the fit recovers the ROM; "
-             "the thesis fitted prototype 3's measured FRF, which is not available.", _rom_fit(ref, G)),
+             "the thesis fitted prototype 3's measured FRF, which is not available."), _rom_fit(ref, G)),
             ("rom.modes", "`avc.circuits.modes.modal_decomposition` of eq. 3.4 (residue r = b / wn^2).",
              _rom_modes(ref, G)),
             ("rom.stability", "`avc.analysis.allmargin` and `sensitivity_peaks` on eq. 3.4 (unit feedback).",
              _rom_stability(ref, G)),
-            ("rom.ziegler_nichols", "`avc.tuning.ultimate_gain`, `ziegler_nichols`, `PDController`, "
-             "`disturbance_response` on eq. 3.4.", _rom_zn(ref, G))]
+            ("rom.ziegler_nichols", ("`avc.tuning.ultimate_gain`, `ziegler_nichols`, `PDController`, "
+             "`disturbance_response` on eq. 3.4."), _rom_zn(ref, G))]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -448,7 +455,8 @@ def circuits_section(ref):
                     rel=1e-3))
     op = tl07x()
     rows.append(text("opamp", "Section 3.6.1", c["opamp"],
-                     f"`tl07x()`: rails +-{op.v_high:g} V, GBW {op.gbw_hz / 1e6:g} MHz, slew {op.slew_rate / 1e6:g} V/us",
+                     f"`tl07x()`: rails +-{op.v_high:g} V, GBW {op.gbw_hz / 1e6:g} MHz, "
+                     f"slew {op.slew_rate / 1e6:g} V/us",
                      "a behavioural model, not the vendor's (circuits.md)"))
     for name in ("table15", "table16"):
         t = c[name]
@@ -495,6 +503,7 @@ def _p_limit(plant, ts, hi=40.0):
 
 def simulation_section(ref):
     import inspect
+
     from avc.simulate import simulate_loop
     from avc.simulate.discrete import lowpass_zoh
     from avc.simulate.post import loop_metrics
@@ -535,13 +544,15 @@ def simulation_section(ref):
     rows.append(text("table25_PD", "Table 25", sim["table25_PD"], "-",
                      "eq. 3.18's PD is unstable on this model as printed (rows above); simulate.md compares "
                      "Table 25 with the gains scaled by the plant-gain ratio"))
-    return [("simulation", "The thesis plate (`models/thesis_plate.toml`, open-circuit sensor read with its raw "
-             "polarity, Rayleigh 4.5, 2.25e-6), 40 modes + static correction sampled at 20 us (ZOH), eq. 3.17 law with the "
-             "2 kHz filter; open loop: 0.2 s after an 8 V step, `loop_metrics` FFT peaks.", rows)]
+    return [("simulation", ("The thesis plate (`models/thesis_plate.toml`, open-circuit sensor read with its raw "
+             "polarity, Rayleigh 4.5, 2.25e-6), 40 modes + static correction sampled at 20 us (ZOH), eq. 3.17 law "
+             "with the "
+             "2 kHz filter; open loop: 0.2 s after an 8 V step, `loop_metrics` FFT peaks."), rows)]
 
 
 def experiment_section(ref):
     import inspect
+
     from avc.signals.steppedsine import extract_point
     from avc.simulate.post import BANDS
     ex = ref["experiment"]
@@ -571,8 +582,8 @@ def experiment_section(ref):
         rows.append(text(f"transient_control {prot}", "Table 22",
                          "; ".join(f"{c}: {v[0]:g} ms, {v[1]:g}e-4 V^2" for c, v in cases.items()), "-",
                          "measured on the prototypes (no records available)"))
-    return [("experiment", "Defaults of `avc.signals` and `avc.simulate.post`; the stability limit by "
-             "bisection on the sampled loop of [simulation].", rows)]
+    return [("experiment", ("Defaults of `avc.signals` and `avc.simulate.post`; the stability limit by "
+             "bisection on the sampled loop of [simulation]."), rows)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -599,7 +610,7 @@ def box_beam_section(ref):
     props = classical.section_properties(next(iter(s.sections.values())), s.materials)
     u = classical.clamped_clamped_center_deflection(1.0, bb["length_m"], props.EI_x)
     E, nu = _elastic_constants(next(iter(s.materials.values())).C)
-    cells = next(iter(s.sections.values())).cells
+    cells, load = next(iter(s.sections.values())).cells, s.spec["loads"][0]
     corners = np.vstack([c.coords for c in cells])
     wall = min(min(np.ptp(c.coords[:, 0]), np.ptp(c.coords[:, 1])) for c in cells)
     rows += [num("EBBT u_z*1e8 (m), P L^3/(192 E I)", src, bb["uz_e8_m"]["EBBT"], u * 1e8, ".4f", rel=1e-3),
@@ -611,10 +622,10 @@ def box_beam_section(ref):
              num("length_m", src, bb["length_m"], np.ptp(s.dofmap.node_xyz[:, 1]), ".2f", rel=1e-6),
              num("side_m", src, bb["side_m"], np.ptp(corners[:, 0]), ".2f", rel=1e-6),
              num("wall_thickness_m", src, bb["wall_thickness_m"], wall, ".3f", rel=1e-6),
-             text("load", src, bb["load"], f"`[[loads]]`: {s.spec['loads'][0]['force']} N at {s.spec['loads'][0]['at']} m",
+             text("load", src, bb["load"], f"`[[loads]]`: {load['force']} N at {load['at']} m",
                   "model file")]
-    return [("box_beam", "`models/box_beam.toml` (10 B4, full integration), static 1 N; 9 and 11 L9: the "
-             "bottom side split in 2 and 4.", rows)]
+    return [("box_beam", ("`models/box_beam.toml` (10 B4, full integration), static 1 N; 9 and 11 L9: the "
+             "bottom side split in 2 and 4."), rows)]
 
 
 def bimorph_section(ref):

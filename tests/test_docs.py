@@ -50,7 +50,7 @@ def test_every_reference_figure_has_a_row(reference):
     # every leaf section of the reference (e.g. [plate.modal]) has a table of its own on the page,
     # or its top-level section holds it (e.g. [rom] rows under `[rom]`)
     page = (DOCS / "validation.md").read_text()
-    headings = set(re.findall(r"^### `\[([^\]]+)\]`", page, re.M))
+    headings = set(re.findall(r"^### `\[([^\]]+)\]`", page, re.MULTILINE))
     for key, value in reference.items():
         subs = [f"{key}.{k}" for k, v in value.items() if isinstance(v, dict) and f"{key}.{k}" in headings]
         assert key in headings or subs, key
@@ -72,7 +72,8 @@ def test_getting_started_script_runs():
     # the "first script" of docs/getting-started.md runs as printed (from the repository root) and
     # prints the thesis plate's DOF count of Section 3.1 first
     page = (DOCS / "getting-started.md").read_text()
-    script = re.search(r"## A first script.*?```python\n(.*?)```", page, re.S).group(1)
-    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=900)
+    script = re.search(r"## A first script.*?```python\n(.*?)```", page, re.DOTALL).group(1)
+    proc = subprocess.run([sys.executable, "-c", script], check=False, cwd=ROOT, capture_output=True, text=True,
+                          timeout=900)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.splitlines()[0] == "5733"

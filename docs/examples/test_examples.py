@@ -18,7 +18,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def run_example(name, cwd):
-    proc = subprocess.run([sys.executable, str(HERE / name)], cwd=cwd, capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, str(HERE / name)], check=False, cwd=cwd, capture_output=True, text=True,
                           timeout=900)
     assert proc.returncode == 0, f"{name} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     return proc.stdout
