@@ -52,11 +52,14 @@ def test_draws_are_seeded_and_follow_the_measured_spread(reference):
 
 
 def test_seeded_run_is_reproducible_through_dask():
-    """A seeded run gives the same frequencies in this process and on a 2-worker local dask cluster
-    (tolerance 1e-9: only the eigensolver's rounding differs)."""
+    """A seeded run gives the same frequencies in this process and on a dask cluster reached by its
+    scheduler address, as ``--scheduler`` does (tolerance 1e-9: only the eigensolver's rounding differs)."""
+    from dask.distributed import LocalCluster
     serial = _run(4, seed=11).scenarios["dimensions"].f_hz
-    cluster = _run(4, seed=11, workers=2).scenarios["dimensions"].f_hz
-    assert np.allclose(serial, cluster, rtol=1e-9, atol=0)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=40) as cluster:
+        remote = _run(4, seed=11, scheduler=cluster.scheduler_address).scenarios["dimensions"].f_hz
+    assert np.allclose(serial, remote, rtol=1e-9, atol=0)
     assert not np.allclose(serial, _run(4, seed=12).scenarios["dimensions"].f_hz, rtol=1e-6)
 
 
