@@ -10,6 +10,7 @@ line on stderr that names the problem, and leave no file behind.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -134,9 +135,10 @@ def test_bad_input(command, tmp_path):
     for name, text in FIXTURES.items():
         (tmp_path / name).write_text(text)
     before = _files(tmp_path)
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}        # this tree's avc, whatever else is installed
     for args, expected in BAD_INPUT[command]:
         argv = [a.format(model=MODEL, gap=GAP_DATA) for a in args]
-        r = subprocess.run([sys.executable, "-m", "avc", *command.split(), *argv], cwd=tmp_path,
+        r = subprocess.run([sys.executable, "-m", "avc", *command.split(), *argv], cwd=tmp_path, env=env,
                            capture_output=True, text=True, timeout=120)
         call = f"avc {command} {' '.join(argv)}"
         lines = r.stderr.strip().splitlines()
