@@ -529,25 +529,63 @@ def simulation_section(ref):
     rows.append(exact("disturbance_step_V", src, sim["disturbance_step_V"], sig["disturbance"].default))
     rows.append(exact("high-pass corner (Hz)", "Section 3.6.2.2", 200.0,
                       inspect.signature(loop_metrics).parameters["cutoff_hz"].default))
-    metrics = loop_metrics(simulate_loop(plant, None, round(sim["duration_s"] / ts), disturbance=8.0))
-    for signal in ("sensor",):
-        for mode, peak, key in ((2, 0, "sensor_mode2"), (3, 1, "sensor_mode3")):
-            db, zeta, f = sim["table25_open_loop"][key]
-            got = metrics[signal]["peaks"][peak]
-            rows += [num(f"open loop, {signal} mode {mode} f (Hz)", "Table 25", f, got["f_hz"], ".1f", rel=0.02,
-                         note="avc's plate is 1.6 % stiffer in mode 3 than the thesis's open-loop record"),
-                     num(f"open loop, {signal} mode {mode} zeta*1e3", "Table 25", zeta, 1e3 * got["zeta"], ".2f",
-                         rel=0.1, note="the thesis's peak is one FFT bin wide (5 Hz / f); the model's damping "
-                         "is that of Rayleigh (4.5, 2.25e-6) (simulate.md)"),
-                     text(f"open loop, {signal} mode {mode} abs(H) (dB)", "Table 25", db,
-                          f"{got['magnitude_db']:.1f}", "normalisation of the thesis's FFT unknown")]
-    rows.append(text("table25_PD", "Table 25", sim["table25_PD"], "-",
-                     "eq. 3.18's PD is unstable on this model as printed (rows above); simulate.md compares "
-                     "Table 25 with the gains scaled by the plant-gain ratio"))
+    rows += _table25_rows(ref, plant)
     return [("simulation", ("The thesis plate (`models/thesis_plate.toml`, open-circuit sensor read with its raw "
              "polarity, Rayleigh 4.5, 2.25e-6), 40 modes + static correction sampled at 20 us (ZOH), eq. 3.17 law "
              "with the "
-             "2 kHz filter; open loop: 0.2 s after an 8 V step, `loop_metrics` FFT peaks."), rows)]
+             "2 kHz filter. Table 25: 0.2 s after a 1 V step on the actuator (the thesis's first wave), "
+             "`loop_metrics` FFT peaks of the sensor voltage, open loop and with eq. 3.18's PD scaled by the "
+             "plant-gain ratio (Table 24's static tip over avc's, as simulate.md)."), rows)]
+
+
+def _sensor_peaks(plant, controller, n_steps):
+    """FFT peaks (modes 2 and 3) of the sensor voltage after a 1 V actuator step."""
+    from avc.simulate import simulate_loop
+    from avc.simulate.post import loop_metrics
+    return loop_metrics(simulate_loop(plant, controller, n_steps, disturbance=1.0), signals=("sensor",))[
+        "sensor"]["peaks"]
+
+
+def _table25_rows(ref, plant):
+    """Table 25: open loop, and eq. 3.18's PD with its gains scaled to this model's plant gain."""
+    from avc.cuf.structure import load_structure
+    from avc.identify import rayleigh_zeta
+    from avc.simulate import DiscretePD
+    from avc.simulate.piezo import RAYLEIGH_TABLE_11
+    sim = ref["simulation"]
+    ts = sim["time_step_s"]
+    n = round(sim["duration_s"] / ts)
+    tip = load_structure(PLATE).static({"actuator": 1.0}).probes["tip"][2]
+    scale = ref["plate"]["mesh_convergence"]["tip_displacement_1V_m"][-1] / tip
+    kp, kd = sim["designed"]["PD"]
+    open_loop = _sensor_peaks(plant, None, n)
+    closed = _sensor_peaks(plant, DiscretePD(scale * kp, scale * kd, ts, "thesis"), n)
+    rows = [text("plant-gain ratio", "Table 24", "-", f"{scale:.4f}",
+                 f"eq. 3.18's PD becomes Kp {scale * kp:.3g}, Kd {scale * kd:.3g} s on this model")]
+    for i, mode in enumerate((2, 3)):
+        key = f"sensor_mode{mode}"
+        db_o, zeta_o, f_o = sim["table25_open_loop"][key]
+        db_c, zeta_c, f_c = sim["table25_PD"][key]
+        o, c = open_loop[i], closed[i]
+        bins = 2e-3 * zeta_o * f_o * sim["duration_s"]       # half-power width in FFT bins of the record
+        model = 1e3 * rayleigh_zeta(*RAYLEIGH_TABLE_11, f_o)
+        bin_note = (f"the thesis's half-power width is {bins:.1f} FFT bins of its 0.2 s record"
+                    + (" (the resolution limit)" if bins < 2.5 else " (a coarse estimate)")
+                    + f"; Rayleigh (4.5, 2.25e-6) gives {model:.2f}e-3 at {f_o:g} Hz (simulate.md)")
+        rows += [num(f"open loop, mode {mode} f (Hz)", "Table 25", f_o, o["f_hz"], ".1f", rel=0.02),
+                 num(f"open loop, mode {mode} zeta*1e3", "Table 25", zeta_o, 1e3 * o["zeta"], ".2f", rel=0.1,
+                     note=bin_note),
+                 text(f"open loop, mode {mode} abs(H) (dB)", "Table 25", db_o, f"{o['magnitude_db']:.1f}",
+                      "normalisation of the thesis's FFT unknown: compare the change below"),
+                 num(f"PD, mode {mode} f (Hz)", "Table 25", f_c, c["f_hz"], ".1f", rel=0.02,
+                     note="mode 3 rises with this PD, falls in the thesis: the sign of the shift hangs on the "
+                     "loop's phase at 1.36 kHz, where the models differ (not explained; simulate.md)"),
+                 num(f"PD, mode {mode} zeta*1e3", "Table 25", zeta_c, 1e3 * c["zeta"], ".2f", rel=0.1,
+                     note="the scaled PD adds more damping on this model than the thesis reports (simulate.md)"),
+                 num(f"PD, mode {mode} peak change (dB)", "Table 25", round(db_c - db_o, 2),
+                     c["magnitude_db"] - o["magnitude_db"], ".1f", absolute=3.0,
+                     note="the thesis's peak heights are read from one-bin-wide peaks")]
+    return rows
 
 
 def experiment_section(ref):
