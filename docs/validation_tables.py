@@ -160,7 +160,7 @@ def _mesh_convergence(conv):
         rows.append(exact(f"DOFs, mesh {k + 1}", src, dofs, m.n_dofs))
         tip = m.static({"actuator": 1.0}).probes["tip"][2]
         rows.append(num(f"tip, 1 V, {dofs} DOFs (m)", src, conv["tip_displacement_1V_m"][k], tip, ".3e",
-                        rel=0.03, note="4.5x on every mesh: the thesis's own (unreadable, Table 3) PZT "
+                        rel=0.03, note="4.4-4.6x on every mesh: the thesis's own (unreadable, Table 3) PZT "
                         "constants; a laminate estimate with `[materials.pzt5h]` gives -1.6e-6 m (cuf.md)"))
         f = m.modal(10, electrodes="thesis").first("bending", 3)
         for i, key in enumerate(("f1_hz", "f2_hz", "f3_hz")):

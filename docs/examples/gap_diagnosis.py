@@ -3,9 +3,11 @@
 The ideal model of the thesis plate predicts 98.5, 526.5 and 1430.6 Hz for the first three
 bending modes (Table 8); prototype 1 measured 67.9, 489.5 and 1163.9 Hz.  The thesis adjusted its
 boundary condition (Section 3.3.1: clamped only near the bolts) to explain the first mode.  Here
-``avc.gap`` fits each candidate effect - an elastic clamp, a tip mass (wires, tape), the substrate
-thickness and the patch position of Table 5 - to the three frequencies on a coarse model and ranks
-them by BIC (a likelihood-ratio test decides whether an effect is significant).
+``avc.gap.diagnose`` fits each candidate effect - an elastic clamp, a tip mass (wires, tape), the
+substrate thickness and the patch position of Table 5 - to modes 1 and 2 of prototype 1 on a coarse
+model, ranks them by BIC (a likelihood-ratio test decides whether an effect is significant), and
+checks the winner on the held-out mode 3.  The measured data come from the manifest
+``models/prototypes/thesis_prototypes.toml`` (Tables 8-10 and eq. 3.4), as `avc diagnose` reads it.
 
 Run: ``python docs/examples/gap_diagnosis.py`` (about a minute: each candidate is fitted with a
 few dozen FEM solves).
@@ -13,31 +15,31 @@ few dozen FEM solves).
 
 from pathlib import Path
 
-import numpy as np
-
-from avc.gap.attribution import Measured, rank
-from avc.gap.predict import Predictor
+from avc.gap.diagnose import diagnose
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 # a coarse mesh of the thesis plate (4 B4 beam elements, 2 L9 per layer): about 0.1 s per solve
 COARSE = [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2), ("beam.element", "B4")]
-CANDIDATES = [("clamp_compliance",), ("tip_mass",), ("substrate_thickness",), ("patch_position",)]
+CANDIDATES = ["clamp_compliance", "tip_mass", "substrate_thickness", "patch_position"]
 
-predictor = Predictor(MODELS / "thesis_plate.toml", COARSE, modes=[("bending", 3)])
-measured = Measured(np.array([67.9, 489.5, 1163.9]))          # Table 8, prototype 1 (0.5 % uncertainty)
-nominal, ranked = rank(predictor, measured, candidates=CANDIDATES)
-
-print(f"nominal model: {np.round(predictor.predict([]).f_hz, 1)} Hz, "
-      f"mean frequency error {100 * nominal.f_error_fit:.1f} %")
-for r in ranked:
-    print(f"{' + '.join(r.candidate):22s} BIC {r.bic:9.1f}  error {100 * r.f_error_fit:5.1f} %  "
-          f"significant {r.significant}  {r.values}  at bound {r.at_bound}")
-best = ranked[0]
+diagnosis = diagnose(MODELS / "thesis_plate.toml", MODELS / "prototypes" / "thesis_prototypes.toml",
+                     holdout=(3,), prototype="prot1", overrides=COARSE, use_zeta=False,
+                     candidates=CANDIDATES, progress=None)
+modal = diagnosis.modal
+print(f"{diagnosis.prototype}, {modal['table']} ({modal['source']}): measured {[float(f) for f in modal['f_hz']]} Hz, "
+      f"nominal model {[round(float(f), 1) for f in modal['nominal_f_hz']]} Hz")
+for row in modal["ranking"]:
+    print(f"{' + '.join(row['candidate']):22s} BIC {row['bic']:9.1f}  modes 1-2 error {100 * row['gap_fit']:5.2f} %  "
+          f"mode 3 (held out) {100 * row['gap_hold']:5.2f} %  significant {row['significant']}  {row['values']}")
+best = modal["ranking"][0]
+before, after = modal["measures"]["nominal"], modal["measures"]["top"]
+print(f"gap on modes 1-2: {before['f_error_pct_fit']:.1f} % -> {after['f_error_pct_fit']:.2f} %; "
+      f"on mode 3: {before['f_error_pct_hold']:.1f} % -> {after['f_error_pct_hold']:.1f} %")
 
 # Checks: the best explanation is the clamp, as the thesis concluded (Section 3.3.1, Table 8's
-# adjusted model); it is significant, its fitted stiffness lies inside the effect's bounds, and it
-# removes most of the gap: the mean frequency error falls below a quarter of the nominal one
-# (from about 21 % to 3 % on this mesh).
-assert best.candidate == ("clamp_compliance",) and best.significant
-assert not best.at_bound
-assert best.f_error_fit < 0.25 * nominal.f_error_fit
+# adjusted model); it is significant and not at a bound of its box; it removes most of the gap on
+# the modes it was fitted to (below a tenth of the nominal error) and more than half of it on the
+# mode it never saw (docs/gap.md: 22.7 -> 0.62 % and 16.9 -> 7.0 % on this mesh).
+assert best["candidate"] == ["clamp_compliance"] and best["significant"] and not best["implausible"]
+assert after["f_error_pct_fit"] < 0.1 * before["f_error_pct_fit"]
+assert after["f_error_pct_hold"] < 0.5 * before["f_error_pct_hold"]
