@@ -81,7 +81,7 @@ def test_real_frf_of_prototype_3_localises(real):
     assert frf["polarity"] == -1
     assert frf["poles"]["path"][1]["candidate"] == ["clamp_compliance"]
     first = frf["nominal"]["errors"][0]
-    assert first["f_meas"] == pytest.approx(80.6, abs=0.5) and first["df"] > 0.15
+    assert first.f_meas == pytest.approx(80.6, abs=0.5) and first.df > 0.15
     curve = frf["curve"]
     assert curve[1]["lsd_fit"] < 0.6 * curve[0]["lsd_fit"] and curve[1]["lsd_hold"] < 0.6 * curve[0]["lsd_hold"]
     assert curve[-1]["lsd_fit"] <= curve[1]["lsd_fit"]

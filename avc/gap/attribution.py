@@ -154,6 +154,7 @@ def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), cand
                       alpha: float = 0.01, ranked=None, scan: int = 5):
     """Add effects one at a time while the BIC falls and the chi^2 drop is significant.
 
+    Only combinations with fewer parameters than fitted residuals are tried.
     ``ranked``: the ``(base, singles)`` of :func:`rank` when already computed.
     Returns the path: a list of :class:`FitResult`, starting from the nominal model.
     """
@@ -168,8 +169,12 @@ def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), cand
     pool = [r.candidate[0] for r in singles[1:]]
     while len(path) - 1 < max_effects and pool:
         current = path[-1]
+        # fewer parameters than residuals: with k >= n a combination fits exactly and no test judges it
+        room = [name for name in pool if current.k + len(REGISTRY[name].params) < current.n]
+        if not room:
+            break
         trials = [fit_candidate(predictor, current.candidate + (name,), meas, fit_idx, hold_idx, scan)
-                  for name in pool]
+                  for name in room]
         best = min(trials, key=lambda r: r.bic)
         drop = current.chi2_fit - best.chi2_fit
         if best.bic >= current.bic or drop <= stats.chi2.ppf(1 - alpha, best.k - current.k):

@@ -225,7 +225,6 @@ def _modal_part(get, meas, holdout, max_effects, say, names) -> dict:
         ranked = attribution.flag_and_sort(nominal, [_refit(base, meas, fit, hold, r) if r.candidate in on_fem
                                                      else r for r in ranked])
     path = forward_selection(predictor, meas, fit, hold, candidates, max_effects=max_effects, ranked=(nominal, ranked))
-    path = [r for r in path if r.k < r.n]
     if predictor is not base and len(path) > 2:
         say("re-fitting the selected combinations on the FEM")
         path = path[:2] + [_refit(base, meas, fit, hold, r) for r in path[2:]]
