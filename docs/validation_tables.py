@@ -74,9 +74,18 @@ def exact(quantity, source, thesis, value, note=""):
                "" if within else note, within)
 
 
+def _show(value):
+    """Reference values as text: ``k = v`` pairs for tables, comma lists for arrays."""
+    if isinstance(value, dict):
+        return "; ".join(f"{k} = {_show(v)}" for k, v in value.items())
+    if isinstance(value, list):
+        return ", ".join(_show(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
 def text(quantity, source, thesis, value, note):
     """A row avc does not compare numerically (measured data, settings, non-comparable times)."""
-    return Row(quantity, source, str(thesis), value, "-", "-", note, None)
+    return Row(quantity, source, _show(thesis), value, "-", "-", note, None)
 
 
 def markdown(rows):
@@ -222,8 +231,10 @@ def materials_section(ref):
             num("rho_kg_m3", "Table 3", rp["rho_kg_m3"], pzt.rho, ".1f", rel=1e-6),
             text("poling", src, rp["poling"], f"`poling = \"{spec_poling}\"`", "both patches, model file")]
     th = ref["materials"]["pzt5h_thesis"]
-    printed = [text(k, "Table 3", th[k], "not used", th["note"])
-               for k in ("printed_elastic_GPa", "printed_piezo_C_m2", "printed_permittivity_nF_m")]
+    printed = [text("printed_elastic_GPa", "Table 3", th["printed_elastic_GPa"], "not used", th["note"])]
+    printed += [text(k, "Table 3", th[k], "not used", "the thesis's own set, in its axes; avc uses the literature "
+                     "set [materials.pzt5h] whole, since the elastic part of Table 3 is unreadable")
+                for k in ("printed_piezo_C_m2", "printed_permittivity_nF_m")]
     printed.append(num("rho_kg_m3", "Table 3", th["rho_kg_m3"], pzt.rho, ".1f", rel=1e-6))
     intro = "Read back from the materials avc builds from `models/thesis_plate.toml` (stiffness inverted for E, nu)."
     return [("materials.aluminium", intro, alu), ("materials.pzt5h_thesis", "", printed),
