@@ -91,7 +91,8 @@ def _modal(d, j, out, plots) -> list:
     if plots:
         from avc.plots.gap import plot_gap_curve, plot_mode_errors
         labels = [e["label"] for e in j["errors_nominal"]]
-        errs = {k: [100 * e["df"] for e in j[f"errors_{k}"]] for k in ("nominal", "top", "selected")}
+        names = {"nominal": "nominal", "top": "top-ranked effect", "selected": "forward selection"}
+        errs = {label: [100 * e["df"] for e in j[f"errors_{k}"]] for k, label in names.items()}
         name = f"{d.prototype}_modes.png"
         plot_mode_errors(labels, errs, out / name, title=f"{d.prototype}: frequency error per mode")
         curve = f"{d.prototype}_gap_curve.png"
