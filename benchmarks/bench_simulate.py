@@ -84,13 +84,13 @@ def orderings(plant):
     sym = {"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
     cases = {"minimum degree on A^T + A, diagonal pivots (used)": (A, dict(permc_spec="MMD_AT_PLUS_A", **sym)),
              "COLAMD, diagonal pivots": (A, dict(permc_spec="COLAMD", **sym)),
-             "COLAMD, partial pivoting (SuperLU default)": (A, dict(permc_spec="COLAMD")),
+             "COLAMD, partial pivoting (SuperLU default)": (A, {"permc_spec": "COLAMD"}),
              "reverse Cuthill-McKee, then natural": (sp.csc_matrix(A[p][:, p]), dict(permc_spec="NATURAL", **sym))}
     x = np.random.default_rng(1).standard_normal(h.n)
     rows = []
     for name, (B, kw) in cases.items():
         lu = sla.splu(B, **kw)
-        t = min(timeit.repeat(lambda: lu.solve(x), number=10, repeat=3)) / 10
+        t = min(timeit.repeat(lambda lu=lu: lu.solve(x), number=10, repeat=3)) / 10
         rows.append([name, f"{(lu.L.nnz + lu.U.nnz) / 1e6:.2f} M", f"{1e3 * t:.1f} ms"])
     return rows
 
@@ -121,6 +121,11 @@ def main():
     res_modal = simulate_loop(modal, pd, N_STEPS, disturbance=1.0)
     t_modal = best_time(lambda: simulate_loop(modal, pd, N_STEPS, disturbance=1.0, check=False))
     t_check = best_time(lambda: simulate_loop(modal, pd, 0), repeat=1)
+    t0 = time.perf_counter()
+    modal20 = ls.modal_plant(TS, n_modes=20)
+    t_reduce20 = time.perf_counter() - t0
+    res_modal20 = simulate_loop(modal20, pd, N_STEPS, disturbance=1.0)
+    t_modal20 = best_time(lambda: simulate_loop(modal20, pd, N_STEPS, disturbance=1.0, check=False))
 
     t0 = time.perf_counter()
     full = ls.plant(TS, check_modes=40)
@@ -155,6 +160,9 @@ def main():
         ["modal path: stability check of the sampled loop", f"{t_check:.3f} s", ""],
         [f"modal path: {N_STEPS} closed-loop steps", f"{t_modal:.2f} s",
          f"{dense_total / (t_reduce + t_modal):.0f}x (with reduction)"],
+        ["modal path, 20 modes + static correction: reduction", f"{t_reduce20:.2f} s", ""],
+        [f"modal path, 20 modes: {N_STEPS} closed-loop steps", f"{t_modal20:.2f} s",
+         f"{dense_total / (t_reduce20 + t_modal20):.0f}x (with reduction)"],
     ]
     load = os.getloadavg()[0]
     body = f"""`thesis_plate` ({n_dofs} DOFs), 1 V actuator step, {N_STEPS} steps of 20 us in closed loop
@@ -189,14 +197,18 @@ way down; the orderings tried (same step matrix, scaled, measured in this run):
 {table(["ordering", "factor entries", "solve"], order_rows)}
 
 SuperLU's solve holds the GIL (two solves in two threads take twice one), so the two cores cannot
-share a step; `relax`/`panel_size` options crash scipy 1.17's SuperLU (heap corruption) and were not
-used. One factorisation is already reused, so the full-order cost is one pair of triangular solves
+share a step; SuperLU's `relax` (1, 2, 8 tried separately) leaves the factor at 2.19 M entries and
+the solve time unchanged, and `relax` combined with `panel_size` crashed scipy 1.17's SuperLU (heap
+corruption). One factorisation is already reused, so the full-order cost is one pair of triangular solves
 per sample.
 
 Agreement of the two paths on this run (NRMSE): sensor voltage
 {100 * nrmse(res_modal.output("sensor"), res_full.output("sensor")):.2f} %, tip displacement
-{100 * nrmse(res_modal.output("tip"), res_full.output("tip")):.2f} %. Both under the
-1 % of issue 8 without sub-steps (tests/test_simulate_thesis.py asserts it on the same loop).
+{100 * nrmse(res_modal.output("tip"), res_full.output("tip")):.2f} % with 40 modes,
+{100 * nrmse(res_modal20.output("sensor"), res_full.output("sensor")):.2f} % and
+{100 * nrmse(res_modal20.output("tip"), res_full.output("tip")):.2f} % with 20 modes: under the
+1 % of issue 8 without sub-steps (tests/test_simulate_thesis.py asserts it for 40 modes on the same
+loop). The modal loop's time is Python's per-sample overhead (about 50 us), not the model's size.
 """
     write_section("bench_simulate", "Closed-loop simulation (issue 8)", body)
     print(body)
