@@ -5,7 +5,7 @@ mode 3 held out, every candidate of :data:`avc.gap.effects.REGISTRY` (the dampin
 fitted by :func:`avc.gap.sweep.rank_parallel` directly on the FEM (no surrogate) of a 1215-DOF mesh of
 ``thesis_plate`` (four B4 elements, two L9 per layer); one sweep item per candidate.  The mesh's accuracy
 against the 5733-DOF ``thesis_plate`` is measured in the same run: nominal frequencies and the
-relative change of each candidate at its box centre.  The baseline is the 1-worker run; the speed-up is
+relative change of each candidate at 3/4 of its box (unit value 0.75 of every parameter).  The baseline is the 1-worker run; the speed-up is
 its time over the 2-worker time.
 """
 
@@ -27,6 +27,7 @@ from avc.gap.blind import THESIS_DIAGNOSIS  # noqa: E402
 from avc.gap.effects import REGISTRY  # noqa: E402
 from avc.gap.predict import Predictor  # noqa: E402
 from avc.gap.sweep import rank_parallel  # noqa: E402
+from avc.parallel import sweep  # noqa: E402
 from benchmarks._report import table, write_section  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -41,19 +42,38 @@ def prototype(reference, i=0) -> Measured:
 
 
 def accuracy(coarse, fine) -> list:
-    """Rows: nominal frequencies, then each structural candidate's relative change at its box centre."""
+    """Rows: nominal frequencies, then each structural candidate's relative change at 3/4 of its box."""
     rows = [["nominal (Hz)", *(f"{a:.1f} / {b:.1f}" for a, b in zip(coarse.predict([]).f_hz, fine.predict([]).f_hz))]]
     for name, e in REGISTRY.items():
         if e.kind != "structure":
             continue
-        v = {p.name: p.from_unit(0.5) for p in e.params}
+        v = {p.name: p.from_unit(0.75) for p in e.params}
         dc = coarse.predict([(e, v)]).f_hz / coarse.predict([]).f_hz - 1
         df = fine.predict([(e, v)]).f_hz / fine.predict([]).f_hz - 1
-        rows.append([f"{name} at box centre: change (%)", *(f"{a * 100:+.2f} / {b * 100:+.2f}" for a, b in zip(dc, df))])
+        rows.append([f"{name} at 3/4 of its box: change (%)", *(f"{a * 100:+.2f} / {b * 100:+.2f}" for a, b in zip(dc, df))])
     return rows
 
 
+def burn(seconds):
+    """CPU-bound reference task: spin for ``seconds`` of process time."""
+    t0, x = time.process_time(), 0
+    while time.process_time() - t0 < seconds:
+        x += 1
+    return x
+
+
+def reference_scaling() -> tuple[float, float]:
+    """Wall times of four 3-s CPU-bound items with 1 and 2 workers: the parallelism the machine offers now."""
+    times = []
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        sweep(burn, [3.0] * 4, n_workers=workers, progress=False)
+        times.append(time.perf_counter() - t0)
+    return tuple(times)
+
+
 def main():
+    load0 = os.getloadavg()[0]
     reference = tomllib.loads((ROOT / "tests" / "data" / "thesis_reference.toml").read_text())
     meas = prototype(reference)
     coarse = Predictor(PLATE, THESIS_DIAGNOSIS, modes=MODES)
@@ -66,6 +86,8 @@ def main():
         print(f"{workers} worker(s): {runs[workers][0]:.1f} s")
     t1, base, ranked = runs[1]
     t2 = runs[2][0]
+    r1, r2 = reference_scaling()
+    load1 = os.getloadavg()[0]
     same = [r.candidate for r in ranked] == [r.candidate for r in runs[2][2]]
     fine = Predictor(PLATE, (), modes=MODES)
     rows = [[", ".join(r.candidate), f"{r.bic:.1f}", "yes" if r.significant else "no",
@@ -77,6 +99,9 @@ def main():
         "sweep item each.\n\n"
         + table(["dask workers", "wall time (s)", "speed-up vs 1 worker"],
                 [["1 (baseline)", f"{t1:.1f}", "1.00"], ["2", f"{t2:.1f}", f"{t1 / t2:.2f}"]])
+        + f"\n\nReference in the same run: four 3-s CPU-bound items take {r1:.1f} s on 1 worker and {r2:.1f} s "
+        f"on 2 (speed-up {r1 / r2:.2f}, cluster start included); load average {load0:.1f} at the start, "
+        f"{load1:.1f} at the end (the 2-core machine is shared with other jobs)."
         + f"\n\nSame ranking with 1 and 2 workers: {'yes' if same else 'NO'}. Nominal: BIC {base.bic:.1f}, "
         f"fit error {base.f_error_fit * 100:.2f} %, held-out (bending 3) error {base.f_error_hold * 100:.2f} %.\n\n"
         + table(["candidate", "BIC", "significant", "fit error (%)", "held-out error (%)", "fitted values"], rows)
