@@ -21,7 +21,9 @@ def run_diagnose(args) -> int:
     from avc.gap.diagnose import diagnose_all
     from avc.gap.manifest import load_manifest
     from avc.gap.report import write_report
+    from avc.io.model import load_model
     manifest = load_manifest(args.measured)
+    load_model(args.model, split_overrides(args.overrides))      # a bad model or --set fails before any work
     names = [args.prototype] if args.prototype else None
     if names:
         manifest.prototype(args.prototype)
