@@ -120,8 +120,9 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
     modal_table : name of the modal table (default: the prototype's first).
     use_zeta : fit damping ratios too (when the table has them).
     surrogate : rank on Chebyshev surrogates of the FEM (:mod:`avc.gap.surrogate`); the
-        ``refit`` leading candidates (:data:`REFIT` by default) and the selected combinations are
-        then re-fitted and re-ranked on the FEM itself.
+        ``refit`` leading candidates (:data:`REFIT` by default) are then re-fitted and re-ranked
+        on the FEM itself, and forward selection runs on the FEM among them and the damping
+        candidates (which the surrogates represent exactly).
     frf_sigma : log-magnitude (Np) and phase (rad) uncertainty of the FRF residuals.
     candidates : names of the structural and damping effects to consider (default: all).
     progress : callable taking one message, or None.
@@ -218,16 +219,17 @@ def _modal_part(get, meas, holdout, max_effects, say, names) -> dict:
     candidates = [(n,) for n in names if meas.zeta is not None or REGISTRY[n].kind != "damping"]
     say(f"ranking candidates on {len(meas.f_hz)} modes (fit {[i + 1 for i in fit]}, held out {holdout})")
     nominal, ranked = rank(predictor, meas, candidates, fit_idx=fit, hold_idx=hold)
-    on_fem = {r.candidate for r in ranked} if predictor is base else {r.candidate for r in ranked[:get.refit]}
+    on_fem = {r.candidate for r in ranked}
     if predictor is not base:
-        say(f"re-fitting the {get.refit} leading candidates on the FEM")
+        # damping-only fits are exact on the surrogates (same nominal frequencies); re-fit the leading others
+        on_fem = {r.candidate for r in ranked[:get.refit]} | \
+            {r.candidate for r in ranked if REGISTRY[r.candidate[0]].kind == "damping"}
+        say(f"re-fitting the {get.refit} leading candidates on the FEM; forward selection among them on the FEM")
         nominal = attribution.nominal(base, meas, fit, hold)
         ranked = attribution.flag_and_sort(nominal, [_refit(base, meas, fit, hold, r) if r.candidate in on_fem
                                                      else r for r in ranked])
-    path = forward_selection(predictor, meas, fit, hold, candidates, max_effects=max_effects, ranked=(nominal, ranked))
-    if predictor is not base and len(path) > 2:
-        say("re-fitting the selected combinations on the FEM")
-        path = path[:2] + [_refit(base, meas, fit, hold, r) for r in path[2:]]
+    pool = [r for r in ranked if r.candidate in on_fem]
+    path = forward_selection(base, meas, fit, hold, candidates, max_effects=max_effects, ranked=(nominal, pool))
     out = {"ranking": [dict(_row(r), fitted_on="FEM" if r.candidate in on_fem else "surrogate") for r in ranked],
            "path": [_row(r) for r in path]}
     if predictor is not base:
