@@ -503,13 +503,17 @@ def _largest_pole(plant, kp, kd, ts, law="thesis"):
     return float(np.abs(closed_loop_poles(plant, DiscretePD(kp, kd, ts, law))).max())
 
 
-def _p_limit(plant, ts, hi=40.0):
-    """Largest stable Kp of the P loop (eq. 3.17 law), by bisection on the largest |z|."""
-    lo = 0.0
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if _largest_pole(plant, mid, 0.0, ts) < 1 else (lo, mid)
-    return lo
+def _analog_p_limit():
+    """Smallest gain margin of the full model's analog P loop: 60 modes + the static part of the rest,
+    the sensor read with the ROM's (positive) static-gain sign, as avc.gap.control does."""
+    from avc import api
+    from avc.analysis import allmargin
+    from avc.cuf.structure import load_structure
+    from avc.systems.plant import PiezoPlant
+    plant = PiezoPlant(load_structure(PLATE), rayleigh=api.RAYLEIGH)
+    G = plant.select(plant.part.inputs, plant.sensors).to_statespace(n_modes=60, static_correction=True)
+    m = allmargin(api.loop_plant(G))
+    return m.gm, m.gm_frequencies[np.argmin(m.gain_margins)] / (2 * np.pi)
 
 
 def simulation_section(ref):
@@ -620,19 +624,18 @@ def experiment_section(ref):
             exact("settling band, filtered tip (m)", "Section 3.6.2.2", ex["settling_bands"]["filtered_tip_m"],
                   BANDS["tip"]),
             text("actuator_amplitude_V", src, ex["actuator_amplitude_V"], "any", "a measurement setting")]
-    ts = ref["simulation"]["time_step_s"]
-    limit = _p_limit(_plate_modal_plant(ts), ts)
+    limit, f_limit = _analog_p_limit()
     for k, kp in enumerate(ex["real_stability_limit_Kp"]):
-        rows.append(num(f"P stability limit, prototype {k + 1}", "Section 3.6.2.2", kp, limit, ".3f", rel=0.1,
-                        note="the model's limit is the static positive-feedback one, 1/abs(G(0)) (raw sensor "
-                        "polarity, simulate.md); the prototypes' lower limits point at dynamics the model "
-                        "lacks (not investigated)"))
+        rows.append(num(f"P stability limit, prototype {k + 1}", "Section 3.6.2.2", kp, limit, ".2f", rel=0.1,
+                        note=f"the full model's analog loop crosses -1 at {f_limit:.0f} Hz (modes above the ROM's "
+                        "band); the factor left is not explained by the candidates of gap-blind.md"))
     for prot, cases in ex["transient_control"].items():
         rows.append(text(f"transient_control {prot}", "Table 22",
                          "; ".join(f"{c}: {v[0]:g} ms, {v[1]:g}e-4 V^2" for c, v in cases.items()), "-",
                          "measured on the prototypes (no records available)"))
-    return [("experiment", ("Defaults of `avc.signals` and `avc.simulate.post`; the stability limit by "
-             "bisection on the sampled loop of [simulation]."), rows)]
+    return [("experiment", ("Defaults of `avc.signals` and `avc.simulate.post`; the P stability limit of the "
+             "analog loop (`allmargin` on the full model: 60 modes + static correction, Rayleigh 4.5, 2.25e-6, "
+             "the sensor sign of the ROM) against the limits found on the prototypes."), rows)]
 
 
 # ---------------------------------------------------------------------------------------------
