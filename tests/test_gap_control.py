@@ -105,6 +105,7 @@ def test_zoh_equivalent_matches_the_exact_discrete_loop(reference):
     assert approx == pytest.approx(hi, rel=0.03)
 
 
+@pytest.mark.slow
 def test_delay_needed_for_the_measured_limit(fem60):
     """The analog loop would need 8.6-18 us of extra delay on the full model to reach Kp = 4-2.5 (checked by
     re-evaluating the limit at that delay; tolerance 1 %), against ~0.5 us of op-amp lag."""
