@@ -9,19 +9,29 @@ the items' order, with a progress bar (tqdm) while they arrive.  With
 local cluster of ``n_workers`` processes (one thread each: the FEM's sparse
 solvers and BLAS are not thread-parallel in a useful way on 2 cores) and
 shuts it down afterwards.  ``n_workers=0`` runs in this process (debugging).
-A failed item raises :class:`avc.errors.AvcError` naming it, after the
-others were cancelled.
+A failed item raises a :class:`SweepError` naming it, after the others were
+cancelled; it is also a :class:`~avc.errors.UserError` or a
+:class:`~avc.errors.NumericalError` when the item failed with one, so the
+CLI reports it with the right exit status.
 """
 
 from __future__ import annotations
 
 import os
 
-from avc.errors import AvcError
+from avc.errors import AvcError, NumericalError, UserError
 
 
 class SweepError(AvcError):
     """An item of a sweep failed."""
+
+
+class SweepUserError(SweepError, UserError):
+    """An item of a sweep failed on bad input."""
+
+
+class SweepNumericalError(SweepError, NumericalError):
+    """An item of a sweep failed numerically."""
 
 
 def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = None,
@@ -34,7 +44,7 @@ def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = No
     cluster = None
     if scheduler is None:
         n = n_workers or max(1, min(len(items), os.cpu_count() or 1))
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                silence_logs=40)
     client = Client(scheduler if scheduler else cluster)
     try:
@@ -60,7 +70,9 @@ def _call(fn, i, item):
     try:
         return fn(item)
     except Exception as exc:      # noqa: BLE001 - re-raised with the failing item named
-        raise SweepError(f"sweep item {i} ({item!r}) failed: {type(exc).__name__}: {exc}") from exc
+        kind = (SweepUserError if isinstance(exc, UserError) else
+                SweepNumericalError if isinstance(exc, NumericalError) else SweepError)
+        raise kind(f"sweep item {i} ({item!r}) failed: {type(exc).__name__}: {exc}") from exc
 
 
 def _progress(iterable, enabled, desc, total=None):

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from avc.errors import InvalidRequestError, NumericalError
+from avc.errors import InvalidRequestError
 from avc.gap.effects import REGISTRY, apply_effects
 from avc.gap.predict import Predictor
 from avc.io.model import validate_model
@@ -247,7 +247,7 @@ def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: 
     ----------
     Thesis Table 5 (the measured dimensions sampled) and Table 8 (compared by :func:`compare_table8`).
     """
-    from avc.parallel import SweepError, sweep
+    from avc.parallel import sweep
     tol = tolerances or Tolerances()
     if n_samples < 2:
         raise InvalidRequestError(f"expected at least 2 samples, got {n_samples}", key="samples")
@@ -270,10 +270,7 @@ def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: 
         if coarse:
             items += [("model", centre), ("coarse", centre)] + [("model", s) for s in drawn[name][:check]]
         items += [("coarse" if coarse else "model", s) for s in drawn[name]]
-    try:
-        out = sweep(ev, items, scheduler=scheduler, n_workers=n_workers, progress=progress, desc="tolerance")
-    except SweepError as exc:
-        raise NumericalError(str(exc)) from None
+    out = sweep(ev, items, scheduler=scheduler, n_workers=n_workers, progress=progress, desc="tolerance")
     return _collect(scenarios, drawn, len(tol.clamp_fitted), np.array(out), coarse, check)
 
 
