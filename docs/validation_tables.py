@@ -519,6 +519,7 @@ def _analog_p_limit():
 def simulation_section(ref):
     import inspect
 
+    from avc.signals import highpass
     from avc.simulate import simulate_loop
     from avc.simulate.discrete import lowpass_zoh
     from avc.simulate.post import loop_metrics
@@ -544,6 +545,7 @@ def simulation_section(ref):
     rows.append(exact("disturbance_step_V", src, sim["disturbance_step_V"], sig["disturbance"].default))
     rows.append(exact("high-pass corner (Hz)", "Section 3.6.2.2", 200.0,
                       inspect.signature(loop_metrics).parameters["cutoff_hz"].default))
+    rows.append(exact("high-pass order", "Section 3.6.2.2", 6, inspect.signature(highpass).parameters["order"].default))
     rows += _table25_rows(ref, plant)
     return [("simulation", ("The thesis plate (`models/thesis_plate.toml`, open-circuit sensor read with its raw "
              "polarity, Rayleigh 4.5, 2.25e-6), 40 modes + static correction sampled at 20 us (ZOH), eq. 3.17 law "
@@ -606,6 +608,7 @@ def _table25_rows(ref, plant):
 def experiment_section(ref):
     import inspect
 
+    from avc.signals import bandpass
     from avc.signals.steppedsine import extract_point
     from avc.simulate.post import BANDS
     ex = ref["experiment"]
@@ -617,7 +620,8 @@ def experiment_section(ref):
             exact("cut: first fraction of the record", src, 0.25, par["cut_fraction"].default),
             exact("cut: last cycles", src, 50, par["tail_cycles"].default),
             exact("band-pass half width (fraction of f)", src, 0.025, par["rel_half_width"].default),
-            text("bandpass", src, ex["bandpass"], "`extract_point` (zero phase)", "as described"),
+            text("bandpass", src, ex["bandpass"], "`avc.signals.bandpass` (zero phase, filtfilt)", "as described"),
+            exact("band-pass order", src, 10, inspect.signature(bandpass).parameters["order"].default),
             text("sample_period_s", src, ex["sample_period_s"], "the records'", "a measurement setting"),
             text("velocity_to_displacement", src, ex["velocity_to_displacement"], "`integrate_trapezoid`", "same"),
             exact("settling band, sensor (V)", "Section 3.6.2.2", ex["settling_bands"]["sensor_V"], BANDS["sensor"]),
