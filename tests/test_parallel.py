@@ -42,5 +42,5 @@ def test_failure_keeps_its_category():
     from avc.errors import NumericalError, UserError
     with pytest.raises(UserError, match="item 2"):
         sweep(bad_input_on_two, range(3), n_workers=0, progress=False)
-    with pytest.raises(NumericalError, match="item 4"):
+    with pytest.raises(NumericalError, match=r"item 0 \(4\).*four diverges"):
         sweep(bad_input_on_two, [4], n_workers=0, progress=False)
