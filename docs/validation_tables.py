@@ -756,7 +756,8 @@ def _page(parts, counts, outside, seconds):
         "has a row. **thesis** is the reference value as printed (or derived, where the reference says so), "
         "**avc** is computed by the generator with avc's public functions and the model files in `models/`, "
         "**difference** is relative (%) unless a unit is shown, **tolerance** is that of the test that "
-        "checks the same figure. Rows outside their tolerance, and rows avc cannot reproduce, carry the "
+        "checks the same figure where there is one (tests/), otherwise the accuracy the method claims in its "
+        "module page. Rows outside their tolerance, and rows avc cannot reproduce, carry the "
         "reason; the longer stories are in the module pages named there (`cuf.md`, `identify.md`, "
         "`control.md`, `circuits.md`, `simulate.md`).\n\n")
     return head + _summary(outside) + "\n\n" + "\n\n".join(parts) + "\n"
