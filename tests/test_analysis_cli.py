@@ -57,6 +57,20 @@ def test_tune_json(files, capsys):
     assert out["decay_rate"] > 19.9     # open-loop 2nd mode: zeta wn = 6.284e-3 * 3168.8 (Table 13)
 
 
+def test_tune_gain_flips_the_polarity(files, capsys, reference, tmp_path):
+    """A plant with a negative static gain (like the model's -0.073 V/V) tuned with --gain -1
+    gives the gains of the positive plant (to 1e-6); without it the output warns."""
+    write_tf_json(tmp_path / "neg.json", -rom(reference))
+    args = ["--ms-max", "2", "--kd-max", "0.1", "--band-min", "2000", "--band-max", "10000", "--json"]
+    assert main(["tune", str(files / "rom.json")] + args) == 0
+    pos = json.loads(capsys.readouterr().out)
+    assert main(["tune", str(tmp_path / "neg.json"), "--gain", "-1"] + args) == 0
+    flipped = json.loads(capsys.readouterr().out)
+    assert flipped["kd"] == pytest.approx(pos["kd"], rel=1e-6)
+    main(["tune", str(tmp_path / "neg.json")] + args[:-1])
+    assert "positive feedback at low frequency" in capsys.readouterr().out
+
+
 def test_tune_csv(files, capsys):
     """An FRF CSV is tuned directly (band-peak objective, Nyquist stability on the data)."""
     assert main(["tune", str(files / "rom.csv"), "--kd-max", "0.1", "--band-min", "2000",

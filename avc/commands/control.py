@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
+
 from avc.errors import InvalidRequestError
 
 
@@ -35,6 +37,8 @@ def register(subparsers, common):
                     "stability is read from the Nyquist count, the open loop assumed stable).")
     t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
     _model_options(t)
+    t.add_argument("--gain", type=float, default=1.0,
+                   help="tune the plant K G (default 1; -1 for a plant whose static gain is negative)")
     t.add_argument("--objective", choices=("decay", "peak"), default="decay",
                    help="slowest band decay rate (rational plants) or band peak of y/d")
     t.add_argument("--ms-max", type=float, default=2.0, help="sensitivity limit (default 2)")
@@ -186,7 +190,7 @@ def run_tune(args) -> int:
     from avc.tuning import tune_pd
 
     _apply_overrides(args)
-    system = load_system(args.system, args)
+    system = args.gain * load_system(args.system, args)
     tau = args.tau
     if args.tau_min is not None or args.tau_max is not None:
         if args.tau_min is None or args.tau_max is None or tau is not None:
@@ -211,7 +215,22 @@ def run_tune(args) -> int:
         print(json.dumps(r.to_dict(), indent=2, default=float))
     else:
         print(_tune_text(args.system, r))
+        dc = _static_gain(system)
+        if dc < 0:
+            print(f"note: the plant's static gain is {dc:.4g}: the loop u = -C y is positive feedback "
+                  "at low frequency (pass --gain -1 to tune the other polarity)")
     return 0
+
+
+def _static_gain(system) -> float:
+    """Static gain of a python-control system; for frequency data, the real part at the lowest
+    frequency."""
+    import control
+    if isinstance(system, control.FrequencyResponseData):
+        from avc.io.frf import frd_arrays
+        freq_hz, data = frd_arrays(system)
+        return float(data[freq_hz.argmin()].real)
+    return float(np.real(control.dcgain(system)))
 
 
 def _tune_text(source, r) -> str:
