@@ -310,10 +310,22 @@ def test_orders_checked():
     with pytest.raises(InvalidRequestError, match="positive integer"):
         tfest(frd, 0)
     with pytest.raises(InvalidRequestError, match="weight"):
-        tfest(frd, 2, weight="relative")
+        tfest(_frd(np.linspace(10, 100, 50), np.exp(0.01j * np.arange(50))), 2, weight="relative")
 
 
 def test_non_convergence_is_reported(reference):
     # One IPOPT iteration cannot reach the optimum of a noisy fit: ConvergenceError, no numbers.
     with pytest.raises(ConvergenceError, match="did not converge.*Maximum_Iterations"):
         tfest(noisy_frd(rom_tf(reference), ROM_GRID, 0.05, seed=1), 8, max_iter=1)
+
+
+def test_undamped_data_is_refused_with_the_reason():
+    """An undamped FRF is real at every frequency (poles on the imaginary axis): tfest says so
+    instead of returning a failed refinement."""
+    import control
+    from avc.errors import InvalidRequestError
+    from avc.identify import tfest
+    w = np.linspace(100.0, 5000.0, 400)
+    H = 1.0 / (3000.0 ** 2 - w ** 2) + 0.2 / (9000.0 ** 2 - w ** 2)
+    with pytest.raises(InvalidRequestError, match="real at every frequency.*damping"):
+        tfest(control.FrequencyResponseData(H.astype(complex), w), 4)

@@ -127,6 +127,14 @@ def frd_data(frd):
     return omega, y
 
 
+def _check_damped(y):
+    if np.max(np.abs(y.imag)) <= 1e-9 * np.max(np.abs(y)):
+        raise InvalidRequestError(
+            "the response is real at every frequency, as an undamped system's is: its poles lie on "
+            "the imaginary axis, which a stable rational fit cannot reach; add damping (e.g. avc frf "
+            "--rayleigh 4.5,2.25e-6)", key="response")
+
+
 def _orders(n_poles, n_zeros, n_points, n_u):
     if isinstance(n_poles, bool) or not isinstance(n_poles, (int, np.integer)) or n_poles < 1:
         raise InvalidRequestError(f"n_poles must be a positive integer, got {n_poles!r}",
@@ -215,6 +223,7 @@ def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=100, vf_iter=30, 
     """
     omega, y = frd_data(frd)
     n_poles, n_zeros, n_free = _orders(n_poles, n_zeros, len(omega), len(y))
+    _check_damped(y)
     w_user = _weights(weight, y, len(omega))
     scale = float(omega.max()) or 1.0
     wn = omega / scale
