@@ -74,12 +74,16 @@ def test_real_prototypes_held_out_mode_3(real):
 def test_real_frf_of_prototype_3_localises(real):
     """Prototype 3's FRF (eq. 3.4): the nominal model's departure is a pole shift (mode 1 of the model
     18 % above the FRF's 80.6 Hz peak), the FRF has the opposite sign to the model, the pole
-    correction is the clamp compliance, and the log-spectral distance falls on fit and held-out data
-    at each step of the gap curve's first two steps."""
+    correction is the clamp compliance (k ~ 2e13 N/m^3: the FRF's 80.6 Hz, not Table 8's 85.4 Hz)
+    and then Rayleigh damping, and the log-spectral distance falls on fit and held-out data by more
+    than 40 % with them (docs/gap.md: 0.94 -> 0.38 and 1.22 -> 0.43) and does not rise on the fit
+    band as chain effects are added."""
     frf = real[2].frf
     assert frf["nominal"]["signature"].primary == "pole"
     assert frf["polarity"] == -1
     assert frf["poles"]["path"][1]["candidate"] == ["clamp_compliance"]
+    assert frf["poles"]["path"][-1]["candidate"] == ["clamp_compliance", "rayleigh_damping"]
+    assert 1e13 < frf["poles"]["path"][1]["values"]["clamp_compliance"]["stiffness"] < 3e13
     first = frf["nominal"]["errors"][0]
     assert first.f_meas == pytest.approx(80.6, abs=0.5) and first.df > 0.15
     curve = frf["curve"]
