@@ -87,7 +87,7 @@ def _modal(d, j, out, plots) -> list:
     if "surrogate_accuracy" in j:
         worst = max(j["surrogate_accuracy"].values())
         lines += [(f"Ranked on surrogates (largest interpolation error {100 * worst:.2f} %); the rows "
-                   "marked FEM and the selected combinations re-fitted on the FEM."), ""]
+                   "marked FEM re-fitted on the FEM, and forward selection run on the FEM among them."), ""]
     if plots:
         from avc.plots.gap import plot_gap_curve, plot_mode_errors
         labels = [e["label"] for e in j["errors_nominal"]]
