@@ -172,7 +172,7 @@ def _weights(weight, y, n_f):
     return w
 
 
-def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=100, vf_iter=30, tol=1e-12):
+def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=300, vf_iter=30, tol=1e-12):
     """Estimate a transfer function with ``n_poles`` poles and ``n_zeros`` zeros.
 
     Parameters
