@@ -6,7 +6,7 @@ fitted by :func:`avc.gap.sweep.rank_parallel` directly on the FEM (no surrogate)
 ``thesis_plate`` (four B4 elements, two L9 per layer); one sweep item per candidate.  The mesh's accuracy
 against the 5733-DOF ``thesis_plate`` is measured in the same run: nominal frequencies and the
 relative change of each candidate at 3/4 of its box (unit value 0.75 of every parameter).  The baseline is the 1-worker run; the speed-up is
-its time over the 2-worker time.
+its time over the 2-worker time; each is the best of two interleaved runs.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from benchmarks._report import table, write_section  # noqa: E402
 ROOT = Path(__file__).resolve().parent.parent
 PLATE = ROOT / "models" / "thesis_plate.toml"
 MODES = [("bending", 3)]
+REPEAT = 2
 
 
 def prototype(reference, i=0) -> Measured:
@@ -78,12 +79,15 @@ def main():
     meas = prototype(reference)
     coarse = Predictor(PLATE, THESIS_DIAGNOSIS, modes=MODES)
     runs = {}
-    for workers in (1, 2):
-        t0 = time.perf_counter()
-        base, ranked = rank_parallel(Predictor(PLATE, THESIS_DIAGNOSIS, modes=MODES), meas, fit_idx=[0, 1],
-                                     hold_idx=[2], n_workers=workers, progress=True)
-        runs[workers] = (time.perf_counter() - t0, base, ranked)
-        print(f"{workers} worker(s): {runs[workers][0]:.1f} s")
+    for _repeat in range(REPEAT):          # interleaved, best of REPEAT: the machine is shared
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            base, ranked = rank_parallel(Predictor(PLATE, THESIS_DIAGNOSIS, modes=MODES), meas, fit_idx=[0, 1],
+                                         hold_idx=[2], n_workers=workers, progress=True)
+            t = time.perf_counter() - t0
+            print(f"{workers} worker(s): {t:.1f} s")
+            if workers not in runs or t < runs[workers][0]:
+                runs[workers] = (t, base, ranked)
     t1, base, ranked = runs[1]
     t2 = runs[2][0]
     r1, r2 = reference_scaling()
@@ -97,6 +101,7 @@ def main():
         f"Prototype 1 (Table 8: {', '.join(f'{f:g}' for f in meas.f_hz)} Hz; Table 9 damping), bending 1-2 "
         f"fitted, bending 3 held out; {len(ranked)} candidates fitted on the FEM of the 1215-DOF mesh, one dask "
         "sweep item each.\n\n"
+        + f"Wall times: best of {REPEAT} interleaved runs (cluster start included).\n\n"
         + table(["dask workers", "wall time (s)", "speed-up vs 1 worker"],
                 [["1 (baseline)", f"{t1:.1f}", "1.00"], ["2", f"{t2:.1f}", f"{t1 / t2:.2f}"]])
         + f"\n\nReference in the same run: four 3-s CPU-bound items take {r1:.1f} s on 1 worker and {r2:.1f} s "
