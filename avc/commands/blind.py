@@ -6,7 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from avc.errors import InvalidRequestError
+from avc.errors import InvalidRequestError, NumericalError, UserError
+from avc.parallel import SweepError
 
 
 def register(subparsers, common):
@@ -66,8 +67,13 @@ def run_blind_command(args) -> int:
     opts = {"scheduler": args.scheduler, "n_workers": args.workers}
     surrogate = SurrogatePredictor(diag, list(blind.EFFECTS), mapper=mapper(desc="surrogates", **opts))
     specs = blind.plan(*split_cases(args.cases), args.seed, blind.EFFECTS)
-    run = run_blind(surrogate, truth, specs, blind.FIT, blind.HOLD, [(n,) for n in blind.EFFECTS],
-                    noise=args.noise, splits=blind.SPLITS, **opts)
+    try:
+        run = run_blind(surrogate, truth, specs, blind.FIT, blind.HOLD, [(n,) for n in blind.EFFECTS],
+                        noise=args.noise, splits=blind.SPLITS, **opts)
+    except SweepError as exc:          # a user or numerical error inside a worker: exit 2 or 3, not a traceback
+        if isinstance(exc.__cause__, (UserError, NumericalError)):
+            raise exc.__cause__ from None
+        raise
     result = run.to_dict()
     result["setting"] = {"model": str(args.model), "overrides": [list(o) for o in overrides], "seed": args.seed,
                          "noise": args.noise, "truth_mesh": [list(o) for o in blind.THESIS_TRUTH],
