@@ -119,3 +119,15 @@ def test_lowpass_adds_lag_and_lowers_the_limit(reference):
     G = rom_plant(reference["rom"])
     with_filter = p_limit(Loop(G, (sampled(20e-6), lowpass(2e3)))).Kp
     assert with_filter < p_limit(Loop(G, (sampled(20e-6),))).Kp
+
+
+@pytest.mark.slow
+def test_the_fitted_clamps_do_not_explain_the_control_gap(fem60):
+    """The clamps fitted to prototypes 1 and 3 (docs/gap-blind.md: 7.3e12 and 2.48e13 N/m^3, mode 1 at 66.6 and
+    84.2 Hz) move the full model's limit from 9.33 up to 10.1-10.3: away from the measured 2.5, not towards it."""
+    from avc.gap.effects import REGISTRY
+    ideal = p_limit(Loop(fem60.statespace(static=True))).Kp
+    for k, f1 in ((7.3e12, 66.6), (2.48e13, 84.2)):
+        clamped = FemPlant(PLATE, 60, effects=[(REGISTRY["clamp_compliance"], {"stiffness": k})])
+        assert clamped.f_hz[0] == pytest.approx(f1, abs=0.1)
+        assert ideal < p_limit(Loop(clamped.statespace(static=True))).Kp < 1.15 * ideal

@@ -194,12 +194,19 @@ class FemPlant:
 
     The sign is chosen so that the static gain (with the truncated modes' static part, exact at
     ``s = 0``) is positive, as the ROM's: the loop is then ``V_act = -Kp V_sensor`` for both.
+    ``effects``: candidate effects ``[(Effect, values), ...]`` applied to the model first (e.g. a
+    prototype's fitted clamp).
     """
 
-    def __init__(self, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), overrides=()):
-        from avc.cuf.structure import load_structure
+    def __init__(self, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), overrides=(), effects=()):
+        from avc.cuf.structure import build_structure
+        from avc.gap.effects import apply_effects
+        from avc.gap.predict import Predictor
+        from avc.io.model import validate_model
         from avc.systems.plant import PiezoPlant
-        plant = PiezoPlant(load_structure(model, overrides), rayleigh=rayleigh)
+        raw = Predictor(model, overrides).raw               # the parsed file with its overrides
+        structure = build_structure(validate_model(apply_effects(raw, effects), file=model))
+        plant = PiezoPlant(structure, rayleigh=rayleigh)
         if len(plant.part.inputs) != 1 or len(plant.sensors) != 1:
             raise InvalidRequestError(f"the control gap needs one actuator and one sensor electrode; {model} has "
                                       f"{plant.part.inputs} and {plant.sensors}", key="electrodes")
