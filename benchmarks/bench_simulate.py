@@ -189,10 +189,12 @@ rows); vector updates and Python take the rest. The 10,000-step run averaged
 What bounds the solve: each step reads the whole factor once, {factor_bytes / 1e6:.0f} MB (a double and
 a 32-bit index per entry), i.e. {factor_bytes / (solve_ms * 1e-3) / 1e9:.1f} GB/s at the measured solve
 time, against {bandwidth / 1e9:.1f} GB/s for a one-pass sum of a 200 MB array in this run: the solve
-runs at {100 * factor_bytes / (solve_ms * 1e-3) / bandwidth:.0f} % of the memory bandwidth, and a
-solve at full bandwidth would still take {1e3 * factor_bytes / bandwidth:.1f} ms per step
-({N_STEPS * factor_bytes / bandwidth:.0f} s for the run). Fewer factor entries would be the only
-way down; the orderings tried (same step matrix, scaled, measured in this run):
+runs at {100 * factor_bytes / (solve_ms * 1e-3) / bandwidth:.0f} % of the memory bandwidth. A solve at
+full bandwidth would take {1e3 * factor_bytes / bandwidth:.1f} ms per step ({N_STEPS * factor_bytes /
+bandwidth:.0f} s for the run): the rest is presumably SuperLU's triangular-solve kernel (it keeps
+U by columns outside the supernodes), so a faster kernel (a supernodal symmetric-indefinite solver
+such as PARDISO or MUMPS, not among avc's dependencies) or fewer factor entries are the ways down. The orderings tried (same
+step matrix, scaled, measured in this run):
 
 {table(["ordering", "factor entries", "solve"], order_rows)}
 
