@@ -210,7 +210,8 @@ Agreement of the two paths on this run (NRMSE): sensor voltage
 {100 * nrmse(res_modal20.output("sensor"), res_full.output("sensor")):.2f} % and
 {100 * nrmse(res_modal20.output("tip"), res_full.output("tip")):.2f} % with 20 modes: under the
 1 % of issue 8 without sub-steps (tests/test_simulate_thesis.py asserts it for 40 modes on the same
-loop). The modal loop's time is Python's per-sample overhead (about 50 us), not the model's size.
+loop). The modal loop's time is Python's per-sample overhead, not the model's size (20 and 40 modes take
+about the same).
 """
     write_section("bench_simulate", "Closed-loop simulation (issue 8)", body)
     print(body)
