@@ -26,6 +26,13 @@ A forward-selection step that would leave no residual degree of freedom
 (as many parameters as fitted residuals) is not taken: with two fitted
 frequencies any two-parameter correction fits exactly.
 
+When the modal table names measured shapes, the nominal model's first
+modes (all kinds) are sampled at the measured points and components and
+paired with the table's modes by frequency and MAC
+(:func:`avc.gap.localise.shape_pairs`): the report gives each pair's MAC,
+flags those below 0.8, and notes a measured mode whose MAC partner is not
+the bending mode the ranking compares it with.
+
 Held-out modes are given 1-based (``holdout=(3,)`` holds out the third mode of
 the table and the FRF points nearest to the third resonance).
 
@@ -37,11 +44,14 @@ coefficients, eq. 3.3), 4.1 (the epoxy layer and damping model as suspects).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 
-from avc.errors import InvalidRequestError
+from avc.cuf.structure import build_structure
+from avc.errors import DataFileError, InvalidRequestError, ModelFileError
 from avc.gap import attribution
 from avc.gap.attribution import Measured, forward_selection, rank
 from avc.gap.effects import REGISTRY
@@ -59,9 +69,11 @@ from avc.gap.localise import (
     frf_errors,
     frf_features,
     modal_errors,
+    shape_pairs,
 )
 from avc.gap.manifest import check_channels, load_manifest, read_model_raw
 from avc.gap.predict import Predictor
+from avc.io.model import validate_model
 
 #: With surrogates, the leading candidates re-fitted (and re-ranked) on the FEM itself.
 REFIT = 3
@@ -142,8 +154,12 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
         _indices(len(table.f_hz), holdout)
         say(f"{proto.name}: modal table {table.name!r}, {len(table.f_hz)} modes")
         meas = table.measured(use_zeta=use_zeta)
+        shapes = None if table.shapes is None else _shape_part(model, overrides, table, cache, say)
         diag.modal = {"table": table.name, "source": table.source, "f_hz": meas.f_hz, "zeta": meas.zeta,
                       **_modal_part(get, meas, holdout, max_effects, say, names)}
+        if shapes is not None:
+            diag.modal["shapes"] = shapes
+            diag.notes += _shape_notes(shapes)
     if proto.frf:
         frf = proto.frf[0]
         say(f"{proto.name}: FRF {frf.name!r} ({frf.kind}, {frf.freq_hz.size} points)")
@@ -180,6 +196,47 @@ def _predictors(model, overrides, surrogate, cache, say, refit):
         return cache[n]
     get.refit = refit
     return get
+
+
+def _shape_part(model, overrides, table, cache, say) -> dict:
+    """The nominal model's modes sampled where ``table``'s shapes were measured, paired by MAC."""
+    if "shapes" not in cache:
+        p = Predictor(model, overrides)
+        structure = build_structure(validate_model(copy.deepcopy(p.raw), file=p.path))
+        cache["shapes"] = (structure, structure.modal(p.n_modes, electrodes=p.electrodes))
+    structure, modes = cache["shapes"]
+    sh = table.shapes
+    say(f"pairing modes by MAC at {len(sh.dirs)} measured points ({sh.file.name})")
+    N = sp.vstack([_sample_row(structure, sh, k) for k in range(len(sh.dirs))])
+    counts: dict = {}
+    labels = []
+    for kind in modes.kinds:
+        counts[kind] = counts.get(kind, 0) + 1
+        labels.append(f"{kind} {counts[kind]}")
+    out = shape_pairs(modes.frequencies_hz, labels, N @ modes.shapes, table.f_hz, sh.values)
+    return {"file": str(sh.file), "points": len(sh.dirs), **out}
+
+
+def _sample_row(structure, sh, k):
+    """The row of the interpolation matrix giving measured component k; DataFileError off the model."""
+    try:
+        return structure.interpolation(sh.points_m[k], key=sh.key)[int(sh.dirs[k])]
+    except ModelFileError:
+        x, y, z = 1e3 * sh.points_m[k]
+        raise DataFileError(f"point ({x:g}, {y:g}, {z:g}) mm is outside the model "
+                            f"{str(structure.spec.get('_file'))!r}", file=sh.file, key=sh.key,
+                            line=int(sh.lines[k])) from None
+
+
+def _shape_notes(shapes) -> list:
+    """Notes on pairs of low MAC and on measured modes whose MAC partner is not bending mode j."""
+    notes = [f"measured mode {p['mode']} pairs with the model's {p['model_mode']} at MAC {p['mac']:.2f}, "
+             f"below {shapes['min_mac']}" for p in shapes["pairs"] if p["low_mac"]]
+    notes += [f"by MAC, measured mode {p['mode']} is the model's {p['model_mode']}, but the ranking compares it "
+              f"with bending {p['mode']}" for p in shapes["pairs"] if p["model_mode"] != f"bending {p['mode']}"]
+    if shapes["unpaired"]:
+        notes.append(f"measured modes {shapes['unpaired']} have no model mode within a factor 2 in frequency")
+    return notes
 
 
 def _table(proto, name):

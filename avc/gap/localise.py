@@ -1,7 +1,8 @@
 """Where the model departs: paired modes, FRF features, band residuals and a classification.
 
 Modes are paired by frequency (and by MAC where both sides give shapes) with
-an optimal assignment (:func:`pair_modes`).  From an FRF, :func:`frf_features`
+an optimal assignment (:func:`pair_modes`); :func:`shape_pairs` reports each
+pair's MAC and flags those below :data:`MIN_MAC`.  From an FRF, :func:`frf_features`
 picks the resonances (local maxima of |H|) and the antiresonances (the minimum
 of |H| between two resonances, or after the last one), refines each by a
 parabola through log|H| against log f, and estimates per mode
@@ -53,6 +54,9 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 CLASSES = ("pole", "zero", "chain")
+#: Pairs with a MAC below this are flagged: a usual lower limit for consistent mode pairs (Allemang 2003
+#: reports 0.8-0.9 as the values commonly required).
+MIN_MAC = 0.8
 LABELS = {"pole": "global pole shift (stiffness, mass, boundary)",
           "zero": "zero and coupling shift (patch, bond, electrode)",
           "chain": "pole-free gain or phase trend (measurement chain)",
@@ -78,6 +82,24 @@ def pair_modes(f_model, f_meas, shapes_model=None, shapes_meas=None, max_ratio: 
     rows, cols = linear_sum_assignment(cost)
     keep = np.abs(np.log(fm[rows] / fx[cols])) <= np.log(max_ratio)
     return [(int(i), int(j)) for i, j in zip(rows[keep], cols[keep])]
+
+
+def shape_pairs(f_model, labels, shapes_model, f_meas, shapes_meas, min_mac: float = MIN_MAC) -> dict:
+    """Measured modes paired with model modes by frequency and MAC (:func:`pair_modes`).
+
+    Each pair gives its MAC, the model mode that frequency alone would pair
+    (``by_frequency``) and ``low_mac`` when its MAC is below ``min_mac``;
+    ``unpaired`` lists the measured modes (1-based) left without a partner.
+    """
+    fm, fx = np.asarray(f_model, float), np.asarray(f_meas, float)
+    M = mac(shapes_model, shapes_meas)
+    by_f = {j: i for i, j in pair_modes(fm, fx)}
+    pairs = [{"mode": j + 1, "f_meas": fx[j], "model_mode": labels[i], "f_model": fm[i], "df": fm[i] / fx[j] - 1,
+              "mac": M[i, j], "low_mac": bool(M[i, j] < min_mac),
+              "by_frequency": labels[by_f[j]] if j in by_f else None}
+             for i, j in sorted(pair_modes(fm, fx, shapes_model, shapes_meas), key=lambda p: p[1])]
+    paired = {p["mode"] for p in pairs}
+    return {"min_mac": min_mac, "pairs": pairs, "unpaired": [j + 1 for j in range(fx.size) if j + 1 not in paired]}
 
 
 @dataclass

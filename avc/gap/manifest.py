@@ -14,6 +14,7 @@ Layout (paths are relative to the manifest)::
     zeta = [14.47e-3, 5.98e-3, 7.83e-3]      # optional
     sigma = [0.005, 0.005, 0.005]            # optional relative uncertainty of f
     # or: file = "prot3_modes.csv"           # columns f_hz,zeta[,sigma]
+    shapes = "prot3_shapes.csv"              # optional measured shapes: x_mm,y_mm,z_mm,dir,<one per mode>
 
     [[prototype.frf]]              # an FRF: CSV freq_hz,re,im or UFF 58 (avc.io.frf)
     name = "act_sen"
@@ -26,6 +27,11 @@ Layout (paths are relative to the manifest)::
     name = "decay"
     file = "prot3_decay.csv"
     channels = ["sensor"]
+
+A shapes file holds one measured displacement component (``dir`` x, y or z)
+at a point (mm, model coordinates) per row and one column per mode of the
+table, in the table's order; :func:`avc.gap.diagnose.diagnose` samples the
+model's modes there and pairs modes by MAC (:func:`avc.gap.localise.pair_modes`).
 
 :func:`load_manifest` checks every key, file and shape and raises a
 :class:`~avc.errors.DataFileError` naming the file and the key;
@@ -49,13 +55,26 @@ from avc.errors import DataFileError, ModelFileError
 from avc.gap.attribution import Measured
 
 FRF_KINDS = ("voltage", "displacement", "velocity")
+SHAPE_DIRS = ("x", "y", "z")
 _KEYS = {
     "manifest": {"description", "model"},
     "prototype": {"name", "description", "modal", "frf", "time"},
-    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source"},
+    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source", "shapes"},
     "frf": {"name", "kind", "input", "output", "file", "source"},
     "time": {"name", "file", "channels", "source"},
 }
+
+
+@dataclass
+class ShapeData:
+    """Measured mode shapes: one displacement component per point, one column per mode."""
+
+    file: Path
+    key: str                 # the manifest key naming the file
+    points_m: np.ndarray     # (n_points, 3) in the model's coordinates (m)
+    dirs: np.ndarray         # (n_points,) component measured: 0, 1, 2 for x, y, z
+    values: np.ndarray       # (n_points, n_modes)
+    lines: np.ndarray        # line of each point in ``file``
 
 
 @dataclass
@@ -65,6 +84,7 @@ class ModalData:
     zeta: np.ndarray | None
     sigma: np.ndarray | None
     source: str = ""
+    shapes: ShapeData | None = None
 
     def measured(self, sigma_f: float = 0.005, sigma_zeta: float = 0.25, use_zeta: bool = True) -> Measured:
         """The table as an :class:`~avc.gap.attribution.Measured` (per-mode sigma when given)."""
@@ -206,7 +226,52 @@ def _modal(entry, path, where) -> ModalData:
     for label, v in (("zeta", zeta), ("sigma", sigma)):
         if v is not None and (np.any(v <= 0) or np.any(v >= 1)):
             raise DataFileError(f"{label} must lie in (0, 1)", file=path, key=f"{where}.{label}")
-    return ModalData(name, f, zeta, sigma, entry.get("source", ""))
+    shapes = _shapes(entry, path, where, f.size) if "shapes" in entry else None
+    return ModalData(name, f, zeta, sigma, entry.get("source", ""), shapes)
+
+
+def _shapes(entry, path, where, n_modes) -> ShapeData:
+    """The shapes file of a modal table: header x_mm,y_mm,z_mm,dir and one column per mode."""
+    key = f"{where}.shapes"
+    if not isinstance(entry["shapes"], str):
+        raise DataFileError("expected a file name (string)", file=path, key=key)
+    file = path.parent / entry["shapes"]
+    if not file.is_file():
+        raise DataFileError(f"shapes file {str(file)!r} not found", file=path, key=key)
+    lines = _lines(file)
+    (head_line, head), body = lines[0], lines[1:]
+    header = [c.strip().lower() for c in head.split(",")]
+    if header[:4] != ["x_mm", "y_mm", "z_mm", "dir"]:
+        raise DataFileError(f"expected header x_mm,y_mm,z_mm,dir,<one column per mode>, got {head!r}",
+                            file=file, key=key, line=head_line)
+    if len(header) - 4 != n_modes:
+        raise DataFileError(f"expected {n_modes} mode columns (one per mode of the table), got "
+                            f"{len(header) - 4}", file=file, key=key, line=head_line)
+    if not body:
+        raise DataFileError("a header but no points", file=file, key=key)
+    points, dirs, values = [], [], []
+    for n, s in body:
+        cells = [c.strip() for c in s.split(",")]
+        if len(cells) != len(header):
+            raise DataFileError(f"expected {len(header)} columns, got {len(cells)}", file=file, key=key, line=n)
+        if cells[3].lower() not in SHAPE_DIRS:
+            raise DataFileError(f"dir {cells[3]!r}: expected one of {', '.join(SHAPE_DIRS)}", file=file,
+                                key=key, line=n)
+        try:
+            row = [float(c) for c in cells[:3] + cells[4:]]
+        except ValueError:
+            raise DataFileError(f"non-numeric entry in {s!r}", file=file, key=key, line=n) from None
+        if not np.all(np.isfinite(row)):
+            raise DataFileError("NaN or infinite value", file=file, key=key, line=n)
+        points.append(row[:3])
+        dirs.append(SHAPE_DIRS.index(cells[3].lower()))
+        values.append(row[3:])
+    values = np.array(values)
+    zero = np.flatnonzero(~np.any(values != 0, axis=0))
+    if zero.size:
+        raise DataFileError(f"mode column {header[4 + zero[0]]!r} is zero at every point", file=file, key=key,
+                            line=head_line)
+    return ShapeData(file, key, 1e-3 * np.array(points), np.array(dirs), values, np.array([n for n, _ in body]))
 
 
 def _modal_csv(file):
@@ -219,13 +284,7 @@ def _modal_csv(file):
 
 def _csv(file, first):
     """(header, rows) of a numeric CSV; comments start with '#'."""
-    try:
-        lines = [(n, s.strip()) for n, s in enumerate(file.read_text(encoding="utf-8").splitlines(), 1)]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"cannot read: {exc}", file=file) from None
-    lines = [(n, s) for n, s in lines if s and not s.startswith("#")]
-    if not lines:
-        raise DataFileError("empty file", file=file)
+    lines = _lines(file)
     header = [c.strip().lower() for c in lines[0][1].split(",")]
     if first is not None and header[:1] != [first]:
         raise DataFileError(f"expected the first column {first!r}, got {header[0]!r}", file=file, line=lines[0][0])
@@ -244,6 +303,18 @@ def _csv(file, first):
     if not np.all(np.isfinite(rows)):
         raise DataFileError("NaN or infinite value", file=file)
     return header, rows
+
+
+def _lines(file):
+    """(line number, text) of the non-empty lines of a text file that are not comments ('#')."""
+    try:
+        lines = [(n, s.strip()) for n, s in enumerate(file.read_text(encoding="utf-8").splitlines(), 1)]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(f"cannot read: {exc}", file=file) from None
+    lines = [(n, s) for n, s in lines if s and not s.startswith("#")]
+    if not lines:
+        raise DataFileError("empty file", file=file)
+    return lines
 
 
 def _frf(entry, path, where) -> FrfData:

@@ -1,9 +1,10 @@
 """The diagnosis report: Markdown and JSON, with plots, written atomically into a folder.
 
 For each prototype: the per-mode errors (nominal, top-ranked effect, selected
-combination), the ranking table (parameters, 1-sigma ranges, implausible values
-flagged, AIC/BIC, significance, fit and held-out gap), the gap curve of forward
-selection, and for an FRF its localisation (signature, peaks, zeros, k_eff^2,
+combination), the MAC of every mode pair where shapes were measured (pairs
+below the threshold flagged), the ranking table (parameters, 1-sigma ranges,
+implausible values flagged, AIC/BIC, significance, fit and held-out gap), the
+gap curve of forward selection, and for an FRF its localisation (signature, peaks, zeros, k_eff^2,
 band residuals), the pole correction, the chain ranking and a Bode diagram of
 measured against nominal against corrected.
 """
@@ -78,8 +79,23 @@ def _measures(m) -> list:
     return out
 
 
+def _mac_table(sh) -> list:
+    out = [(f"Mode pairing by frequency and MAC ({sh['points']} measured points, `{sh['file']}`; "
+            f"pairs with MAC below {sh['min_mac']} flagged):"), "",
+           "| measured mode | f (Hz) | model mode | f (Hz) | error | MAC | by frequency alone | flag |",
+           "|" + "---|" * 8]
+    for p in sh["pairs"]:
+        out.append(f"| {p['mode']} | {p['f_meas']:.1f} | {p['model_mode']} | {p['f_model']:.1f} "
+                   f"| {100 * p['df']:+.2f} % | {p['mac']:.3f} | {p['by_frequency'] or '-'} "
+                   f"| {'**MAC < ' + str(sh['min_mac']) + '**' if p['low_mac'] else '-'} |")
+    if sh["unpaired"]:
+        out += ["", f"Unpaired measured modes: {', '.join(map(str, sh['unpaired']))}."]
+    return out + [""]
+
+
 def _modal(d, j, out, plots) -> list:
     lines = [f"### Modal table `{j['table']}` ({j['source']})", "", *_modes_table(j), "",
+             *(_mac_table(j["shapes"]) if "shapes" in j else []),
              "Gap measures (fit and held-out modes):", "", *_measures(j["measures"]), "",
              "Ranking (best BIC first; mean abs frequency error in %):", "",
              *_ranking(j["ranking"], "f error %", 100), "",
