@@ -176,7 +176,9 @@ run: {load:.1f} on {os.cpu_count()} cores (the machine is shared: every time bel
 Targets (issue 8): full order under 60 s: **{"met" if t_factor + t_full < 60 else "not met"}**
 ({t_factor + t_full:.0f} s); modal path under 2 s: the loop **{"met" if t_modal < 2 else "not met"}**
 ({t_modal:.2f} s), the reduction and the loop together **{"met" if t_reduce + t_modal < 2 else "not met"}**
-({t_reduce + t_modal:.2f} s; the reduction is done once per model and reused for every controller).
+with 40 modes ({t_reduce + t_modal:.2f} s) and **{"met" if t_reduce20 + t_modal20 < 2 else "not met"}** with
+20 modes ({t_reduce20 + t_modal20:.2f} s; agreement with the full order below); the reduction is done
+once per model and reused for every controller.
 For scale: the thesis reports about 1 h 15 min for one such run in MATLAB (Section 3.6.3), on
 another machine.
 
