@@ -318,14 +318,8 @@ def damping_section(ref):
 
 def rom_tf(ref):
     """G_est(s) of eq. 3.4 from the reference's gain, zero and pole quadratics."""
-    import control
-    r = ref["rom"]
-    num_, den = np.array([r["gain"]]), np.array([1.0])
-    for q in r["zeros"]:
-        num_ = np.polymul(num_, q)
-    for q in r["poles"]:
-        den = np.polymul(den, q)
-    return control.tf(num_, den)
+    from avc.gap.control import rom_plant
+    return rom_plant(ref["rom"])
 
 
 def _quadratics(roots):

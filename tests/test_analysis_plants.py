@@ -13,10 +13,9 @@ import control
 
 
 def rom(reference):
-    r = reference["rom"]
-    num = r["gain"] * np.polymul(np.polymul(*r["zeros"][:2]), r["zeros"][2])
-    den = np.polymul(np.polymul(*r["poles"][:2]), np.polymul(*r["poles"][2:]))
-    return control.tf(num, den)
+    """Eq. 3.4 from [rom]."""
+    from avc.gap.control import rom_plant
+    return rom_plant(reference["rom"])
 
 
 def modal_loop(n=30, zeta=0.005, gain=1.0, xa=0.17, xs=0.71):
@@ -56,9 +55,8 @@ def synthetic_plate(reference, delay=20e-6):
 
 def uncertainty_weight():
     """0.08 in the band, rising as w^3 from 5000 rad/s (third-order lead, capped at 2e5 rad/s)."""
-    lead = np.polymul(np.polymul([1 / 5e3, 1], [1 / 5e3, 1]), [1 / 5e3, 1])
-    lag = np.polymul(np.polymul([1 / 2e5, 1], [1 / 2e5, 1]), [1 / 2e5, 1])
-    return control.tf(0.08 * lead, lag)
+    from avc.api import uncertainty_weight as weight
+    return weight()
 
 
 def test_rom_residues_match_table_13(reference):

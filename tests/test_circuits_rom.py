@@ -8,14 +8,8 @@ import pytest
 
 def rom_tf(reference):
     """G_est(s) of eq. 3.4 built from ``[rom]``: gain, zero and pole quadratics."""
-    import control
-    rom = reference["rom"]
-    num, den = np.array([rom["gain"]]), np.array([1.0])
-    for q in rom["zeros"]:
-        num = np.polymul(num, q)
-    for q in rom["poles"]:
-        den = np.polymul(den, q)
-    return control.tf(num, den)
+    from avc.gap.control import rom_plant
+    return rom_plant(reference["rom"])
 
 
 def test_rom_from_reference(reference):

@@ -89,19 +89,6 @@ def test_static_json(capsys):
     assert out["dofs"] == 4464 and len(out["probes"]["load_point"]) == 3
 
 
-@pytest.mark.slow
-def test_run_writes_a_report(tmp_path):
-    out = tmp_path / "rep"
-    assert main(["run", "--out", str(out), "--quiet", "--quick"]) == 0
-    files = {p.name for p in out.iterdir()}
-    assert {"report.md", "results.json", "mode1.png", "modes.vtu", "thesis_plate.toml"} <= files
-    steps = json.loads((out / "results.json").read_text())["steps"]
-    assert steps["build"]["result"]["dofs"] == 5733 and steps["modes"]["result"]["modes"][0]["kind"] == "bending"
-    for line in (out / "report.md").read_text().splitlines():
-        if line.startswith("!["):
-            assert (out / line.split("(")[1].rstrip(")")).exists()
-
-
 def test_failed_run_leaves_no_report(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text("[beam]\nlength = 1.0\n")

@@ -17,14 +17,8 @@ ROM_GRID = 2 * np.pi * np.geomspace(45.0, 2500.0, 1000)        # issue 5: log gr
 
 def rom_tf(reference):
     """Eq. 3.4: K prod(F_z) / prod(F_p) from [rom] of the reference table."""
-    rom = reference["rom"]
-    num = np.array([rom["gain"]])
-    for z in rom["zeros"]:
-        num = np.polymul(num, z)
-    den = np.array([1.0])
-    for p in rom["poles"]:
-        den = np.polymul(den, p)
-    return control.tf(num, den)
+    from avc.gap.control import rom_plant
+    return rom_plant(reference["rom"])
 
 
 def test_rom_without_noise_recovers_coefficients(reference):

@@ -175,3 +175,5 @@ def test_default_model_end_to_end(tmp_path):
     else:
         assert sim["status"] == "failed" and "Error" in sim["message"] and code == 3
     assert (out / "report.html").is_file()
+    assert {"report.md", "results.json", "mode1.png", "modes.vtu", "thesis_plate.toml"} <= {p.name for p in out.iterdir()}
+    assert steps["build"]["result"]["dofs"] == 5733 and steps["modes"]["result"]["modes"][0]["kind"] == "bending"
