@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from avc.errors import DataFileError, InvalidRequestError
-from avc.gap.manifest import check_channels, load_manifest, read_model_raw
+from avc.gap.manifest import check_channels, load_manifest
+from avc.gap.predict import read_raw
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "tests" / "data" / "gap"
@@ -26,7 +27,7 @@ def test_thesis_manifest_holds_tables_8_to_10(reference):
         assert np.allclose(table8_9.zeta, harmonic[:, 1] * 1e-3, rtol=1e-12)
         assert np.array_equal(table10.f_hz, transient[:, 0])
         assert np.allclose(table10.zeta, transient[:, 1] * 1e-3, rtol=1e-12)
-    check_channels(man, read_model_raw(man.model), man.model)
+    check_channels(man, read_raw(man.model), man.model)
 
 
 def test_rom_frf_is_eq_3_4(reference):
@@ -72,7 +73,7 @@ def test_missing_manifest():
 def test_channel_the_model_has_not_got():
     man = load_manifest(DATA / "manifest_channel.toml")
     with pytest.raises(DataFileError, match="'strain_gauge'.*expected one of sensor") as err:
-        check_channels(man, read_model_raw(PLATE), PLATE)
+        check_channels(man, read_raw(PLATE), PLATE)
     assert err.value.key == "prototype.p.frf[0].output"
 
 

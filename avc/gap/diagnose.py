@@ -71,7 +71,8 @@ from avc.gap.localise import (
     modal_errors,
     shape_pairs,
 )
-from avc.gap.manifest import check_channels, load_manifest, read_model_raw
+from avc.gap.manifest import check_channels, load_manifest
+from avc.gap.predict import read_raw
 from avc.gap.predict import Predictor
 from avc.io.model import validate_model
 
@@ -146,7 +147,7 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
     holdout = sorted(int(h) for h in holdout)
     cache = {} if cache is None else cache
     get = _predictors(model, overrides, surrogate, cache, say, refit)
-    check_channels(man, read_model_raw(model), model)
+    check_channels(man, read_raw(model), model)
     diag = Diagnosis(str(model), proto.name, holdout)
     names = _names(candidates, ("structure", "damping"))
     if proto.modal:

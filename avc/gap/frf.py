@@ -54,7 +54,6 @@ correction these effects replace), Section 3.3.3; Craig and Kurdila (2006), Sec.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,9 +61,10 @@ import numpy as np
 import scipy.sparse.linalg as spl
 
 from avc.cuf.structure import build_structure
-from avc.errors import InvalidRequestError, ModelFileError
+from avc.errors import InvalidRequestError
 from avc.gap.effects import Effect, Param, apply_effects, register
-from avc.io.model import _apply_override, validate_model
+from avc.gap.predict import read_raw
+from avc.io.model import validate_model
 from avc.systems.plant import PiezoPlant
 
 
@@ -113,12 +113,7 @@ class FrfPredictor:
     def __init__(self, model, freq_hz, overrides=(), kind="voltage", input="actuator", output="sensor",
                  n_modes=16, damping=(4.5, 2.25e-6), base_effects=()):
         self.path = Path(model)
-        try:
-            self.raw = tomllib.loads(self.path.read_text(encoding="utf-8"))
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise ModelFileError(f"cannot read model: {exc}", file=self.path) from None
-        for key, value in overrides:
-            _apply_override(self.raw, key, value, self.path)
+        self.raw = read_raw(self.path, overrides)
         self.freq_hz = np.asarray(freq_hz, float)
         self.kind, self.input, self.output = kind, input, output
         self.n_modes, self.damping = n_modes, damping

@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avc.errors import DataFileError, ModelFileError
+from avc.errors import DataFileError
 from avc.gap.attribution import Measured
 
 FRF_KINDS = ("voltage", "displacement", "velocity")
@@ -381,10 +381,3 @@ def check_channels(manifest: Manifest, raw_model: dict, model_path) -> None:
                                     f"expected one of {', '.join(want_out) or 'none'}", file=manifest.path,
                                     key=f"{key}.output")
 
-
-def read_model_raw(model) -> dict:
-    path = Path(model)
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ModelFileError(f"cannot read model: {exc}", file=path) from None

@@ -21,6 +21,18 @@ from avc.gap.effects import apply_effects
 from avc.io.model import _apply_override, validate_model
 
 
+def read_raw(model, overrides=()) -> dict:
+    """The raw (parsed, not yet validated) dict of a model file with ``--set``-style overrides applied."""
+    path = Path(model)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ModelFileError(f"cannot read model: {exc}", file=path) from None
+    for key, value in overrides:
+        _apply_override(raw, key, value, path)
+    return raw
+
+
 @dataclass
 class ModalTable:
     """Frequencies (Hz) and damping ratios of an ordered list of modes."""
@@ -46,12 +58,7 @@ class Predictor:
     def __init__(self, model, overrides=(), modes=(("bending", 3),), electrodes="open", n_modes=12,
                  damping=(4.5, 2.25e-6)):
         self.path = Path(model)
-        try:
-            self.raw = tomllib.loads(self.path.read_text(encoding="utf-8"))
-        except (OSError, tomllib.TOMLDecodeError) as exc:
-            raise ModelFileError(f"cannot read model: {exc}", file=self.path) from None
-        for key, value in overrides:
-            _apply_override(self.raw, key, value, self.path)
+        self.raw = read_raw(self.path, overrides)
         self.modes = list(modes)
         self.electrodes = electrodes
         self.n_modes = n_modes
