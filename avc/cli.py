@@ -36,6 +36,10 @@ COMMAND_MODULES = (
 def _common_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument(
+        "--threads", metavar="N", default=None,
+        help="BLAS/OpenMP threads inside sparse factorisations and solves (default: 1, or the "
+             "environment variable AVC_THREADS; 'default' for the libraries' own choice)")
+    common.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
         help="override a key of the model file (dotted, e.g. section.expansion=TE8); "
              "for commands without a model file, an option of the command (e.g. poles=8). "
@@ -100,10 +104,15 @@ def apply_option_overrides(args: argparse.Namespace) -> None:
 
 
 def main(argv=None) -> int:
+    from avc.threads import limited, set_threads
     parser = build_parser()
     args = parser.parse_args(argv)
+    previous = None
     try:
-        code = args.func(args)
+        if args.threads is not None:
+            previous = set_threads(args.threads, "--threads")
+        with limited():
+            code = args.func(args)
     except UserError as exc:
         print(f"avc {args.command}: error: {exc}", file=sys.stderr)
         return 2
@@ -113,6 +122,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"avc {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if args.threads is not None:
+            set_threads(previous)
     return int(code or 0)
 
 

@@ -8,7 +8,8 @@ the items' order, with a progress bar (tqdm) while they arrive.  With
 ``scheduler="tcp://host:8786"`` it runs on that cluster; otherwise it starts a
 local cluster of ``n_workers`` processes (one thread each: the FEM's sparse
 solvers and BLAS are not thread-parallel in a useful way on 2 cores) and
-shuts it down afterwards.  ``n_workers=0`` runs in this process (debugging).
+shuts it down afterwards.  Every item runs with the caller's BLAS thread count
+(:func:`avc.threads.threads`: one unless the user asked for more).  ``n_workers=0`` runs in this process (debugging).
 A failed item raises a :class:`SweepError` naming it, after the others were
 cancelled; it is also a :class:`~avc.errors.UserError` or a
 :class:`~avc.errors.NumericalError` when the item failed with one, so the
@@ -20,6 +21,7 @@ from __future__ import annotations
 import os
 
 from avc.errors import AvcError, NumericalError, UserError
+from avc.threads import limited, threads
 
 
 class SweepError(AvcError):
@@ -38,8 +40,9 @@ def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = No
           progress: bool = True, desc: str = "sweep") -> list:
     """``[fn(item) for item in items]`` through dask.distributed (see the module docstring)."""
     items = list(items)
+    n_threads = threads()
     if n_workers == 0 and scheduler is None:
-        return [_call(fn, i, item) for i, item in enumerate(_progress(items, progress, desc))]
+        return [_call(fn, i, item, n_threads) for i, item in enumerate(_progress(items, progress, desc))]
     from dask.distributed import Client, LocalCluster, as_completed
     cluster = None
     if scheduler is None:
@@ -48,7 +51,7 @@ def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = No
                                silence_logs=40)
     client = Client(scheduler if scheduler else cluster)
     try:
-        futures = [client.submit(_call, fn, i, item, pure=False) for i, item in enumerate(items)]
+        futures = [client.submit(_call, fn, i, item, n_threads, pure=False) for i, item in enumerate(items)]
         index = {f.key: i for i, f in enumerate(futures)}
         results = [None] * len(items)
         done = as_completed(futures)
@@ -66,9 +69,11 @@ def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = No
             cluster.close()
 
 
-def _call(fn, i, item):
+def _call(fn, i, item, n_threads=1):
+    """``fn(item)`` with the caller's thread count (:mod:`avc.threads`), the failure named."""
     try:
-        return fn(item)
+        with limited(n_threads):
+            return fn(item)
     except Exception as exc:      # noqa: BLE001 - re-raised with the failing item named
         kind = (SweepUserError if isinstance(exc, UserError) else
                 SweepNumericalError if isinstance(exc, NumericalError) else SweepError)

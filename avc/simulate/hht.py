@@ -34,6 +34,7 @@ import scipy.sparse as sp
 
 from avc.cuf.solvers import factorize
 from avc.errors import InvalidRequestError
+from avc.threads import limited, single
 
 
 def hht_parameters(alpha: float, convention: str = "hilber") -> tuple[float, float]:
@@ -165,6 +166,10 @@ class HHTIntegrator:
         ``f_new`` and ``f_old`` are the loads at the end and the start of the step
         (eq. 2.11); ``f_old=None`` takes ``f_new`` for both (a load held over the step).
         """
+        with limited():
+            return self._step(s, f_new, f_old)
+
+    def _step(self, s, f_new, f_old):
         a_, h = self.alpha, self.h
         f = f_new if f_old is None or a_ == 0 else (1 - a_) * f_new + a_ * f_old
         w = self.c_d[0] * s.v + self.c_d[1] * s.a
@@ -188,6 +193,7 @@ class HHTIntegrator:
         return s
 
 
+@single
 def integrate(M, D, K, h, loads, x0=0.0, v0=0.0, alpha=0.0, outputs=None, convention="hilber"):
     """HHT-alpha response to point-sampled loads.
 

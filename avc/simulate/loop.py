@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from avc.errors import InvalidRequestError, UnstableError
+from avc.threads import single
 
 
 @dataclass
@@ -87,6 +88,7 @@ def _signal(value, n, what):
     return arr
 
 
+@single
 def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, sensor="sensor",
                   actuator="actuator", inputs=None, x0=0.0, v0=0.0, record_states=False, check=True):
     """Run the sampled loop (or the open loop, ``controller=None``) for ``n_steps`` samples.

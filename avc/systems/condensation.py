@@ -199,7 +199,7 @@ class ImplicitCondensation:
         rhs = np.zeros(self.A.shape[0])
         rhs[:self.nu] = self.part.F[self.part.u] if F is None else F
         rhs -= self.Ka @ np.asarray(volts, float)
-        x = self.lu.solve(rhs)
+        x = self.lu.solve_accurate(rhs)
         return x[:self.nu], x[self.nu:]
 
     def apply_K_cond(self, x: np.ndarray) -> np.ndarray:

@@ -36,6 +36,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
 from avc.errors import ConvergenceError, InvalidRequestError, SingularMatrixError
+from avc.threads import single
 
 METHODS = ("exact", "fast")
 
@@ -61,20 +62,62 @@ def _second_order(sys):
     return sys.to_second_order() if isinstance(sys, DescriptorSystem) else sys
 
 
+class _Pattern:
+    """The upper triangle (with its diagonal) of the pattern of ``|K| + |M| + |D|``, scaled, and the
+    values of each matrix on it: ``A(s)`` is then ``s^2 m + s d + k`` on a fixed pattern."""
+
+    def __init__(self, sys, scale):
+        from avc.cuf.pardiso import upper_with_diagonal
+        S = sp.diags(scale)
+        parts = [sp.csr_matrix(S @ X @ S) for X in (sys.M, sys.D, sys.K)]
+        self.U = upper_with_diagonal(abs(parts[0]) + abs(parts[1]) + abs(parts[2]))
+        n = self.U.shape[0]
+        rows = np.repeat(np.arange(n), np.diff(self.U.indptr))
+        key = rows.astype(np.int64) * n + self.U.indices
+        self.values = []
+        for X in parts:
+            X = sp.triu(X, format="coo")
+            v = np.zeros(self.U.nnz)
+            np.add.at(v, np.searchsorted(key, X.row.astype(np.int64) * n + X.col), X.data)
+            self.values.append(v)
+
+    def matrix(self, s) -> sp.csr_matrix:
+        m, d, k = self.values
+        return sp.csr_matrix((s * s * m + s * d + k, self.U.indices, self.U.indptr), shape=self.U.shape)
+
+
 class SweepSolver:
     """Solves ``(s^2 M + s D + K + s U diag(z) U^T) X = B`` for many ``s``.
 
-    The symmetric scaling and the fill-reducing ordering are computed once.
+    The symmetric scaling is computed once.  With PARDISO (:func:`avc.cuf.solvers.solver_name`;
+    symmetric systems), the complex symmetric matrix is analysed once and only its numerical
+    factorisation is repeated at each ``s`` (the pattern is fixed); with SuperLU, the fill-reducing
+    ordering of the first ``s`` is reused.  A solve whose residual exceeds 1e-8 is redone by
+    SuperLU with partial pivoting.
     """
 
-    def __init__(self, sys):
+    def __init__(self, sys, solver: str | None = None):
+        from avc.cuf.solvers import solver_name
         self.sys = sys
         diag = np.abs(sys.K.diagonal())
         ok = np.isfinite(diag) & (diag > 0)
         self.d = np.where(ok, 1.0 / np.sqrt(np.where(ok, diag, 1.0)), 1.0)
         self.symmetric = all(_is_symmetric(A) for A in (sys.K, sys.M, sys.D))
+        self.backend = solver_name(solver, self.symmetric)
         self.iperm = None
+        self._pattern = self._ldl = None
         self.rhs = sys.B if sys.D_lowrank is None else np.hstack([sys.B, sys.D_lowrank[0]])
+
+    def _pardiso(self, s):
+        from avc.cuf.pardiso import COMPLEX_SYMMETRIC, PardisoLDL
+        if self._pattern is None:
+            self._pattern = _Pattern(self.sys, self.d)
+        A = self._pattern.matrix(complex(s))
+        if self._ldl is None:
+            self._ldl = PardisoLDL(A, "the dynamic matrix", COMPLEX_SYMMETRIC)
+        else:
+            self._ldl.refactor_data(A.data)
+        return self._ldl.solve
 
     def _factor(self, A, robust: bool):
         """A solve function for the scaled matrix A: diagonal pivots in the reused
@@ -101,15 +144,19 @@ class SweepSolver:
         return solve
 
     def _solve_once(self, s, robust):
-        A = self.sys.dynamic_matrix(s)
-        if self.symmetric:
+        if self.backend == "pardiso" and not robust:
             r = c = self.d
-        else:               # row then column equilibration of the (unsymmetric) pencil
-            r = 1.0 / np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
-            c = 1.0 / np.maximum(abs(sp.diags(r) @ A).max(axis=0).toarray().ravel(), 1e-300)
-        A = sp.csc_matrix(sp.diags(r) @ A @ sp.diags(c))
+            solve = self._pardiso(s)
+        else:
+            A = self.sys.dynamic_matrix(s)
+            if self.symmetric:
+                r = c = self.d
+            else:               # row then column equilibration of the (unsymmetric) pencil
+                r = 1.0 / np.maximum(abs(A).max(axis=1).toarray().ravel(), 1e-300)
+                c = 1.0 / np.maximum(abs(sp.diags(r) @ A).max(axis=0).toarray().ravel(), 1e-300)
+            solve = self._factor(sp.csc_matrix(sp.diags(r) @ A @ sp.diags(c)), robust)
         y = (r[:, None] * self.rhs).astype(complex)
-        X = c[:, None] * self._factor(A, robust)(y)
+        X = c[:, None] * solve(y)
         sys = self.sys
         if sys.D_lowrank is not None:
             m = sys.B.shape[1]
@@ -147,6 +194,7 @@ class SweepSolver:
         return sys.C_d @ X + s * (sys.C_v @ X) + sys.F
 
 
+@single
 def exact_response(sys, omega, workers: int = 0, scheduler: str | None = None) -> np.ndarray:
     """Transfer matrix (p, m, len(omega)) by one sparse complex solve per frequency.
 
@@ -186,8 +234,100 @@ def check_frequencies(model, omega) -> np.ndarray:
     return np.unique(pts)
 
 
-def fast_response(sys, omega, n_modes=None, cutoff: float = 3.0, check: bool = True, tol: float = 5e-3):
-    """Modal response with residual terms; returns (H, model, FastCheck or None)."""
+#: Relative scaled residual that makes a refined solve of the check "exact".
+REFINE_TOL = 1e-10
+
+
+def _gmres(A, F, b, x0, tol=REFINE_TOL, maxiter=40):
+    """Right-preconditioned GMRES for one right-hand side from ``x0``: (x, relative residual)."""
+    bnorm = np.linalg.norm(b)
+    r0 = b - A(x0)
+    beta = np.linalg.norm(r0)
+    if bnorm == 0 or beta <= tol * bnorm:
+        return x0, beta / max(bnorm, 1e-300)
+    V = np.zeros((maxiter + 1, b.size), complex)
+    H = np.zeros((maxiter + 1, maxiter), complex)
+    Z = []
+    V[0] = r0 / beta
+    for j in range(maxiter):
+        Z.append(F(V[j]))
+        w = A(Z[j])
+        for i in range(j + 1):                      # modified Gram-Schmidt
+            H[i, j] = np.vdot(V[i], w)
+            w = w - H[i, j] * V[i]
+        H[j + 1, j] = np.linalg.norm(w)
+        e1 = np.zeros(j + 2, complex)
+        e1[0] = beta
+        y = np.linalg.lstsq(H[:j + 2, :j + 1], e1, rcond=None)[0]
+        if np.linalg.norm(e1 - H[:j + 2, :j + 1] @ y) <= tol * bnorm or H[j + 1, j] == 0:
+            break
+        V[j + 1] = w / H[j + 1, j]
+    x = x0 + np.column_stack(Z) @ y
+    return x, np.linalg.norm(b - A(x)) / bnorm
+
+
+def refined_state(sys, model, w: float):
+    """``X(i w)`` of ``sys`` by GMRES in the scaled unknowns, started from the modal approximation
+    (:meth:`ModalModel.state`) and preconditioned by the modal dynamic-stiffness inverse
+    (:meth:`ModalModel.approximate_inverse`, one solve with the stiffness factorisation of the modal
+    solve): no new factorisation.  Returns ``(X, worst relative residual)``."""
+    s = 1j * w
+    d = np.abs(sys.K.diagonal())
+    d = np.where(d > 0, 1.0 / np.sqrt(np.where(d > 0, d, 1.0)), 1.0)
+    Amat = sys.dynamic_matrix(s)
+    lowrank = sys.D_lowrank
+
+    def A(y):                                   # D A D y
+        x = d * y
+        out = Amat @ x
+        if lowrank is not None:
+            U, z = lowrank
+            out = out + s * (U * z) @ (U.T @ x)
+        return d * out
+
+    Finv = model.approximate_inverse(w)
+
+    def F(y):                                   # ~ (D A D)^-1 y = D^-1 A^-1 D^-1 y
+        return Finv(y / d) / d
+
+    X0 = model.state(w)
+    cols, worst = [], 0.0
+    for j in range(sys.B.shape[1]):
+        y, res = _gmres(A, F, d * sys.B[:, j], X0[:, j] / d)
+        cols.append(d * y)
+        worst = max(worst, res)
+    return np.column_stack(cols), worst
+
+
+def _check_reference(sys, model, wc, how):
+    """Exact responses at the check frequencies: refined from the modal solution (``"refine"``;
+    a point whose GMRES does not reach :data:`REFINE_TOL` is solved directly) or direct solves."""
+    if how == "exact":
+        return exact_response(sys, wc)
+    out = []
+    for w in wc:
+        X, res = refined_state(sys, model, w)
+        if res > REFINE_TOL:
+            out.append(exact_response(sys, [w])[..., 0])
+            continue
+        out.append(sys.C_d @ X + 1j * w * (sys.C_v @ X) + sys.F)
+    return np.stack(out, axis=-1)
+
+
+CHECKS = (True, False, "refine", "exact")
+
+
+@single
+def fast_response(sys, omega, n_modes=None, cutoff: float = 3.0, check=True, tol: float = 5e-3):
+    """Modal response with residual terms; returns (H, model, FastCheck or None).
+
+    ``check``: ``True``/``"refine"`` compares with exact responses obtained by refining the modal
+    solution with GMRES (no new factorisation); ``"exact"`` with direct complex solves (the method
+    before the refined check, kept as a reference); ``False`` skips the check.
+    """
+    if check not in CHECKS:
+        raise InvalidRequestError(f"check must be one of {CHECKS}, got {check!r}", key="check")
+    how = "exact" if check == "exact" else "refine"
     sys = _second_order(sys)
     omega = np.atleast_1d(np.asarray(omega, float))
     n = min(n_modes or 20, len(sys.massive) - 1)
@@ -201,7 +341,7 @@ def fast_response(sys, omega, n_modes=None, cutoff: float = 3.0, check: bool = T
         if not check:
             return H, model, None
         wc = check_frequencies(model, omega)
-        mag, ph = _errors(model.response(wc), exact_response(sys, wc))
+        mag, ph = _errors(model.response(wc), _check_reference(sys, model, wc, how))
         result = FastCheck(wc, mag, ph, n)
         if (mag <= tol and ph <= np.degrees(tol)) or n >= n_max:
             break

@@ -30,12 +30,13 @@ Craig and Kurdila, *Fundamentals of Structural Dynamics* (2006), Sec. 11.4
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from avc.cuf.solvers import factorize, solve_modal
 from avc.errors import InvalidRequestError
+from avc.threads import single
 
 
 @dataclass
@@ -59,6 +60,8 @@ class ModalModel:
     F: np.ndarray
     inputs: list
     outputs: list
+    vectors: dict | None = field(default=None, repr=False)
+    stiffness: object = field(default=None, repr=False)
 
     @property
     def frequencies_hz(self) -> np.ndarray:
@@ -93,6 +96,29 @@ class ModalModel:
                 H = H + factor * (o[f"Q0_{part}"][None] + w2 * o[f"Q1_{part}"][None] - iw * o[f"QD_{part}"][None])
         return np.moveaxis(H, 0, -1)
 
+    def state(self, w: float) -> np.ndarray:
+        """The modal approximation of the full state ``X(i w)`` (n, m), residual terms included:
+        ``Phi eta + Q_0 + w^2 K^-1 M Q_0 - i w (W eta + R D Q_0)`` (see the module docstring)."""
+        v = self.vectors
+        k = len(self.omega)
+        Z = np.diag(self.omega ** 2) - w * w * np.eye(k) + 1j * w * self.D_m + w * w * self.S
+        eta = np.linalg.solve(Z, self.B_m - 1j * w * self.B_c)
+        return v["Phi"] @ eta + v["Q0"] + w * w * v["Q1"] - 1j * w * (v["W"] @ eta + v["QD"])
+
+    def approximate_inverse(self, w: float):
+        """``r -> (Phi Z^-1 Phi^T + K^-1 - Phi Omega^-2 Phi^T) r``, ``Z = Omega^2 - w^2 + i w D_m``: the
+        dynamic stiffness inverted on the kept modes and statically on the others (one solve with
+        the stiffness factorisation already made); a preconditioner for ``(K - w^2 M + i w D)^-1``."""
+        Phi, lu = self.vectors["Phi"], self.stiffness
+        k = len(self.omega)
+        Zinv = np.linalg.inv(np.diag(self.omega ** 2) - w * w * np.eye(k) + 1j * w * self.D_m)
+        static = np.diag(1.0 / self.omega ** 2)
+
+        def apply(r):
+            pr = Phi.T @ r
+            return lu.solve(r) + Phi @ ((Zinv - static) @ pr)
+        return apply
+
     def to_statespace(self, static_correction: bool = True):
         """``control.StateSpace`` with states [eta, eta'] (2k states).
 
@@ -117,18 +143,19 @@ def _apply_D(sys, X):
     return DX
 
 
+@single
 def modal_model(sys, n_modes: int, sigma: float | None = None) -> ModalModel:
     """Solve the lowest ``n_modes`` modes of a SecondOrderSystem and project it on them."""
     massive = sys.massive
     if n_modes < 1 or n_modes >= len(massive):
         raise InvalidRequestError(f"n_modes = {n_modes}: expected 1 to {len(massive) - 1} for this model")
-    freqs, Phi = solve_modal(sys.K, sys.M, np.arange(sys.n), massive, n_modes, sigma)
+    lu = factorize(sys.K, "the stiffness matrix")
+    freqs, Phi = solve_modal(sys.K, sys.M, np.arange(sys.n), massive, n_modes, sigma, factor=lu)
     omega = 2 * np.pi * freqs
     DPhi = _apply_D(sys, Phi)
     D_m = Phi.T @ DPhi
     D_m = (D_m + D_m.T) / 2
     B_m = Phi.T @ sys.B
-    lu = factorize(sys.K, "the stiffness matrix")
 
     def residual(V):                      # R V = K^-1 V - Phi Omega^-2 Phi^T V
         return lu.solve(V) - Phi @ ((Phi.T @ V) / omega[:, None] ** 2)
@@ -138,4 +165,5 @@ def modal_model(sys, n_modes: int, sigma: float | None = None) -> ModalModel:
     DQ0 = _apply_D(sys, Q0)
     vecs = dict(Phi=Phi, W=W, Q0=Q0, Q1=lu.solve(sys.M @ Q0), QD=residual(DQ0))
     out = {f"{name}_{part}": C @ V for name, V in vecs.items() for part, C in (("d", sys.C_d), ("v", sys.C_v))}
-    return ModalModel(omega, Phi, D_m, B_m, DPhi.T @ W, Phi.T @ DQ0, out, sys.F, sys.inputs, sys.outputs)
+    return ModalModel(omega, Phi, D_m, B_m, DPhi.T @ W, Phi.T @ DQ0, out, sys.F, sys.inputs, sys.outputs,
+                      vecs, lu)
