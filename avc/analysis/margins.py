@@ -156,10 +156,20 @@ def _gain_crossovers(resp, w, h):
     return _polish(lambda x: np.log(abs(resp(np.array([x]))[0])), w, idx)
 
 
+#: ``|Im L|`` below this fraction of ``|L|`` at both ends of a bracket is rounding, not a crossing
+ROUNDING = 1e-12
+
+
 def _phase_crossovers(resp, w, h):
     g = h.imag
     idx = np.nonzero((np.sign(g[:-1]) * np.sign(g[1:]) <= 0)
                      & ((h.real[:-1] < 0) | (h.real[1:] < 0)))[0]
+    # a loop that has settled to its feedthrough (Im L ~ 1/w^3 for a displacement output) flips the
+    # sign of Im L by rounding alone: not a crossing
+    scale = np.maximum(np.abs(h[idx]), np.abs(h[idx + 1]))
+    real = np.maximum(np.abs(g[idx]), np.abs(g[idx + 1])) > ROUNDING * scale
+    settled = resp.settled(w[idx], h[idx]) & resp.settled(w[idx + 1], h[idx + 1])
+    idx = idx[real & ~settled]
     roots = _polish(lambda x: resp(np.array([x]))[0].imag, w, idx)
     if roots.size:
         roots = roots[resp(roots).real < 0]

@@ -218,9 +218,29 @@ class LoopResponse:
         w = np.concatenate([base, *extra]) if extra else base
         return np.unique(w[(w >= lo) & (w <= hi)])
 
+    def at_infinity(self):
+        """``L(j inf)``: the feedthrough of a realisation, the gain of a biproper transfer function,
+        0 for a strictly proper one; ``None`` for frequency data and protocol objects."""
+        if self.kind == "ss":
+            return complex(self.ss[3].ravel()[0]) if self.ss[3].size else 0j
+        if self.kind == "tf" and self.proper:
+            return complex(self.gain) if self.zeros.size == self.poles.size else 0j
+        return None
+
+    def settled(self, w, h) -> np.ndarray:
+        """Where ``L`` equals its value at infinity to 1e-9 and ``w`` lies more than 1000 times above
+        the fastest pole and zero: there the phase is rounding, not dynamics."""
+        inf = self.at_infinity()
+        roots = np.concatenate([self.poles if self.poles is not None else [], self.zeros])
+        if inf is None or roots.size == 0:
+            return np.zeros(np.shape(w), bool)
+        fastest = np.max(np.abs(roots))
+        return (np.asarray(w) > 1e3 * fastest) & (np.abs(h - inf) <= 1e-9 * np.maximum(np.abs(h), 1e-300))
+
     def _extend_high(self, hi):
         for _ in range(8):
-            if abs(self(np.array([hi]))[0]) < 1e-2:
+            h = self(np.array([hi]))
+            if abs(h[0]) < 1e-2 or self.settled(np.array([hi]), h)[0]:
                 break
             if abs(self(np.array([10 * hi]))[0]) >= abs(self(np.array([hi]))[0]):
                 break
