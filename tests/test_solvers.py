@@ -152,3 +152,30 @@ def test_check_catches_a_truncation_that_misses_the_tolerance(check):
     assert np.max(np.abs(H[0, 0] - exact) / np.abs(exact)) < 5e-3
     with pytest.raises(ConvergenceError):
         fast_response(sys, w, n_modes=3, check=check, tol=1e-15)
+
+
+def test_krylov_reduction_keeps_the_modal_accuracy(plate):
+    """Coarse plate, actuator -> sensor and tip: a 20-vector Krylov model at s = 0 is stable, exact at
+    s = 0 (against the sparse static solve refined in extended precision, 1e-7: the Krylov vectors come
+    from double-precision solves of a matrix with condition ~1e9), and over 45-2000 Hz at least as accurate as the
+    20-mode modal model with static correction (median relative error against exact solves; both
+    below 1 % for the sensor voltage, 0.1 % for the tip)."""
+    import control
+
+    from avc.analysis import LoopResponse
+    from avc.cuf.structure import load_structure
+    from avc.systems.plant import PiezoPlant
+    coarse = [("beam.breaks_mm", [0, 8, 28, 48, 68, 88, 108]), ("section.nx", 3)]
+    sys = PiezoPlant(load_structure("models/thesis_plate.toml", coarse),
+                     rayleigh=(4.5, 2.25e-6)).select(["actuator"], ["sensor", "tip_uz"])
+    w = 2 * np.pi * np.geomspace(45.0, 2000.0, 40)
+    H = exact_response(sys, w)
+    G_k = sys.to_statespace(20, reduction="krylov")
+    G_m = sys.to_statespace(20)
+    assert G_k.nstates == 40 and np.all(np.real(control.poles(G_k)) < 0)
+    static = sys.C_d @ factorize(sys.K, "K").solve_accurate(sys.B[:, 0])
+    np.testing.assert_allclose(control.dcgain(G_k).ravel(), static.ravel(), rtol=1e-7)
+    for out, limit in ((0, 1e-2), (1, 1e-3)):
+        err = {name: np.median(np.abs(LoopResponse(G[out, 0])(w) - H[out, 0]) / np.abs(H[out, 0]))
+               for name, G in (("krylov", G_k), ("modal", G_m))}
+        assert err["krylov"] <= err["modal"] * 1.05 and err["krylov"] < limit, err

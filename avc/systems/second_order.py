@@ -140,21 +140,31 @@ class SecondOrderSystem:
         from avc.systems.modal import modal_model
         return modal_model(self, n_modes, sigma)
 
-    def to_statespace(self, n_modes: int | None = None, static_correction: bool = True):
-        """A ``control.StateSpace``: exact (``n_modes=None``, small models) or modal truncation.
+    def to_statespace(self, n_modes: int | None = None, static_correction: bool = True,
+                      reduction: str = "modal", points_hz=(0.0,)):
+        """A ``control.StateSpace``: exact (``n_modes=None``, small models) or reduced.
 
         Parameters
         ----------
         n_modes : int, optional
-            Keep this many modes (2 n_modes states).  Without it the conversion is
-            exact: the algebraic unknowns are eliminated densely, so only models of up
-            to :data:`avc.systems.descriptor.MAX_EXACT_STATES` states are accepted.
+            Size of the reduced model: modes (``reduction="modal"``) or Krylov vectors
+            (``"krylov"``), ``2 n_modes`` states.  Without it the conversion is exact: the algebraic
+            unknowns are eliminated densely, so only models of up to
+            :data:`avc.systems.descriptor.MAX_EXACT_STATES` states are accepted.
         static_correction : bool
-            With ``n_modes``: add the truncated modes' static contribution as
-            feedthrough, so that the reduced model is exact at s = 0.
+            Modal reduction: add the truncated modes' static contribution as feedthrough, so that
+            the reduced model is exact at s = 0 (the Krylov model is exact there by construction).
+        reduction : ``"modal"`` or ``"krylov"``
+            Modal truncation (:mod:`avc.systems.modal`) or second-order moment matching at the
+            expansion points ``points_hz`` (:mod:`avc.systems.krylov`).
         """
         if n_modes is None:
             return self.to_descriptor().to_statespace()
+        if reduction == "krylov":
+            from avc.systems.krylov import krylov_model
+            return krylov_model(self, n_modes, points_hz).to_statespace()
+        if reduction != "modal":
+            raise InvalidRequestError(f"reduction {reduction!r}: expected 'modal' or 'krylov'", key="reduction")
         return self.modal(n_modes).to_statespace(static_correction)
 
     def frequency_response(self, omega, method: str = "exact", **kw):
