@@ -18,7 +18,7 @@ missing low frequencies with zeros, which ruins a band starting at 30 Hz), so
 on log-grid cases it is given the linear-grid twin of the same FRF (same
 noise seed); its poles are picked by ``select_closest_poles`` at the true
 frequencies - the most favourable selection it can get.  BLAS runs on one
-thread for every tool.  avc's time is the best of three calls after a first
+thread for every tool (``avc.threads.limited``, what the ``avc`` command uses).  avc's time is the best of three calls after a first
 one (its IPOPT solver is cached by problem structure); the time of a first
 call, which also builds the CasADi solver, is listed separately (best of
 three with the cache cleared).  A user fitting one FRF pays the first-call
@@ -26,10 +26,6 @@ time, so the acceptance judges both ratios against scikit-rf's time.
 """
 
 from __future__ import annotations
-
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")   # same single-thread BLAS for every tool
 
 import io
 import math
@@ -212,4 +208,6 @@ def _verdict(name, grid, results, first_ratio):
 
 
 if __name__ == "__main__":
-    main()
+    from avc.threads import limited
+    with limited():
+        main()

@@ -6,33 +6,32 @@
 * fast: :func:`avc.systems.frequency.frequency_response` with ``method="fast"``, timed
   whole (modal solve, residual solves, 2000 modal evaluations and the self-check
   against two exact solves), best of 3;
-* exact: one scaled sparse complex LU per frequency, ordering computed once and reused;
-  timed on a sample of frequencies and extrapolated to 2000;
+* exact: one scaled sparse complex factorisation per frequency: MKL PARDISO (complex symmetric,
+  the analysis done once, a numerical factorisation per frequency; the default when MKL is
+  installed) and SuperLU (the fill-reducing ordering reused); timed on a sample of frequencies
+  and extrapolated to 2000;
 * exact in parallel: the same split over 2 dask worker processes (``avc.parallel.sweep``);
 * baseline: ``scipy.sparse.linalg.spsolve`` of the unscaled matrix per frequency
   (SuperLU with its default COLAMD ordering and partial pivoting), on the same sample.
 
-BLAS is limited to one thread: on the shared 2-core machine threaded BLAS inside
-SuperLU thrashes (a single factorisation slowed 10x under load in trials).
+Nothing sets thread variables: avc limits BLAS to one thread inside its factorisations and solves
+itself (avc.threads), as the command does; the baselines run under the same limit.
 """
 
 from __future__ import annotations
 
 import os
+import time
+import warnings
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import numpy as np
+import scipy.sparse.linalg as sla
 
-import time                                  # noqa: E402
-import warnings                              # noqa: E402
-
-import numpy as np                           # noqa: E402
-import scipy.sparse.linalg as sla            # noqa: E402
-
-from benchmarks._report import table, write_section            # noqa: E402
-from avc.cuf.structure import load_structure                    # noqa: E402
-from avc.systems.frequency import SweepSolver, exact_response   # noqa: E402
-from avc.systems.plant import PiezoPlant                        # noqa: E402
+from benchmarks._report import table, write_section
+from avc.cuf.structure import load_structure
+from avc.systems.frequency import SweepSolver, exact_response
+from avc.systems.plant import PiezoPlant
+from avc.threads import limited
 
 N_FREQ, SAMPLE = 2000, 12
 
@@ -46,19 +45,32 @@ def _timed(fn):
 def spsolve_response(sys, w):
     """The baseline: plain spsolve of (K - w^2 M + i w D) x = B per frequency."""
     out = []
-    for x in w:
-        A = sys.dynamic_matrix(1j * x)
-        out.append((sys.C_d @ sla.spsolve(A, sys.B[:, 0].astype(complex)))[0])
+    with limited():
+        for x in w:
+            A = sys.dynamic_matrix(1j * x)
+            out.append((sys.C_d @ sla.spsolve(A, sys.B[:, 0].astype(complex)))[0])
     return np.array(out)
 
 
 def no_reuse_response(sys, w):
-    """Exact solves with a fresh ordering at every frequency (what reusing the ordering saves)."""
+    """Exact SuperLU solves with a fresh ordering at every frequency (what reusing the ordering saves)."""
     out = []
     for x in w:
-        solver = SweepSolver(sys)
+        solver = SweepSolver(sys, "superlu")
         out.append(solver.response(1j * x)[0, 0])
     return np.array(out)
+
+
+def with_solver(name, fn):
+    old = os.environ.get("AVC_SOLVER")
+    os.environ["AVC_SOLVER"] = name
+    try:
+        return fn()
+    finally:
+        if old is None:
+            os.environ.pop("AVC_SOLVER")
+        else:
+            os.environ["AVC_SOLVER"] = old
 
 
 def errors(H, ref):
@@ -79,27 +91,31 @@ def main():
     t_fast, frd = min((_timed(lambda: sys.frequency_response(w, "fast")) for _ in range(3)), key=lambda r: r[0])
     t_fast_nc, _ = min((_timed(lambda: sys.frequency_response(w, "fast", check=False)) for _ in range(3)),
                        key=lambda r: r[0])
-    t_exact, H_exact = _timed(lambda: exact_response(sys, ws)[0, 0])
+    t_exact, H_exact = _timed(lambda: with_solver("pardiso", lambda: exact_response(sys, ws)[0, 0]))
+    t_slu, H_slu = _timed(lambda: with_solver("superlu", lambda: exact_response(sys, ws)[0, 0]))
     t_fresh, H_fresh = _timed(lambda: no_reuse_response(sys, ws))
     ws_par = w[np.unique(np.linspace(0, N_FREQ - 1, 4 * SAMPLE).astype(int))]
     t_par, _ = _timed(lambda: exact_response(sys, ws_par, workers=2))
     t_base, H_base = _timed(lambda: spsolve_response(sys, ws))
-    per = {k: v / len(ws) for k, v in (("exact", t_exact), ("fresh", t_fresh), ("base", t_base))}
+    per = {k: v / len(ws) for k, v in (("exact", t_exact), ("slu", t_slu), ("fresh", t_fresh), ("base", t_base))}
     per["par"] = t_par / len(ws_par)
     full = {k: v * N_FREQ for k, v in per.items()}
     e_fast = errors(frd.frdata[0, 0][idx], H_exact)
     e_base = errors(H_base, H_exact)
     e_fresh = errors(H_fresh, H_exact)
+    e_slu = errors(H_slu, H_exact)
 
     rows = [
         ["fast (modal + residual, self-checked)", f"{t_fast:.2f}", "measured",
          f"{full['base'] / t_fast:.0f}x", f"{e_fast[0]:.1e} / {e_fast[1]:.3f}"],
         ["fast, without the self-check", f"{t_fast_nc:.2f}", "measured", f"{full['base'] / t_fast_nc:.0f}x", "same"],
-        ["exact (scaled LU, ordering reused)", f"{full['exact']:.0f}", f"{per['exact']:.3f} s x {N_FREQ}",
-         f"{full['base'] / full['exact']:.2f}x", "reference"],
+        ["exact, PARDISO (one analysis, a factorisation per frequency)", f"{full['exact']:.0f}",
+         f"{per['exact']:.3f} s x {N_FREQ}", f"{full['base'] / full['exact']:.2f}x", "reference"],
+        ["exact, SuperLU (ordering reused)", f"{full['slu']:.0f}", f"{per['slu']:.3f} s x {N_FREQ}",
+         f"{full['base'] / full['slu']:.2f}x", f"{e_slu[0]:.1e} / {e_slu[1]:.3f}"],
         ["exact, 2 dask workers (avc.parallel)", f"{full['par']:.0f}", f"{per['par']:.3f} s x {N_FREQ}",
          f"{full['base'] / full['par']:.2f}x", "same solver"],
-        ["exact, fresh ordering per frequency", f"{full['fresh']:.0f}", f"{per['fresh']:.3f} s x {N_FREQ}",
+        ["exact, SuperLU, fresh ordering per frequency", f"{full['fresh']:.0f}", f"{per['fresh']:.3f} s x {N_FREQ}",
          f"{full['base'] / full['fresh']:.2f}x", f"{e_fresh[0]:.1e} / {e_fresh[1]:.3f}"],
         ["baseline: spsolve per frequency", f"{full['base']:.0f}", f"{per['base']:.3f} s x {N_FREQ}", "1x",
          f"{e_base[0]:.1e} / {e_base[1]:.3f}"],
@@ -113,8 +129,11 @@ def main():
             f"{frd.check.magnitude_error:.1e} magnitude, {frd.check.phase_error_deg:.3f} deg.\n\n"
             + table(["method", "time for 2000 frequencies (s)", "how", "speed-up vs spsolve",
                      "max error vs exact on the sample (magnitude rel. / phase deg)"], rows)
-            + "\n\nSuperLU cannot reuse a symbolic factorisation; reusing the fill-reducing ordering "
-              "(minimum degree on A + A^T, diagonal pivots) is all that is reused between frequencies. "
+            + "\n\nPARDISO keeps its analysis (ordering and symbolic factorisation) between frequencies "
+              "and repeats only the numerical factorisation; SuperLU cannot reuse a symbolic factorisation, so "
+              "the fill-reducing ordering (minimum degree on A + A^T, diagonal pivots) is all it reuses. "
+              "The fast method's time is the default (PARDISO, the check by GMRES from the modal solution); "
+              "docs/benchmarks.md's bench_speed section compares it with the method before. "
               "The baseline's error is that of an unscaled solve of a matrix whose displacement and potential "
               "blocks differ by ~1e20 in scale.")
     write_section("bench_systems", "Frequency response of the thesis plate (systems)", body)

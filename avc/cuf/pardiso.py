@@ -69,6 +69,7 @@ def _load():
     lib.pardiso.restype = None
     lib.pardiso_getdiag.argtypes = [P(ctypes.c_int64), ctypes.c_void_p, ctypes.c_void_p, P(i32), P(i32)]
     lib.pardiso_getdiag.restype = None
+    lib.mkl_get_max_threads()       # loads MKL's threading layer now, so that avc.threads sees its pool
     return lib
 
 
