@@ -239,7 +239,7 @@ class Structure:
         mech = np.unique(setup.T[self.dofmap.mechanical].indices)
         freqs, shapes_r = solve_modal(Kr, Mr, np.flatnonzero(mask), mech, n)
         shapes = setup.T @ shapes_r
-        kinds, fractions = classify(self, shapes)
+        kinds, fractions, shapes = classify(self, shapes, freqs)
         return ModalResult(freqs, shapes, kinds, fractions)
 
 
