@@ -46,7 +46,8 @@ def run_frf(args) -> int:
     if args.workers < 0:
         raise InvalidRequestError(f"expected workers >= 0, got {args.workers}", key="--workers")
     kw = {"workers": args.workers} if args.method == "exact" and args.workers else {}
-    frd = sys_.frequency_response(2 * np.pi * f, args.method, **kw)
+    from avc.systems.frequency import response_data
+    frd = response_data(sys_, 2 * np.pi * f, args.method, **kw)        # no python-control import needed
     if args.out:
         write_frf(args.out, frd)
     if args.plot:

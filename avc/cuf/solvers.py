@@ -317,7 +317,9 @@ def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot, factor
     OPinv = sla.LinearOperator((nu, nu), matvec=opinv, dtype=float)
     dummy = sla.LinearOperator((nu, nu), matvec=lambda x: x, dtype=float)
     try:
-        w, V = sla.eigsh(dummy, k=n_modes, M=Muu, sigma=sigma, which="LM", OPinv=OPinv, tol=1e-10)
+        # a fixed start vector: the same model gives the same modes to the last digit in every run
+        v0 = np.random.default_rng(20261217).uniform(0.5, 1.5, nu)
+        w, V = sla.eigsh(dummy, k=n_modes, M=Muu, sigma=sigma, which="LM", OPinv=OPinv, tol=1e-10, v0=v0)
     except sla.ArpackNoConvergence as exc:
         raise ConvergenceError(f"modal solver did not converge ({exc})") from None
     order = np.argsort(w)

@@ -354,6 +354,45 @@ def fast_response(sys, omega, n_modes=None, cutoff: float = 3.0, check=True, tol
     return H, model, result
 
 
+@dataclass
+class ResponseData:
+    """A computed frequency response before it becomes a ``control.FrequencyResponseData``:
+    ``frdata`` (p, m, n), ``omega`` (rad/s), the signal names and the fast method's check.
+    The readers and writers of :mod:`avc.io.frf` take it as they take an FRD; :meth:`to_control`
+    makes the python-control object (importing python-control costs some 2.5 s on this machine:
+    it imports scipy.signal, scipy.stats and matplotlib.pyplot, so the command line avoids it)."""
+
+    frdata: np.ndarray
+    omega: np.ndarray
+    inputs: list
+    outputs: list
+    check: FastCheck | None = None
+
+    def to_control(self):
+        import control
+        frd = control.frd(self.frdata, self.omega, inputs=self.inputs, outputs=self.outputs)
+        frd.check = self.check
+        return frd
+
+
+def response_data(sys, omega, method: str = "exact", **kw) -> ResponseData:
+    """The response of :func:`frequency_response` as a :class:`ResponseData`."""
+    omega = np.atleast_1d(np.asarray(omega, float))
+    if method not in METHODS:
+        raise InvalidRequestError(f"method {method!r}: expected one of {', '.join(METHODS)}", key="method")
+    if np.any(omega < 0) or np.any(np.diff(omega) <= 0):
+        raise InvalidRequestError("frequencies must be non-negative and strictly increasing")
+    check = None
+    if method == "exact":
+        unknown = set(kw) - {"workers", "scheduler"}
+        if unknown:
+            raise InvalidRequestError(f"the exact method takes workers and scheduler only ({', '.join(unknown)})")
+        H = exact_response(sys, omega, **kw)
+    else:
+        H, _model, check = fast_response(sys, omega, **kw)
+    return ResponseData(H, omega, list(sys.inputs), list(sys.outputs), check)
+
+
 def frequency_response(sys, omega, method: str = "exact", **kw):
     """``control.FrequencyResponseData`` of ``sys`` at ``omega`` (rad/s).
 
@@ -370,20 +409,4 @@ def frequency_response(sys, omega, method: str = "exact", **kw):
     control.FrequencyResponseData
         With the fast method, its attribute ``check`` holds the :class:`FastCheck`.
     """
-    import control
-    omega = np.atleast_1d(np.asarray(omega, float))
-    if method not in METHODS:
-        raise InvalidRequestError(f"method {method!r}: expected one of {', '.join(METHODS)}", key="method")
-    if np.any(omega < 0) or np.any(np.diff(omega) <= 0):
-        raise InvalidRequestError("frequencies must be non-negative and strictly increasing")
-    check = None
-    if method == "exact":
-        unknown = set(kw) - {"workers", "scheduler"}
-        if unknown:
-            raise InvalidRequestError(f"the exact method takes workers and scheduler only ({', '.join(unknown)})")
-        H = exact_response(sys, omega, **kw)
-    else:
-        H, _model, check = fast_response(sys, omega, **kw)
-    frd = control.frd(H, omega, inputs=sys.inputs, outputs=sys.outputs)
-    frd.check = check
-    return frd
+    return response_data(sys, omega, method, **kw).to_control()
