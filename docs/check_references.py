@@ -80,7 +80,7 @@ _KW_RE = re.compile(
 # sections any depth; "8-1" and "5-21" are other books' compound numbers
 _NUM = re.compile(r"\d+(?:\.\d+)*")
 _RANGE = re.compile(r"[ \t]*(?:-|–|—|to)[ \t]*")
-_SEP = re.compile(r"[ \t]*(?:,|/|&|\band\b|;)[ \t\n#*]*")
+_SEP = re.compile(r"[ \t]*(?:,|/|&|\band\b)[ \t\n#*]*")
 _PAREN = re.compile(r"[ \t]*\([^()\n]{0,160}\)")
 _ANCHOR = re.compile(r'<a id="([^"]+)"></a>')
 
@@ -115,13 +115,13 @@ def _compound(kind: str, first: str, second: str) -> bool:
     """``Table 8-1``, ``eq. 5-21``: another book's chapter-number form, not a range."""
     if not (first.isdigit() and second.isdigit()):
         return False
-    return kind in ("eq", "section") or int(second) <= int(first)
+    return kind == "eq" or int(second) <= int(first)
 
 
-def _expand(kind: str, first: str, last: str) -> list[str]:
+def _expand(first: str, last: str) -> list[str]:
     """Numbers of the range ``first``-``last`` (same prefix, increasing last component)."""
     a, b = first.split("."), last.split(".")
-    if "-" in first or "-" in last or len(a) != len(b) or a[:-1] != b[:-1]:
+    if len(a) != len(b) or a[:-1] != b[:-1]:
         return [first, last]
     lo, hi = int(a[-1]), int(b[-1])
     if not lo < hi <= lo + 80:
@@ -147,7 +147,7 @@ def _numbers(text: str, pos: int, plural: bool, kind: str) -> list[str]:
             break
         elif m2 and _valid(kind, m2.group()):
             last, pos = m2.group(), m2.end()
-        out.extend(_expand(kind, first, last) if last != first else [first])
+        out.extend(_expand(first, last) if last != first else [first])
         if plural:
             p = _PAREN.match(text, pos)
             if p:
@@ -156,13 +156,14 @@ def _numbers(text: str, pos: int, plural: bool, kind: str) -> list[str]:
         if not s or (not plural and "/" not in s.group()):
             break
         nxt = _NUM.match(text, s.end())
-        if not nxt or not (_valid(kind, nxt.group()) or kind == "section"):
+        if not nxt or not _valid(kind, nxt.group()):
             break
         pos = s.end()
     return out
 
 
 def _attribution(text: str, start: int, markers: list[tuple[str, re.Pattern]]) -> str:
+    """The work named last before ``start`` in its paragraph (``"thesis"`` when none is)."""
     lo = max(0, start - WINDOW)
     context = text[lo:start]
     blank = list(re.finditer(r"\n[ \t#*>|-]*\n", context))
