@@ -58,6 +58,21 @@ def snap(value, series="E24"):
     return float(f"{best:.3g}")
 
 
+def near(value, series="E24", steps=2):
+    """The standard values of ``series`` within ``steps`` places of ``value`` (log scale), sorted.
+
+    >>> near(10e3, "E12", 1)
+    (8200.0, 10000.0, 12000.0)
+    """
+    centre = snap(value, series)
+    mantissas = SERIES[series.upper()]
+    _, exponent = _decade(centre)
+    ladder = [float(f"{m * 10.0 ** e:.3g}") for e in (exponent - 1, exponent, exponent + 1)
+              for m in mantissas]
+    i = ladder.index(centre)
+    return tuple(ladder[max(0, i - steps):i + steps + 1])
+
+
 def pot_value(value):
     """Smallest 1-2-5 potentiometer value at least ``value``.
 

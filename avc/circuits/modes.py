@@ -44,38 +44,45 @@ class Mode:
         return (self.a * s + self.b) / (s * s + 2 * self.zeta * self.wn * s + self.wn ** 2)
 
 
-def _coefficients(tf):
+def _coefficients(tf, purpose):
     if tf.ninputs != 1 or tf.noutputs != 1:
-        raise InvalidRequestError("the RLC equivalent needs a SISO transfer function")
+        raise InvalidRequestError(f"{purpose} needs a SISO transfer function")
     num = np.trim_zeros(np.atleast_1d(np.asarray(tf.num[0][0], float)), "f")
     den = np.trim_zeros(np.atleast_1d(np.asarray(tf.den[0][0], float)), "f")
     if num.size == 0:
         raise InvalidRequestError("the transfer function is zero")
     if num.size > den.size:
-        raise InvalidRequestError("improper transfer function (more zeros than poles) "
-                                  "cannot be realised by RLC modes")
+        raise InvalidRequestError(f"improper transfer function (more zeros than poles): "
+                                  f"{purpose} cannot realise it")
     return num / den[0], den / den[0]
 
 
-def modal_decomposition(tf, rtol=1e-7):
+def check_stable_poles(poles, purpose):
+    """Refuse poles on or right of the imaginary axis, naming them and ``purpose``."""
+    poles = np.asarray(poles, complex)
+    bad = poles[poles.real >= 0]
+    if bad.size:
+        raise InvalidRequestError(f"poles {np.round(bad, 6)} are not in the open left "
+                                  f"half-plane: {purpose} cannot realise them")
+
+
+def modal_decomposition(tf, rtol=1e-7, purpose="passive RLC modes"):
     """Split ``tf`` into ``(modes, direct)``, modes sorted by natural frequency.
 
     Raises
     ------
     InvalidRequestError
-        Improper, unstable or marginally stable (a passive RLC cannot realise it).
+        Improper, unstable or marginally stable (``purpose`` cannot realise it).
     NumericalError
         Repeated poles, or partial fractions that do not reproduce ``tf``.
     """
-    num, den = _coefficients(tf)
+    num, den = _coefficients(tf, purpose)
     direct = 0.0
     if num.size == den.size:
         direct = num[0]
         num = np.polysub(num, direct * den)
     poles = np.roots(den)
-    if np.any(poles.real >= 0):
-        raise InvalidRequestError(f"poles {poles[poles.real >= 0]} are not in the left "
-                                  "half-plane; passive RLC modes cannot realise them")
+    check_stable_poles(poles, purpose)
     scale = np.max(np.abs(poles))
     gaps = np.abs(poles[:, None] - poles[None, :]) + np.eye(poles.size) * scale
     if poles.size > 1 and gaps.min() < 1e-6 * scale:

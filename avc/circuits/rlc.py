@@ -35,7 +35,8 @@ import numpy as np
 from avc.circuits.modes import Mode, modal_decomposition
 from avc.circuits.netlist import GROUND, Capacitor, Inductor, Netlist, Resistor, Step, \
     VoltageSource, check_value
-from avc.circuits.stages import follower, inverting_adder
+from avc.circuits.sections import SignedSum
+from avc.circuits.stages import follower
 from avc.errors import InvalidRequestError
 
 R_F = 1e3
@@ -147,13 +148,7 @@ def rlc_block(design: RLCDesign, inp, out):
     for i, mc in enumerate(design.modes, start=1):
         elements += mode_elements(i, mc, inp)
     weights = design.taps() + ([(inp, design.direct)] if design.direct else [])
-    pos = [(n, design.r_f / g) for n, g in weights if g > 0]
-    neg = [(n, design.r_f / -g) for n, g in weights if g < 0]
-    if pos:
-        elements += inverting_adder("SA", pos, "sa", design.r_f)
-        neg = [("sa", design.r_f)] + neg
-    elements += inverting_adder("SB", neg, out, design.r_f)
-    return tuple(elements)
+    return tuple(elements) + SignedSum.for_weights(weights, design.r_f).elements(out)
 
 
 def describe_rlc(design: RLCDesign, source="H(s)"):
