@@ -267,7 +267,9 @@ def step_response(system, controller, duration=0.1, amplitude=8.0, points=20001)
     t = np.linspace(0.0, duration, points)
     r = control.step_response(control.ss(A, B, C, D), T=t)
     y, u = (amplitude * np.asarray(r.outputs)[k].ravel() for k in (0, 1))
-    return StepResponse(t, y, u, step_metrics(t, y, u, band=SETTLING_BAND_V))
+    stable = np.all(np.linalg.eigvals(A).real < 0)      # the final value: the closed loop's DC gain
+    final = amplitude * float((D - C @ np.linalg.solve(A, B))[0, 0]) if stable else None
+    return StepResponse(t, y, u, step_metrics(t, y, u, band=SETTLING_BAND_V, final=final))
 
 
 def _controller_dict(c):
@@ -300,7 +302,8 @@ class Simulation:
                 "controller": {"kp": self.controller.kp, "kd": self.controller.kd,
                                "law": self.controller.law, "cutoff_hz": self.controller.cutoff_hz},
                 "peak_actuator_V": float(np.max(np.abs(self.result.actuator))),
-                "signals": {k: {"settling_s": v["settling_s"], "mse": v["mse"]}
+                "signals": {k: {"settling_s": v["settling_s"], "settled": bool(np.isfinite(v["settling_s"])),
+                                "mse": v["mse"]}
                             for k, v in self.metrics.items()}}
 
 

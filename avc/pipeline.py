@@ -344,15 +344,24 @@ def _full_check(ctx):
 
 def _netlists(ctx):
     from avc.circuits.bom import bill_of_materials, bom_csv
+    from avc.circuits.standard import pd_standard, rlc_standard
+    from avc.plots.circuits import plot_schematic
     nets = api.netlists(ctx.values["plant"], ctx.values["tuned"])
     ctx.values["netlists"] = nets
     for name, text in nets.decks().items():
         ctx.write(name, text)
-    ctx.write("pd.bom.csv", bom_csv(bill_of_materials(nets.pd)))
-    ctx.write("rlc.bom.csv", bom_csv(bill_of_materials(nets.rlc)))
+    band = (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"])
+    std = {"pd": pd_standard(nets.pd_values, "E24", band),
+           "rlc": rlc_standard(nets.rlc_design, nets.rlc.opamp, "E24", band)}
+    for key, net in (("pd", nets.pd), ("rlc", nets.rlc)):
+        ctx.write(f"{key}.bom.csv", bom_csv(bill_of_materials(net, std[key].parts)))
+        plot_schematic(net, ctx.dir / f"{key}_schematic.png")
+        ctx.added(f"{key}_schematic.png")
     v = nets.pd_values
-    return {"pd": {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f},
-            "rlc_modes": len(nets.rlc_design.modes), "decks": list(nets.decks())}
+    return {"pd": {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f,
+                   "kp": v.kp, "kd": v.kd, "filter_hz": v.filter_hz, "opamps": nets.pd.opamp_count()},
+            "rlc_modes": len(nets.rlc_design.modes), "rlc_opamps": nets.rlc.opamp_count(),
+            "decks": list(nets.decks()), "standard": {k: d.to_dict() for k, d in std.items()}}
 
 
 def _spice(ctx):

@@ -49,29 +49,64 @@ class Margins:
     closed_loop_unstable_poles: int
     warnings: list = field(default_factory=list)
 
+    # The headline margins are those nearest to instability, as MATLAB's ``margin`` and
+    # python-control's ``stability_margins`` report them; the arrays keep every crossover.
+    def _nearest(self, values, distance):
+        return int(np.argmin(distance(values))) if values.size else None
+
     @property
     def gm(self) -> float:
-        """Smallest gain margin above 1 (``inf`` when there is none)."""
-        above = self.gain_margins[self.gain_margins > 1]
-        return float(above.min()) if above.size else float("inf")
+        """The gain margin nearest to 1 (smallest ``|log GM|``, so a margin below 1 -- a gain
+        decrease that destabilises -- counts); ``inf`` without phase crossover."""
+        i = self._nearest(self.gain_margins, lambda g: np.abs(np.log(g)))
+        return float("inf") if i is None else float(self.gain_margins[i])
+
+    @property
+    def gm_frequency(self) -> float:
+        """Phase crossover (rad/s) of :attr:`gm` (``nan`` without one)."""
+        i = self._nearest(self.gain_margins, lambda g: np.abs(np.log(g)))
+        return float("nan") if i is None else float(self.gm_frequencies[i])
 
     @property
     def pm(self) -> float:
-        """Smallest phase margin (``inf`` without gain crossover)."""
-        return float(self.phase_margins.min()) if self.phase_margins.size else float("inf")
+        """The phase margin nearest to instability (smallest ``|PM|``); ``inf`` without gain
+        crossover."""
+        i = self._nearest(self.phase_margins, np.abs)
+        return float("inf") if i is None else float(self.phase_margins[i])
+
+    @property
+    def pm_frequency(self) -> float:
+        """Gain crossover (rad/s) of :attr:`pm` (``nan`` without one)."""
+        i = self._nearest(self.phase_margins, np.abs)
+        return float("nan") if i is None else float(self.pm_frequencies[i])
 
     @property
     def dm(self) -> float:
-        """Smallest delay margin (``inf`` without gain crossover)."""
-        return float(self.delay_margins.min()) if self.delay_margins.size else float("inf")
+        """Smallest delay margin (the least extra delay that destabilises); ``inf`` without gain
+        crossover."""
+        i = self._nearest(self.delay_margins, _nan_last)
+        return float("inf") if i is None else float(self.delay_margins[i])
+
+    @property
+    def dm_frequency(self) -> float:
+        """Gain crossover (rad/s) of :attr:`dm` (``nan`` without one)."""
+        i = self._nearest(self.delay_margins, _nan_last)
+        return float("nan") if i is None else float(self.dm_frequencies[i])
 
     def to_dict(self) -> dict:
         """Plain JSON-ready dict (``inf`` written as the string ``"inf"``)."""
         out = {}
         for key, value in self.__dict__.items():
             out[key] = _plain(value)
-        out.update(gm=_plain(self.gm), pm=_plain(self.pm), dm=_plain(self.dm))
+        for key in ("gm", "pm", "dm"):
+            out[key] = _plain(getattr(self, key))
+            freq = getattr(self, f"{key}_frequency")
+            out[f"{key}_frequency"] = None if np.isnan(freq) else freq
         return out
+
+
+def _nan_last(values):
+    return np.where(np.isnan(values), np.inf, values)
 
 
 def _plain(value):

@@ -25,7 +25,7 @@ def bill_of_materials(netlist, choices=()):
                              unit=_UNITS[type(el)],
                              standard="" if c is None else f"{c.standard:g} ({c.kind})",
                              error="" if c is None else f"{c.error:+.2%}"))
-    n_op = sum(isinstance(e, OpAmp) for e in netlist.elements)
+    n_op = netlist.opamp_count()
     if n_op:
         rows.append(dict(part=f"{n_op} op-amps", kind="OpAmp", value=n_op, unit="",
                          standard=netlist.opamp.describe(), error=""))

@@ -365,6 +365,9 @@ class Netlist:
     def nodes(self):
         return {n for e in self.elements for n in e.nodes}
 
+    def opamp_count(self):
+        return sum(isinstance(e, OpAmp) for e in self.elements)
+
     def element(self, name):
         """The element called ``name``."""
         for e in self.elements:

@@ -455,7 +455,7 @@ def realise(controller, name="C(s)", gbw_hz=None):
     direct = direct + sum(m.b / m.wn for m, h in zip(reals, high) if h)
     lows = [(m.wn, m.b) for m, h in zip(reals, high) if not h]
     highs = [(m.wn, -m.b / m.wn) for m, h in zip(reals, high) if h]
-    what = f"+{check_text(name, 'name')} of order {len(pairs) * 2 + len(reals)}"
+    what = f"+{check_text(name, 'name')} (order {len(pairs) * 2 + len(reals)})"
     if delay:
         what += f" (its {delay * 1e6:.4g} us loop delay is not part of the circuit)"
     return _assemble(what, pairs, lows, highs, direct, system, gbw_hz)
@@ -507,7 +507,8 @@ def irc(gamma, beta, feedthrough=0.0, name="IRC"):
         raise InvalidRequestError("IRC needs beta > 0 (a lossy integrator); a pure integrator "
                                   "is marginally stable", key="beta")
     return realise(control.tf([d, d * beta + gamma], [1.0, beta]),
-                   f"{name}: {gamma:.6g}/(s + {beta:.6g}) + {d:.6g}")
+                   f"{name}: {gamma:.6g}/(s + {beta:.6g})"
+                   + (f" {'+' if d > 0 else '-'} {abs(d):.6g}" if d else ""))
 
 
 def velocity_feedback(kd, tau, name="D feedback"):
@@ -644,14 +645,12 @@ def _picked(sec, ideal, std):
 
 
 def _standard_first_order(sec: FirstOrderStage, series, capacitors):
+    """C_b and R_b among their neighbours putting the pole nearest, then R_a (C_a) keeping the
+    DC (high-frequency) gain."""
     from avc.circuits.eseries import near, snap
-    best = None
-    for c in near(sec.c_b, capacitors, 2):
-        r_b = snap(1.0 / (sec.pole * c), series)
-        err = abs(1.0 / (r_b * c * sec.pole) - 1.0)
-        if best is None or err < best[0]:
-            best = (err, c, r_b)
-    _, c_b, r_b = best
+    _, c_b, r_b = min((abs(1.0 / (r * c * sec.pole) - 1.0), c, r)
+                      for c in near(sec.c_b, capacitors, 3)
+                      for r in near(1.0 / (sec.pole * c), series, 2))
     ideal = dict(c_b=c_b, r_b=1.0 / (sec.pole * c_b),
                  r_a=None if sec.r_a is None else sec.r_a * r_b / sec.r_b,      # same DC gain
                  c_a=None if sec.c_a is None else sec.c_a * c_b / sec.c_b)      # same HF gain

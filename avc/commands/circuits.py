@@ -1,4 +1,4 @@
-"""``avc netlist pd|rlc|loop`` and ``avc spice``: analog circuits and ngspice runs."""
+"""``avc netlist pd|rlc|loop|ppf|irc|tf`` and ``avc spice``: analog circuits and ngspice runs."""
 
 from __future__ import annotations
 
@@ -74,19 +74,15 @@ def _write(args, netlist, choices=(), extra=None):
 
 
 def run_pd(args):
-    from dataclasses import replace
-
     from avc.cli import apply_option_overrides
-    from avc.circuits.eseries import snap_pd
     from avc.circuits.pd import pd_netlist
+    from avc.circuits.standard import pd_standard
     apply_option_overrides(args)
     values, choices, extra = _pd_values(args), (), {}
     if args.series:
-        ideal = values
-        values, picked, errors = snap_pd(values, args.series)
-        by_field = {c.name: c for c in picked}
-        choices = [replace(by_field[f], name=part) for part, f in values.parts().items()]
-        extra = {f"{k}_error": f"{v:+.3%}" for k, v in errors.items()}
+        ideal, std = values, pd_standard(values, args.series)
+        values, choices = std.design, std.parts
+        extra = {f"{k}_error": f"{v:+.3%}" for k, v in std.errors.items()}
         extra.update(kp_ideal=ideal.kp, kd_ideal=ideal.kd)
     extra.update(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz)
     return _write(args, pd_netlist(values, _opamp(args)), choices, extra)
@@ -138,6 +134,76 @@ def run_loop(args):
     extra = dict(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz, **report,
                  **{f"{k}_error": f"{v:+.3%}" for k, v in errors.items()})
     return _write(args, net, choices, extra)
+
+
+def _realisation(args):
+    """The op-amp realisation asked for by ``avc netlist ppf|irc|tf``."""
+    from avc.circuits.realise import irc, ppf, realise
+    gbw = args.gbw_hz or None
+    if args.kind == "ppf":
+        if not args.filter:
+            raise InvalidRequestError("give at least one --filter GAIN,F_HZ,ZETA", key="--filter")
+        terms = []
+        for text in args.filter:
+            g, f_hz, zeta = _floats(text, "--filter", 3)
+            terms.append((g, 2 * math.pi * f_hz, zeta))
+        return ppf(terms, gbw_hz=gbw)
+    if args.kind == "irc":
+        return irc(args.gamma, args.beta, args.feedthrough)
+    from avc.io.tfjson import read_tf_json
+    return realise(read_tf_json(args.system), name=f"C(s) of {Path(args.system).name}",
+                   gbw_hz=gbw)
+
+
+def run_realisation(args):
+    """Write the deck of a PPF, IRC or any C(s), standard parts and an optional ngspice check."""
+    from avc.cli import apply_option_overrides
+    from avc.circuits.realise import standard_parts
+    apply_option_overrides(args)
+    real = _realisation(args)
+    exact, choices, extra = real, (), {}
+    if args.series:
+        if args.series not in ("E12", "E24", "E96"):
+            raise InvalidRequestError("expected E12, E24 or E96", key="--series")
+        std = standard_parts(real, args.series)
+        real, choices = std.realisation, std.choices
+        extra["standard"] = {"series": args.series, "peak_error": f"{std.peak_error:.3%}",
+                             **{s["tag"]: _shift(s) for s in std.sections}}
+    extra.update(opamps=real.opamps(),
+                 sections={row["tag"]: _section_text(row) for row in real.section_table()},
+                 cancellation=round(real.cancellation(), 3),
+                 out_of_range=[f"{n} = {v:.4g} (outside {lo:g}-{hi:g})"
+                               for n, v, (lo, hi) in real.out_of_range()])
+    net = real.netlist(_opamp(args))
+    if args.check:
+        extra["check"] = _check(net, exact, args)
+    return _write(args, net, choices, extra)
+
+
+def _shift(row):
+    text = f"w_n {row['wn_error']:+.3%}"
+    return text if row["zeta_error"] is None else text + f", zeta {row['zeta_error']:+.3%}"
+
+
+def _section_text(row):
+    f = row["wn_rad_s"] / (2 * math.pi)
+    what = f"{row['kind']}, {row['opamps']} op-amp(s), "
+    return what + (f"f_n {f:.5g} Hz, zeta {row['zeta']:.4g}" if row["zeta"] is not None
+                   else f"pole {f:.5g} Hz")
+
+
+def _check(net, exact, args):
+    """ngspice AC of the deck against the exact C(s) (python-control), peak relative error."""
+    import numpy as np
+
+    from avc.circuits.compare import peak_relative_error
+    from avc.circuits.ngspice import AC, simulate
+    f_lo, f_hi = _floats(args.band, "--band", 2)
+    f, v = simulate(net, [AC(f_lo, f_hi, 100)]).ac("out")
+    ref = exact.response(2j * np.pi * f) if exact.target is None else \
+        np.asarray(exact.target(2j * np.pi * f), complex).ravel()
+    return {"band_hz": [f_lo, f_hi], "ac_peak_relative_error": f"{peak_relative_error(ref, v):.3e}",
+            "opamp": net.opamp.describe()}
 
 
 def run_spice(args):
@@ -236,9 +302,25 @@ def _fit_options(p):
                    help="standard resistors (capacitors, inductors E12); report the errors")
 
 
+def _realisation_options(p):
+    p.add_argument("--gbw-hz", type=float, default=None,
+                   help="compensate the biquads for op-amps of this gain-bandwidth "
+                        "(3e6 for the TL07x model); default: designed for ideal op-amps")
+    p.add_argument("--series", choices=("E12", "E24", "E96"),
+                   help="standard resistors (capacitors E12), section by section; report the "
+                        "errors and the response's peak error")
+    p.add_argument("--check", action="store_true",
+                   help="run the deck in ngspice (AC) and report its peak error against C(s)")
+    p.add_argument("--band", default="45,2000", metavar="FMIN,FMAX",
+                   help="band of --check (Hz, default 45,2000)")
+    _opamp_options(p)
+    p.set_defaults(func=run_realisation)
+
+
 def register(subparsers, common):
     net = subparsers.add_parser(
-        "netlist", parents=[common], help="write SPICE decks of the PD, the RLC plant, the loop",
+        "netlist", parents=[common],
+        help="write SPICE decks of the PD, the RLC plant, the loop, PPF, IRC or any C(s)",
         description="Write a SPICE deck and a bill of materials (DECK.bom.csv).")
     kinds = net.add_subparsers(dest="kind", metavar="KIND")
     kinds.required = True
@@ -257,6 +339,22 @@ def register(subparsers, common):
     _pd_options(loop)
     _opamp_options(loop)
     loop.set_defaults(func=run_loop)
+
+    ppf = kinds.add_parser("ppf", parents=[common],
+                           help="positive position feedback: one Tow-Thomas low-pass per filter")
+    ppf.add_argument("--filter", action="append", metavar="GAIN,F_HZ,ZETA",
+                     help="one filter g w^2/(s^2 + 2 zeta w s + w^2), w = 2 pi F_HZ (repeat)")
+    _realisation_options(ppf)
+    irc = kinds.add_parser("irc", parents=[common],
+                           help="integral resonant control Gamma/(s + beta) + D")
+    irc.add_argument("--gamma", type=float, required=True, help="integrator gain Gamma (1/s)")
+    irc.add_argument("--beta", type=float, required=True, help="integrator pole beta > 0 (rad/s)")
+    irc.add_argument("--feedthrough", type=float, default=0.0, help="feedthrough D (V/V)")
+    _realisation_options(irc)
+    tf = kinds.add_parser("tf", parents=[common],
+                          help="any stable proper C(s) from a transfer-function JSON (num, den)")
+    tf.add_argument("system", metavar="SYSTEM", help="JSON with 'num' and 'den' (as avc fit writes)")
+    _realisation_options(tf)
 
     sp = subparsers.add_parser(
         "spice", parents=[common], help="run a deck in ngspice (batch mode)",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -153,16 +154,36 @@ def run_margins(args) -> int:
         print(json.dumps({"margins": m.to_dict(), "sensitivity": s.to_dict()}, indent=2))
     else:
         print(_margins_text(args.system, m, s))
+    if not m.stable:
+        print(f"avc margins: the closed loop is unstable ({m.closed_loop_unstable_poles} pole(s) "
+              "in the right half-plane): exit status 3", file=sys.stderr)
+        return 3
     return 0
+
+
+def _headline(name, value, freq, unit, scale=1.0):
+    """``name value unit at w rad/s``: the crossover of the table the headline comes from."""
+    if not np.isfinite(value):
+        return f"{name} inf (no {'phase' if name == 'gain margin' else 'gain'} crossover)"
+    text = f"{name} {value * scale:.4g}{unit}"
+    if name == "gain margin":
+        text += f" ({20 * _log10(value):.2f} dB)"
+    return text + f" at {freq:.6g} rad/s"
 
 
 def _margins_text(source, m, s) -> str:
     lines = [f"{source}: closed loop {'STABLE' if m.stable else 'UNSTABLE'} "
              f"({m.stability_method}; open-loop RHP poles {m.open_loop_unstable_poles}, "
-             f"clockwise encirclements {m.encirclements})",
-             f"gain margin {_num(m.gm)}   phase margin {_num(m.pm)} deg   "
-             f"delay margin {_num(m.dm * 1e6)} us",
-             f"{'gain crossover (rad/s)':>24} {'PM (deg)':>10} {'DM (us)':>10}"]
+             f"clockwise encirclements {m.encirclements}, closed-loop RHP poles "
+             f"{m.closed_loop_unstable_poles})",
+             "nearest to instability: " + ";  ".join((
+                 _headline("gain margin", m.gm, m.gm_frequency, ""),
+                 _headline("phase margin", m.pm, m.pm_frequency, " deg"),
+                 _headline("delay margin", m.dm, m.dm_frequency, " us", 1e6)))]
+    if not m.stable:
+        lines.append("the loop is unstable: these are the crossings nearest to -1, not margins "
+                     "of a stable loop")
+    lines.append(f"{'gain crossover (rad/s)':>24} {'PM (deg)':>10} {'DM (us)':>10}")
     for w, pm, dm in zip(m.pm_frequencies, m.phase_margins, m.delay_margins):
         lines.append(f"{w:>24.6g} {pm:>10.2f} {dm * 1e6:>10.1f}")
     lines.append(f"{'phase crossover (rad/s)':>24} {'GM':>10} {'GM (dB)':>10}")
@@ -180,10 +201,6 @@ def _margins_text(source, m, s) -> str:
 def _log10(x):
     import math
     return math.log10(x) if x > 0 else float("-inf")
-
-
-def _num(x):
-    return "inf" if x == float("inf") else f"{x:.4g}"
 
 
 def run_tune(args) -> int:

@@ -71,7 +71,9 @@ def run_simulate(args) -> int:
                "controller": {"kind": args.controller, "kp": kp, "kd": kd, "law": args.law},
                "polarity": args.polarity, "sensor_sign": ls.sign,
                "peak_actuator_V": float(np.max(np.abs(r.actuator))),
-               "signals": {name: {"settling_s": m["settling_s"], "mse": m["mse"], "peaks": m["peaks"]}
+               "signals": {name: {"settling_s": m["settling_s"] if np.isfinite(m["settling_s"]) else None,
+                                  "settled": bool(np.isfinite(m["settling_s"])), "mse": m["mse"],
+                                  "peaks": m["peaks"]}
                            for name, m in metrics.items()}}
     if args.plot:
         _plot(r, sensor, metrics, args.plot)
@@ -82,7 +84,8 @@ def run_simulate(args) -> int:
         print(f"{summary['model']}: {n} steps of {args.dt:g} s ({args.method}); peak actuator "
               f"{summary['peak_actuator_V']:.3g} V")
         for name, m in summary["signals"].items():
-            print(f"{name:>10s}: settling {m['settling_s'] * 1e3:.1f} ms, MSE {m['mse']:.3g} (200 Hz high-passed)")
+            ts = f"{m['settling_s'] * 1e3:.1f} ms" if m["settled"] else "not settled within the record"
+            print(f"{name:>10s}: settling {ts}, MSE {m['mse']:.3g} (200 Hz high-passed)")
     return 0
 
 

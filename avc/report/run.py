@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from avc.report.document import Report
+from avc.report.verdict import LoopVerdict, verdict_sentence
 
 
 def build_report(ctx, records) -> Report:
@@ -26,6 +27,7 @@ def build_report(ctx, records) -> Report:
             rep.paragraph(f"**{r.status.upper()}**: {r.message}")
             continue
         SECTIONS[r.name](rep, r.summary, ctx)
+    _verdicts(rep, {r.name: r.summary for r in records if r.status == "ok"}, ctx)
     rep.heading("Timings")
     total = sum(r.seconds for r in records)
     rep.table(["step", "time (s)"], [[r.name, f"{r.seconds:.2f}"] for r in records]
@@ -33,6 +35,24 @@ def build_report(ctx, records) -> Report:
     rep.heading("Files in this folder")
     rep.table(["file", "what"], [[f"[{f}]({f})", _what(f)] for f in ctx.files + ["report.md", "report.html"]])
     return rep
+
+
+def _verdicts(rep, done, ctx):
+    """One sentence per controller from the data of this run: the ROM's margins (step
+    ``loop_margins``) and the sampled loop's poles (step ``simulate``)."""
+    if "loop_margins" not in done:
+        return
+    sampled = done.get("simulate", {}).get("sampled_stability", {})
+    rep.heading("Verdict per controller")
+    for label, d in done["loop_margins"].items():
+        m, sens = d["margins"], d["sensitivity"]
+        verdicts = [LoopVerdict("rom", m["stable"], f"Ms {_g(sens['Ms'])}, PM {_g(m['pm'])} deg")]
+        if label in sampled:
+            z = sampled[label]
+            verdicts.append(LoopVerdict("sampled", z["stable"], f"largest |z| {z['max_abs_z']:.6g}",
+                                        z["f_hz"]))
+        rep.paragraph(verdict_sentence(label, verdicts, (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"]),
+                                       ctx.opt["dt_s"]))
 
 
 def _g(x, digits=4):
@@ -44,7 +64,7 @@ def _g(x, digits=4):
 
 
 def _ms(seconds) -> str:
-    return f"{1e3 * seconds:.1f}" if math.isfinite(seconds) else "not within the record"
+    return f"{1e3 * seconds:.1f}" if math.isfinite(seconds) else "not settled within the record"
 
 
 def _build(rep, s, ctx):
@@ -91,19 +111,27 @@ def _fit(rep, s, ctx):
 def _margin_rows(label, d):
     m, s = d["margins"], d["sensitivity"]
     return [label, "yes" if m["stable"] else "**NO**", _g(m["gm"]), _g(m["pm"]),
+            _g(m.get("pm_frequency"), 5),
             _g(m["dm"] * 1e6 if isinstance(m["dm"], float) else m["dm"]), _g(s["Ms"]),
             _g(s["w_ms"], 5)]
 
 
-_MARGIN_HEAD = ["loop", "stable", "GM", "PM (deg)", "DM (us)", "Ms", "w at Ms (rad/s)"]
+_MARGIN_HEAD = ["loop", "stable", "GM", "PM (deg)", "at (rad/s)", "DM (us)", "Ms",
+                "w at Ms (rad/s)"]
+_HEADLINE = ("GM, PM and DM are the margins nearest to instability (smallest |log GM|, smallest "
+             "|PM|, smallest DM, as MATLAB's `margin`); every crossover is listed below.")
+
+
+def _crossovers(label, m):
+    return [[label, f"{w:.5g}", f"{p:.2f}", f"{d * 1e6:.1f}"]
+            for w, p, d in zip(m["pm_frequencies"], m["phase_margins"], m["delay_margins"])]
 
 
 def _margins(rep, s, ctx):
     rep.table(_MARGIN_HEAD, [_margin_rows("plant alone (C = 1)", s)])
-    m = s["margins"]
-    rep.table(["crossover (rad/s)", "PM (deg)", "DM (us)"],
-              [[f"{w:.5g}", f"{p:.2f}", f"{d * 1e6:.1f}"]
-               for w, p, d in zip(m["pm_frequencies"], m["phase_margins"], m["delay_margins"])])
+    rep.paragraph(_HEADLINE)
+    rep.table(["loop", "crossover (rad/s)", "PM (deg)", "DM (us)"],
+              _crossovers("plant alone", s["margins"]))
     rep.table(["|S| peak (rad/s)", "dB", "robustness radius 1/M"],
               [[f"{p['w_rad_s']:.5g}", f"{p['dB']:.2f}", f"{p['radius']:.3f}"]
                for p in s["sensitivity"]["peaks"]])
@@ -130,6 +158,9 @@ def _tune(rep, s, ctx):
 
 def _loop_margins(rep, s, ctx):
     rep.table(_MARGIN_HEAD, [_margin_rows(label, d) for label, d in s.items()])
+    rep.paragraph(_HEADLINE)
+    rep.table(["loop", "crossover (rad/s)", "PM (deg)", "DM (us)"],
+              [row for label, d in s.items() for row in _crossovers(label, d["margins"])])
     if "margins_tuned.png" in ctx.files:
         rep.figure("margins_tuned.png", "The tuned loop: margins, sensitivity, Nyquist with circles")
 
@@ -170,13 +201,73 @@ def _full_check(rep, s, ctx):
     rep.figure("simulation_full.png", "Full order against the modal path")
 
 
+def _pd_words(p):
+    """The PD's stages in words: a missing path is said, not printed as a blank value."""
+    parts = [f"R_in = {_g(p['r_in'])} ohm"]
+    if p["r_p"] is None:
+        parts.append("no proportional stage (K_P = 0)")
+    else:
+        parts.append(f"R_p = {_g(p['r_p'])} ohm (K_P = {_g(p['kp'])}"
+                     + (", inverted by U1b)" if p["kp"] < 0 else ")"))
+    if p["r_d"] is None:
+        parts.append("no derivative stage (K_D = 0)")
+    else:
+        corner = "no filter capacitor" if p["c_f"] is None else \
+            f"C_f = {_g(p['c_f'])} F (corner {_g(p['filter_hz'])} Hz)"
+        parts.append(f"C_d = {_g(p['c_d'])} F, R_d = {_g(p['r_d'])} ohm (K_D = {_g(p['kd'])} s"
+                     + (", inverted by U2b" if p["kd"] < 0 else "") + f"), {corner}")
+    return "; ".join(parts)
+
+
+_PREFIXES = ((1e6, "M"), (1e3, "k"), (1.0, ""), (1e-3, "m"), (1e-6, "u"), (1e-9, "n"),
+             (1e-12, "p"))
+
+
+def _si(value, unit, digits=4):
+    """``37.88 kohm``: ``digits`` significant digits and an SI prefix."""
+    for factor, prefix in _PREFIXES:
+        if abs(value) >= factor * (1 - 1e-9):
+            return f"{value / factor:.{digits}g} {prefix}{unit}"
+    return f"{value:.{digits}g} {unit}"
+
+
+def _part_table(rep, std, series):
+    unit = {"R": "ohm", "C": "F", "L": "H"}
+    rep.table(["part", "exact", series, "error"],
+              [[p["part"], _si(p["value"], unit[p["part"][0]], 5),
+                f"{_si(p['standard'], unit[p['part'][0]], 3)} ({p['series']})",
+                f"{p['error']:+.2%}"] for p in std["parts"]])
+
+
 def _netlists(rep, s, ctx):
-    p = s["pd"]
-    rep.paragraph(f"PD (Figure 73): R_in = {_g(p['r_in'])} ohm, R_p = {_g(p['r_p'])} ohm, "
-                  f"C_d = {_g(p['c_d'])} F, R_d = {_g(p['r_d'])} ohm, C_f = {_g(p['c_f'])} F. "
-                  f"RLC plant (Section 3.4.2): {s['rlc_modes']} modes. Decks: "
-                  + ", ".join(f"`{d}`" for d in s["decks"]) + "; bills of materials "
-                  "`pd.bom.csv`, `rlc.bom.csv`.")
+    p, std = s["pd"], s["standard"]
+    rep.paragraph(f"PD (Figure 73, {p['opamps']} op-amps): {_pd_words(p)}. RLC plant "
+                  f"(Section 3.4.2): {s['rlc_modes']} modes, {s['rlc_opamps']} op-amps. Decks: "
+                  + ", ".join(f"`{d}`" for d in s["decks"]) + "; bills of materials with the "
+                  "E24 parts `pd.bom.csv`, `rlc.bom.csv`.")
+    pd, band = std["pd"], "-".join(f"{f:g}" for f in std["pd"]["band_hz"])
+    errs = ", ".join(f"{_PD_QUANTITY[k]} {v:+.2%}" for k, v in pd["errors"].items())
+    rep.paragraph(f"**Standard parts (E24 resistors, E12 capacitors).** PD: {errs}; the realised "
+                  f"C(j w) departs from the exact one by {pd['peak_error']:.2%} of its peak over "
+                  f"{band} Hz (ideal op-amps).")
+    _part_table(rep, pd, "E24")
+    rlc = std["rlc"]
+    rep.paragraph(f"RLC plant: the realised G(j w) departs from the exact one by "
+                  f"{rlc['peak_error']:.2%} of its peak over {band} Hz. A resonance moves by "
+                  "its own width when its w_n error reaches its damping ratio (last column "
+                  "near 1 or more): standard inductors and capacitors cannot place lightly damped "
+                  "modes, which need trimming (or an active realisation).")
+    rep.table(["mode", "zeta", "w_n error", "zeta error", "residue error", "|w_n error| / zeta"],
+              [[m["mode"], f"{m['zeta']:.4g}", f"{m['wn_error']:+.2%}", f"{m['zeta_error']:+.2%}",
+                f"{m['residue_error']:+.2%}", f"{abs(m['wn_error']) / m['zeta']:.3g}"
+                if m["zeta"] else "-"] for m in rlc["errors"]])
+    _part_table(rep, rlc, "E24 / E12")
+    for key, what in (("pd", "PD controller (Figure 73)"), ("rlc", "RLC equivalent of the ROM")):
+        if f"{key}_schematic.png" in ctx.files:
+            rep.figure(f"{key}_schematic.png", f"Schematic of the {what}, exact values")
+
+
+_PD_QUANTITY = {"kp": "K_P", "kd": "K_D", "filter_hz": "filter corner"}
 
 
 def _spice(rep, s, ctx):

@@ -22,6 +22,10 @@ def _arrays(t, x):
     return t, x
 
 
+#: Fraction of the record a signal must end inside its band to count as settled.
+HOLD_FRACTION = 0.1
+
+
 def equilibrium_value(x, tail_fraction=0.1):
     """Mean of the last ``tail_fraction`` of the record (the settled value)."""
     n = max(1, int(round(len(x) * tail_fraction)))
@@ -45,8 +49,10 @@ def settling_time(t, x, band, equilibrium=None, t0=None):
     Returns
     -------
     float
-        Settling time; ``0`` if the record never leaves the band and ``inf``
-        if it is still outside the band at its last sample.
+        Settling time; ``0`` if the record never leaves the band and ``inf`` ("not settled
+        within the record") if it is still outside the band at its last sample or has been
+        back inside for less than the last 10 % of the record (the rule of
+        :func:`avc.analysis.settling_time`: a record that ends inside the band by chance).
     """
     t, x = _arrays(t, x)
     if not band > 0:
@@ -57,8 +63,8 @@ def settling_time(t, x, band, equilibrium=None, t0=None):
     if outside.size == 0:
         return 0.0
     last = outside[-1]
-    if last == len(t) - 1:
-        return float("inf")
+    if last == len(t) - 1 or t[-1] - t[last + 1] < HOLD_FRACTION * (t[-1] - t0):
+        return float("inf")                       # not settled within the record
     return float(t[last + 1] - t0)
 
 
