@@ -124,3 +124,43 @@ def test_netlist_rlc_series(avc_main, tmp_path, fit_json, capsys):
     assert "LM1,Inductor,0.82,H,0.82 (E12),+5.98%" in bom
     # potentiometers are for the PD only (--set bypasses argparse's choices, so checked again)
     assert avc_main(["netlist", "rlc", str(fit_json), "--set", "series=pot", "-o", str(out)]) == 2
+
+
+def test_netlist_ppf_series_and_check(avc_main, tmp_path, capsys):
+    """avc netlist ppf, two filters at modes 2 and 3 (517, 1358 Hz), compensated for the TL07x
+    model, E24 parts: deck + BOM with every part's standard value; the ngspice check of the
+    written (standard-part) deck against the exact C(s) is reported (measured 6.2 %, of which
+    the E24 snapping is 5.8 %)."""
+    out = tmp_path / "ppf.cir"
+    assert avc_main(["netlist", "ppf", "--filter", "0.5,517,0.1", "--filter", "0.3,1358,0.05",
+                     "--gbw-hz", "3e6", "--series", "E24", "--check", "-o", str(out),
+                     "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["opamps"] == 7 and set(summary["sections"]) == {"S1", "S2"}
+    assert summary["out_of_range"] == [] and "compensated" in summary["implements"]
+    check = float(summary["check"]["ac_peak_relative_error"])
+    peak = float(summary["standard"]["peak_error"].rstrip("%")) / 100
+    assert check < 0.1 and abs(check - peak) < 0.01
+    bom = out.with_suffix(".bom.csv").read_text().splitlines()
+    assert all("(E24)" in row or "(E12)" in row or row.startswith(("part", "7 op-amps"))
+               for row in bom)
+
+
+def test_netlist_irc_and_tf(avc_main, tmp_path, capsys):
+    """avc netlist irc (a lossy integrator, 2 op-amps) and avc netlist tf on a JSON C(s); a
+    controller with a pole at the origin is refused (exit 2, no deck)."""
+    assert avc_main(["netlist", "irc", "--gamma", "2000", "--beta", "50", "--feedthrough",
+                     "-0.5", "-o", str(tmp_path / "irc.cir"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["opamps"] == 2
+    c = tmp_path / "c.json"
+    c.write_text(json.dumps({"num": [1.2e-4, 0.0], "den": [3.4e-5, 1.0]}))
+    assert avc_main(["netlist", "tf", str(c), "--opamp", "ideal", "--check",
+                     "-o", str(tmp_path / "c.cir"), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert float(summary["check"]["ac_peak_relative_error"]) < 1e-4
+    assert "differentiator" in summary["sections"]["S1"]
+    bad = tmp_path / "integrator.json"
+    bad.write_text(json.dumps({"num": [1.0], "den": [1.0, 0.0]}))
+    assert avc_main(["netlist", "tf", str(bad), "-o", str(tmp_path / "i.cir")]) == 2
+    assert "left half-plane" in capsys.readouterr().err and not (tmp_path / "i.cir").exists()
+    assert avc_main(["netlist", "ppf", "--filter", "1,500", "-o", str(tmp_path / "p.cir")]) == 2

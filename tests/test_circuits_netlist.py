@@ -259,3 +259,25 @@ def test_pd_values_and_tuning_controller_agree():
     assert (back.kp, back.kd, back.tau) == pytest.approx((13.22, 5.75e-4, 5.75e-4), rel=1e-12)
     with pytest.raises(InvalidRequestError):
         pd_values_for(PDController(1.0, 1e-3, tau=1e-5, delay=1e-4))
+
+
+@pytest.mark.parametrize("kp, kd", [(-1.0, 6.3e-4), (1.0, -6.3e-4), (-2.0, -1e-4)])
+def test_pd_with_negative_gains(kp, kd):
+    """K_P or K_D < 0 (the issue's grid optimum has K_P = -1): the stage keeps R_p = |K_P| R_in,
+    R_d = |K_D| / C_d and a unity inverter (U1b, U2b) flips its path; ngspice AC (ideal-ish
+    op-amp) equals C(s) = K_P + K_D s / (1 + s / w_f) within 1e-4 of its peak, 45 Hz-2 kHz."""
+    import numpy as np
+
+    from avc.circuits.compare import peak_relative_error, tf_response
+    from avc.circuits.ngspice import AC, simulate
+    v = pd_values(kp, kd, filter_hz=5e3)
+    assert v.kp == pytest.approx(kp) and v.kd == pytest.approx(kd)
+    assert v.r_p == pytest.approx(abs(kp) * 10e3) and v.r_d == pytest.approx(abs(kd) / 3.3e-9)
+    net = pd_netlist(v, IdealOpAmp())
+    assert ("XU1b" in net.names()) == (kp < 0) and ("XU2b" in net.names()) == (kd < 0)
+    f, out = simulate(net, [AC(45.0, 2000.0, 50)]).ac("out")
+    import control
+    exact = control.tf([kp / (2 * np.pi * 5e3) + kd, kp], [1 / (2 * np.pi * 5e3), 1.0])
+    assert peak_relative_error(tf_response(exact, f), out) < 1e-4
+    snapped, _, errors = snap_pd(v, "E24")
+    assert np.sign(snapped.kp) == np.sign(kp) and abs(errors["kd"]) < 0.05

@@ -203,19 +203,20 @@ def _full_check(rep, s, ctx):
 
 def _pd_words(p):
     """The PD's stages in words: a missing path is said, not printed as a blank value."""
-    parts = [f"R_in = {_g(p['r_in'])} ohm"]
+    parts = [f"R_in = {_si(p['r_in'], 'ohm')}"]
     if p["r_p"] is None:
         parts.append("no proportional stage (K_P = 0)")
     else:
-        parts.append(f"R_p = {_g(p['r_p'])} ohm (K_P = {_g(p['kp'])}"
+        parts.append(f"R_p = {_si(p['r_p'], 'ohm')} (K_P = {_g(p['kp'])}"
                      + (", inverted by U1b)" if p["kp"] < 0 else ")"))
     if p["r_d"] is None:
         parts.append("no derivative stage (K_D = 0)")
     else:
         corner = "no filter capacitor" if p["c_f"] is None else \
-            f"C_f = {_g(p['c_f'])} F (corner {_g(p['filter_hz'])} Hz)"
-        parts.append(f"C_d = {_g(p['c_d'])} F, R_d = {_g(p['r_d'])} ohm (K_D = {_g(p['kd'])} s"
-                     + (", inverted by U2b" if p["kd"] < 0 else "") + f"), {corner}")
+            f"C_f = {_si(p['c_f'], 'F')} (corner {_g(p['filter_hz'])} Hz)"
+        parts.append(f"C_d = {_si(p['c_d'], 'F')}, R_d = {_si(p['r_d'], 'ohm')} (K_D = "
+                     f"{_g(p['kd'])} s" + (", inverted by U2b" if p["kd"] < 0 else "")
+                     + f"), {corner}")
     return "; ".join(parts)
 
 
