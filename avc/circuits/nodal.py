@@ -71,66 +71,62 @@ def nodal_response(netlist, f_hz, node=None, opamp="ideal"):
     for name in internal:
         index[f"{name}#int"] = len(index)
     n_v = len(index)
-    size = n_v + len(branch)
-    out = np.empty(np.size(f_hz), complex)
-    for k, f in enumerate(np.atleast_1d(np.asarray(f_hz, float))):
-        out[k] = _solve(netlist, 2j * np.pi * f, index, branch, n_v, size, model)[index[node]]
-    return out
+    parts, rhs = _stamps(netlist, index, branch, n_v, n_v + len(branch), model)
+    from scipy.sparse import csc_matrix
+    from scipy.sparse.linalg import splu
+    g, c, l, a = (csc_matrix(parts[k], dtype=complex) for k in ("g", "c", "l", "a"))
+    out = []
+    for f in np.atleast_1d(np.asarray(f_hz, float)):
+        s = 2j * np.pi * f
+        gain = 0.0 if model is None else model[0] / (1.0 + s * model[0] / model[1])
+        out.append(splu((g + s * c + l / s + gain * a).tocsc()).solve(rhs.astype(complex))[index[node]])
+    return np.asarray(out)
 
 
-def _solve(netlist, s, index, branch, n_v, size, model):
-    M = np.zeros((size, size), complex)
-    rhs = np.zeros(size, complex)
+def _stamps(netlist, index, branch, n_v, size, model):
+    """``M(s) = G + s C + L / s + A(s) K`` as its four constant parts, and the right-hand side."""
+    parts = {k: np.zeros((size, size)) for k in ("g", "c", "l", "a")}
+    rhs = np.zeros(size)
 
-    def stamp(a, b, y):
+    def stamp(M, a, b, y):
         ia, ib = index.get(a), index.get(b)
-        if ia is not None:
-            M[ia, ia] += y
-        if ib is not None:
-            M[ib, ib] += y
-        if ia is not None and ib is not None:
-            M[ia, ib] -= y
-            M[ib, ia] -= y
+        for i, j, v in ((ia, ia, y), (ib, ib, y), (ia, ib, -y), (ib, ia, -y)):
+            if i is not None and j is not None:
+                M[i, j] += v
+
+    def put(M, i, j, v):
+        if i is not None and j is not None:
+            M[i, j] += v
 
     for e in netlist.elements:
         if isinstance(e, Resistor):
-            stamp(e.n1, e.n2, 1.0 / e.value)
+            stamp(parts["g"], e.n1, e.n2, 1.0 / e.value)
         elif isinstance(e, Capacitor):
-            stamp(e.n1, e.n2, s * e.value)
+            stamp(parts["c"], e.n1, e.n2, e.value)
         elif isinstance(e, Inductor):
-            stamp(e.n1, e.n2, 1.0 / (s * e.value))
+            stamp(parts["l"], e.n1, e.n2, 1.0 / e.value)
+    G = parts["g"]
     for j, e in enumerate(branch, start=n_v):
         if isinstance(e, OpAmp):
             drive = e.out if model is None or model[2] == 0 else f"{e.name}#int"
-            _add(M, index, drive, j, 1.0)                 # output current into its node
-            if model is None:                             # nullor: V+ - V- = 0
-                _row(M, index, j, ((e.inp, 1.0), (e.inn, -1.0)))
+            put(G, index.get(drive), j, 1.0)            # output current into its node
+            if model is None:                           # nullor: V+ - V- = 0
+                put(G, j, index.get(e.inp), 1.0)
+                put(G, j, index.get(e.inn), -1.0)
                 continue
-            a0, wt, r_out = model
-            gain = a0 / (1.0 + s * a0 / wt)
-            _row(M, index, j, ((drive, 1.0), (e.inp, -gain), (e.inn, gain)))
-            if r_out > 0:
-                stamp(drive, e.out, 1.0 / r_out)
+            put(G, j, index.get(drive), 1.0)            # V_drive - A (V+ - V-) = 0
+            put(parts["a"], j, index.get(e.inp), -1.0)
+            put(parts["a"], j, index.get(e.inn), 1.0)
+            if model[2] > 0:
+                stamp(G, drive, e.out, 1.0 / model[2])
+            continue
+        put(G, index.get(e.npos), j, 1.0)
+        put(G, index.get(e.nneg), j, -1.0)
+        put(G, j, index.get(e.npos), 1.0)
+        put(G, j, index.get(e.nneg), -1.0)
+        if isinstance(e, VoltageSource):
+            rhs[j] = 1.0 if e.name == netlist.input_source else 0.0
         else:
-            _add(M, index, e.npos, j, 1.0)
-            _add(M, index, e.nneg, j, -1.0)
-            if isinstance(e, VoltageSource):
-                _row(M, index, j, ((e.npos, 1.0), (e.nneg, -1.0)))
-                rhs[j] = 1.0 if e.name == netlist.input_source else 0.0
-            else:
-                _row(M, index, j, ((e.npos, 1.0), (e.nneg, -1.0), (e.cpos, -e.gain),
-                                   (e.cneg, e.gain)))
-    return np.linalg.solve(M, rhs)
-
-
-def _add(M, index, node, j, value):
-    i = index.get(node)
-    if i is not None:
-        M[i, j] += value
-
-
-def _row(M, index, j, terms):
-    for node, value in terms:
-        i = index.get(node)
-        if i is not None:
-            M[j, i] += value
+            put(G, j, index.get(e.cpos), -e.gain)
+            put(G, j, index.get(e.cneg), e.gain)
+    return parts, rhs
