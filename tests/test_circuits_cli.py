@@ -147,11 +147,13 @@ def test_netlist_ppf_series_and_check(avc_main, tmp_path, capsys):
 
 
 def test_netlist_irc_and_tf(avc_main, tmp_path, capsys):
-    """avc netlist irc (a lossy integrator, 2 op-amps) and avc netlist tf on a JSON C(s); a
-    controller with a pole at the origin is refused (exit 2, no deck)."""
+    """avc netlist irc (a lossy integrator, 2 op-amps, with its schematic) and avc netlist tf on
+    a JSON C(s); a controller with a pole at the origin is refused (exit 2, no deck)."""
+    png = tmp_path / "irc.png"
     assert avc_main(["netlist", "irc", "--gamma", "2000", "--beta", "50", "--feedthrough",
-                     "-0.5", "-o", str(tmp_path / "irc.cir"), "--json"]) == 0
+                     "-0.5", "-o", str(tmp_path / "irc.cir"), "--schematic", str(png), "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["opamps"] == 2
+    assert png.read_bytes()[:4] == b"\x89PNG"
     c = tmp_path / "c.json"
     c.write_text(json.dumps({"num": [1.2e-4, 0.0], "den": [3.4e-5, 1.0]}))
     assert avc_main(["netlist", "tf", str(c), "--opamp", "ideal", "--check",

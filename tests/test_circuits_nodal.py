@@ -1,13 +1,12 @@
 """Modified nodal analysis of the netlists, against python-control and ngspice."""
 
-import numpy as np
 import pytest
 
 from avc.circuits.compare import peak_relative_error, tf_response
 from avc.circuits.netlist import Netlist, RailClamp, VoltageSource
 from avc.circuits.ngspice import AC, simulate
 from avc.circuits.nodal import nodal_response
-from avc.circuits.opamp import IdealOpAmp, tl07x
+from avc.circuits.opamp import tl07x
 from avc.circuits.pd import pd_netlist, pd_values
 from avc.circuits.rlc import rlc_design, rlc_netlist
 from avc.errors import InvalidRequestError

@@ -192,6 +192,8 @@ def test_standard_parts(series, mantissas):
     peak = np.max(np.abs(sp.realisation.response(1j * w) - r.response(1j * w))) / \
         np.max(np.abs(r.response(1j * w)))
     assert sp.peak_error == pytest.approx(peak)
+    ss = sp.realisation.statespace()                   # the standard-part circuit as a model
+    assert np.allclose(np.asarray(ss(1j * w)).ravel(), sp.realisation.response(1j * w), rtol=1e-9)
     f, v = simulate(sp.realisation.netlist(IdealOpAmp()), [AC(45.0, 5000.0, 100)]).ac("out")
     assert peak_relative_error(sp.realisation.frequency_response(f), v) < 1e-3
     shifts = max(abs(s["wn_error"]) for s in sp.sections)

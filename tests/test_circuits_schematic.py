@@ -1,8 +1,5 @@
 """Schematic figures drawn from the netlist data model."""
 
-import numpy as np
-import pytest
-
 from avc.circuits.netlist import Capacitor, Inductor, OpAmp, Resistor, VoltageSource
 from avc.circuits.opamp import tl07x
 from avc.circuits.pd import pd_netlist, pd_values

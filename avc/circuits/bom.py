@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import io
 
-from avc.circuits.netlist import Capacitor, Inductor, OpAmp, Resistor
+from avc.circuits.netlist import Capacitor, Inductor, Resistor
 
 _UNITS = {Resistor: "ohm", Capacitor: "F", Inductor: "H"}
 

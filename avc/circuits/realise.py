@@ -201,7 +201,7 @@ class Realisation:
         """Rows per section: tag, kind, the term asked for, the values' w_n / zeta, op-amps."""
         rows = []
         for sec, term, (tag, wn, zeta) in zip(self.sections, self.terms, self.poles()):
-            rows.append(dict(tag=tag, kind=sec.describe().split(": ", 1)[1].split(",")[0],
+            rows.append(dict(tag=tag, kind=sec.kind,
                              wn_rad_s=wn, zeta=zeta if isinstance(sec, TowThomasStage) else None,
                              target_wn_rad_s=term.wn,
                              target_zeta=None if term.real else term.zeta,
@@ -558,20 +558,22 @@ class StandardParts:
 def standard_parts(realisation: Realisation, series="E24", capacitors="E12"):
     """The realisation rebuilt from standard parts, section by section.
 
-    Resistors come from ``series`` ("E12", "E24", "E96"), capacitors from ``capacitors``.  Each
-    part is the standard value nearest to what it must be given the parts already chosen, so
-    that errors do not add up: a biquad's capacitor (among its neighbours in the series) is the
-    one whose standard ``R_2, R_3`` (``R_3`` snapped to ``R^2 / R_2``) put ``w_n`` nearest,
-    then ``R_q`` restores ``zeta``; a first-order stage's ``C_b`` and ``R_b`` put its pole
-    nearest; the summer's weights are recomputed from the standard sections, and its ``R_F``
-    (among its neighbours) is the one whose standard ``R_k`` give the smallest weight errors.
-    A part's "ideal" value in :attr:`StandardParts.choices` is the one it needed at its turn.
+    Resistors come from ``series`` ("E12", "E24", "E96"), capacitors from ``capacitors``
+    (within C_RANGE).  Each part is the standard value nearest to what it must be given the
+    parts already chosen, so that errors do not add up: a biquad's capacitors and ``R_2, R_3``
+    (each among its neighbours in its series) are the combination whose ``w_n`` and ``zeta``
+    (``R_q`` snapped to what restores it) come nearest; a first-order stage's ``C_b`` and
+    ``R_b`` put its pole nearest, ``R_a`` or ``C_a`` keep its gain; the summer's weights are
+    recomputed from the standard sections, and its ``R_F`` (among its neighbours) is the one
+    whose standard ``R_k`` give the smallest weight errors.  A part's "ideal" value in
+    :attr:`StandardParts.choices` is the one it needed at its turn (the free choices --
+    capacitors, ``R_2``, ``R_i = R_f``, ``R_F`` -- have no error).
 
     References
     ----------
     IEC 60063:2015 (E series); :mod:`avc.circuits.eseries`.
     """
-    from avc.circuits.eseries import PartChoice, near, snap
+    from avc.circuits.eseries import PartChoice, snap
     series, capacitors = series.upper(), capacitors.upper()
     snap(1.0, series), snap(1.0, capacitors)                       # refuse unknown series early
     choices, sections, weights = [], [], {}
@@ -604,10 +606,10 @@ def standard_parts(realisation: Realisation, series="E24", capacitors="E12"):
 
 
 def _gain(num_den):
-    """Leading-coefficient ratio of a node transfer function (its gain up to the shape)."""
+    """The numerator coefficient a tap is weighted for (its lowest power: ``s`` of a band-pass,
+    the constant of a low-pass, the compensation's lead term aside) over ``den[0]``."""
     num, den = num_den
-    lead = next(c for c in num if c != 0)
-    return lead / den[0]
+    return next(c for c in reversed(num) if c != 0) / den[0]
 
 
 def _standard_biquad(sec: TowThomasStage, series, capacitors):
@@ -620,7 +622,7 @@ def _standard_biquad(sec: TowThomasStage, series, capacitors):
     c_c = None if sec.c_c is None else snap(sec.c_c, capacitors)
     lead = 0.0 if c_c is None else r_f * c_c
     best = None
-    for c in near(sec.c1, capacitors, 3):
+    for c in _capacitors_near(sec.c1, capacitors):
         r = math.sqrt(sec.r2 * sec.r3) * sec.c1 / c          # same w_n: R^2 c^2 = R_2 R_3 C_1^2
         for r2, r3 in itertools.product(near(r, series, 2), near(r, series, 2)):
             r_q = c * r2 * r3 / (2 * zeta * c * math.sqrt(r2 * r3) - lead)   # same zeta
@@ -638,6 +640,15 @@ def _standard_biquad(sec: TowThomasStage, series, capacitors):
     return replace(sec, **std), _picked(sec, ideal, std)
 
 
+def _capacitors_near(value, capacitors, steps=3):
+    """Standard capacitors within ``steps`` places of ``value`` and within C_RANGE (the nearest
+    one if none is)."""
+    from avc.circuits.eseries import near, snap
+    inside = [c for c in near(value, capacitors, steps)
+              if C_RANGE[0] * (1 - 1e-9) <= c <= C_RANGE[1] * (1 + 1e-9)]
+    return inside or [snap(value, capacitors)]
+
+
 def _picked(sec, ideal, std):
     """``[(part, needed value, standard value)]`` in the section's part order."""
     return [(pattern.format(tag=sec.tag), ideal[role], std[role])
@@ -649,7 +660,7 @@ def _standard_first_order(sec: FirstOrderStage, series, capacitors):
     DC (high-frequency) gain."""
     from avc.circuits.eseries import near, snap
     _, c_b, r_b = min((abs(1.0 / (r * c * sec.pole) - 1.0), c, r)
-                      for c in near(sec.c_b, capacitors, 3)
+                      for c in _capacitors_near(sec.c_b, capacitors)
                       for r in near(1.0 / (sec.pole * c), series, 2))
     ideal = dict(c_b=c_b, r_b=1.0 / (sec.pole * c_b),
                  r_a=None if sec.r_a is None else sec.r_a * r_b / sec.r_b,      # same DC gain

@@ -120,10 +120,13 @@ class FirstOrderStage(_Stage):
                 OpAmp(f"X{self.tag}", GROUND, n, self.output)]
         return tuple(out)
 
-    def describe(self):
-        kind = "lossy integrator" if self.c_a is None else \
+    @property
+    def kind(self):
+        return "lossy integrator" if self.c_a is None else \
             "differentiator with filter" if self.r_a is None else "lead-lag"
-        return f"{self.tag}: {kind}, pole {self.pole / (2 * math.pi):.6g} Hz"
+
+    def describe(self):
+        return f"{self.tag}: {self.kind}, pole {self.pole / (2 * math.pi):.6g} Hz"
 
 
 @dataclass(frozen=True)
@@ -202,6 +205,8 @@ class TowThomasStage(_Stage):
             out.append(Capacitor(f"C{t}_c", v2, n3, self.c_c))
         out += [Resistor(f"R{t}_f", n3, v3, self.r_f), OpAmp(f"X{t}_3", GROUND, n3, v3)]
         return tuple(out)
+
+    kind = "Tow-Thomas biquad"
 
     def describe(self):
         comp = ", lead-compensated" if self.c_c is not None else ""

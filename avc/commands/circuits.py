@@ -59,9 +59,13 @@ def _write(args, netlist, choices=(), extra=None):
     bom_path = out.with_suffix(".bom.csv")
     atomic_write(out, deck)
     atomic_write(bom_path, bom_csv(rows))
+    if getattr(args, "schematic", None):
+        from avc.plots.circuits import plot_schematic
+        plot_schematic(netlist, args.schematic)
     extra = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
              for k, v in (extra or {}).items()}          # JSON has no infinity
-    summary = dict(deck=str(out), bom=str(bom_path), implements=netlist.implements,
+    summary = dict(deck=str(out), bom=str(bom_path), schematic=getattr(args, "schematic", None),
+                   implements=netlist.implements,
                    input=netlist.input_source, output=netlist.output_node,
                    parts=len(rows), **extra)
     if args.json:
@@ -277,6 +281,7 @@ def _opamp_options(p):
     p.add_argument("--vendor-pins", default="inp,inn,vcc,vee,out",
                    help="pin order of the vendor subcircuit")
     p.add_argument("-o", "--output", required=True, help="deck to write (.cir)")
+    p.add_argument("--schematic", metavar="PNG", help="also draw the circuit's schematic")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
 
 
