@@ -286,8 +286,10 @@ def _opamp_options(p):
 
 
 def _pd_options(p):
-    p.add_argument("--kp", type=float, default=0.0, help="proportional gain K_P (V/V); 0 drops U1")
-    p.add_argument("--kd", type=float, default=0.0, help="derivative gain K_D (s); 0 drops U2")
+    p.add_argument("--kp", type=float, default=0.0,
+                   help="proportional gain K_P (V/V); 0 drops U1, < 0 adds the inverter U1b")
+    p.add_argument("--kd", type=float, default=0.0,
+                   help="derivative gain K_D (s); 0 drops U2, < 0 adds the inverter U2b")
     p.add_argument("--rin", type=float, default=10e3, help="R_in of U1 (ohm)")
     p.add_argument("--cd", type=float, default=3.3e-9, help="C_d of U2 (F)")
     p.add_argument("--cf", type=float, default=None,
