@@ -105,14 +105,19 @@ class Realisation:
     def feedthrough(self):
         return self.weights().get(_IN, 0.0)
 
+    def _node_tfs(self):
+        return {n: nd for sec in self.sections for n, nd in sec.node_tfs().items()}
+
+    def _contributions(self, s):
+        """Each summed input's share of ``C(s)``: its weight times its node's transfer function."""
+        s = np.asarray(s, complex)
+        tfs = self._node_tfs()
+        return [w * (np.ones_like(s) if n == _IN else stage_response(*tfs[n], s))
+                for n, w in self.summer.weights()]
+
     def response(self, s):
         """``C(s)`` realised by these parts with ideal op-amps, at complex ``s``."""
-        s = np.asarray(s, complex)
-        tfs = {n: nd for sec in self.sections for n, nd in sec.node_tfs().items()}
-        total = np.zeros_like(s)
-        for node, w in self.summer.weights():
-            total = total + (w if node == _IN else w * stage_response(*tfs[node], s))
-        return total
+        return np.sum(self._contributions(s), axis=0)
 
     def frequency_response(self, f_hz):
         return self.response(2j * np.pi * np.asarray(f_hz, float))
@@ -120,7 +125,7 @@ class Realisation:
     def statespace(self):
         """The realised ``C(s)`` as a ``control.StateSpace`` (parallel sections, ideal op-amps)."""
         import control
-        tfs = {n: nd for sec in self.sections for n, nd in sec.node_tfs().items()}
+        tfs = self._node_tfs()
         total = control.ss([], [], [], [[self.feedthrough]])
         for node, w in self.summer.weights():
             if node != _IN:
@@ -166,13 +171,10 @@ class Realisation:
         """Largest ``(|D| + sum_k |term_k(j w)|) / |C(j w)|`` over ``omega``: 1 when nothing
         cancels; the factor by which part errors can grow in the sum."""
         w = self.omega() if omega is None else np.asarray(omega, float)
-        s = 1j * w
-        tfs = {n: nd for sec in self.sections for n, nd in sec.node_tfs().items()}
-        parts = [np.abs(w_ * (np.ones_like(s) if n == _IN else stage_response(*tfs[n], s)))
-                 for n, w_ in self.summer.weights()]
-        total = np.abs(self.response(s))
+        parts = self._contributions(1j * w)
+        total = np.abs(np.sum(parts, axis=0))
         keep = total > 1e-12 * total.max()
-        return float(np.max(np.sum(parts, axis=0)[keep] / total[keep]))
+        return float(np.max(np.sum(np.abs(parts), axis=0)[keep] / total[keep]))
 
     def omega(self, points=600):
         """Grid (rad/s) two decades either side of the sections' poles."""
@@ -270,6 +272,8 @@ def _biquad(tag, mode: Mode, gbw_hz=None):
 
 def _lowpass(tag, p, c_res):
     """Lossy integrator ``-k p / (s + p)`` with ``k = |c| / p`` (within range) for ``c/(s+p)``."""
+    if c_res == 0:
+        return None, []
     c = _centred_capacitor(p, [1.0])
     r_b = 1.0 / (p * c)
     r_a = _clip(r_b * p / abs(c_res), *R_RANGE)
@@ -280,6 +284,8 @@ def _lowpass(tag, p, c_res):
 def _highpass(tag, p, h):
     """Differentiator ``-(C_a/C_b) s / (s + p)``, C_a the E12 value nearest ``|h| C_b``, for
     ``h s / (s + p)``."""
+    if h == 0:
+        return None, []
     c = _centred_capacitor(p, [1.0])
     c_a = min(CAPACITORS, key=lambda x: abs(math.log(x / (abs(h) * c))))
     stage = FirstOrderStage(tag, r_b=1.0 / (p * c), c_b=c, c_a=c_a)
