@@ -87,7 +87,7 @@ class _Canvas:
 
 
 def _stage(canvas, op, inputs, feedback, x, y):
-    """Draw one op-amp stage with its inverting pin at ``(x + 3.2, y)``; return its height."""
+    """Draw one op-amp stage with its inverting pin at ``(x + 3.2, y)``."""
     pin_x, out_x, bus_x, obus_x = x + 3.2, x + 4.6, x + 2.8, x + 5.1
     tri_y = y - 0.4
     canvas.add("opamp", (pin_x, tri_y), (out_x, tri_y), text=op.name)
@@ -104,8 +104,9 @@ def _stage(canvas, op, inputs, feedback, x, y):
         top = yk
     canvas.add("line", (bus_x, y), (pin_x, y))
     fb_rows = feedback or ([None] if op.inn == op.out else [])
+    base = top + 0.6
     for j, el in enumerate(fb_rows):
-        yj = top + 0.6 + j * ROW if inputs else y + 0.6 + j * ROW
+        yj = base + j * ROW
         if el is None:
             canvas.add("line", (bus_x, yj), (obus_x, yj))
         else:
@@ -115,7 +116,6 @@ def _stage(canvas, op, inputs, feedback, x, y):
         canvas.add("line", (obus_x, tri_y), (obus_x, top))
         canvas.add("dot", (obus_x, tri_y))
     canvas.add("line", (bus_x, y), (bus_x, top))
-    return top - (y - 1.4)
 
 
 def _chains(elements):
