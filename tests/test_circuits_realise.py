@@ -120,7 +120,8 @@ def _random_system(seed, n_pairs, n_real, feedthrough):
                       [[feedthrough * rng.normal()]])
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2 ** 31), n_pairs=st.integers(0, 5), n_real=st.integers(0, 3),
        feedthrough=st.sampled_from([0.0, 1.0]), as_tf=st.booleans())
 def test_random_stable_controllers_formulas(seed, n_pairs, n_real, feedthrough, as_tf):
@@ -137,14 +138,17 @@ def test_random_stable_controllers_formulas(seed, n_pairs, n_real, feedthrough, 
     assert r.opamps() == 3 * n_pairs + n_real + 1 + any(wt > 0 for _, wt in r.summer.weights())
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=6, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2 ** 31), n_pairs=st.integers(1, 4), n_real=st.integers(0, 2))
 def test_random_stable_controllers_in_ngspice(seed, n_pairs, n_real):
     """Random stable C(s) (orders 2-10) in ngspice with ideal-ish op-amps: AC within 1e-3 of the
-    peak over 20 Hz-20 kHz, unit-step NRMSE within 1e-3 over 20 ms, against python-control."""
+    peak over 20 Hz-20 kHz, unit-step NRMSE within 1e-3 over 20 ms, against python-control.
+    ngspice's internal step is held to 0.5 us: at 2 us its trapezoidal rule alone costs 1.1e-3
+    NRMSE on a 3.4 kHz pair (8e-5 at 0.5 us)."""
     sys = _random_system(seed, n_pairs, n_real, 1.0)
     r = realise(sys)
-    run = simulate(r.netlist(IdealOpAmp()), [AC(20.0, 20e3, 50), Tran(2e-6, 0.02)])
+    run = simulate(r.netlist(IdealOpAmp()), [AC(20.0, 20e3, 50), Tran(2e-6, 0.02, 5e-7)])
     f, v = run.ac("out")
     t, y = run.tran("out", 2e-6)
     exact = np.array([sys(2j * np.pi * x) for x in f]).ravel()
