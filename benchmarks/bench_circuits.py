@@ -24,7 +24,8 @@ import numpy as np
 from avc.circuits.compare import tf_step
 from avc.circuits.ngspice import AC, Tran, simulate
 from avc.circuits.nodal import nodal_response
-from avc.circuits.realise import realise, standard_parts
+from avc.circuits.realise import realise
+from avc.circuits.standard import standard_parts
 from avc.circuits.opamp import IdealOpAmp, tl07x
 from avc.circuits.raw import read_raw
 from avc.circuits.rlc import rlc_design, rlc_netlist

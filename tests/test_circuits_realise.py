@@ -18,7 +18,8 @@ from avc.circuits.ngspice import AC, Tran, simulate
 from avc.circuits.nodal import nodal_response
 from avc.circuits.opamp import IdealOpAmp, tl07x
 from avc.circuits.realise import (C_RANGE, R_RANGE, irc, partial_fractions, ppf, realise,
-                                  standard_parts, velocity_feedback)
+                                  velocity_feedback)
+from avc.circuits.standard import standard_parts
 from avc.errors import InvalidRequestError, NumericalError
 
 W2, W3 = 2 * np.pi * 517.0, 2 * np.pi * 1358.0          # modes 2 and 3 of thesis_plate (Table 25)

@@ -162,7 +162,7 @@ def _realisation(args):
 def run_realisation(args):
     """Write the deck of a PPF, IRC or any C(s), standard parts and an optional ngspice check."""
     from avc.cli import apply_option_overrides
-    from avc.circuits.realise import standard_parts
+    from avc.circuits.standard import standard_parts
     apply_option_overrides(args)
     real = _realisation(args)
     exact, choices, extra = real, (), {}
