@@ -107,7 +107,7 @@ def test_dc_gain_change_eq_2_82(G):
 def test_hand_tuned_pd_on_rom(G, reference):
     """Section 3.5: ideal 750 + 0.085 s on the ROM: stable, Ms about 1 (within 1 %), disturbance
     DC gain ~1e-3 (Section 3.5: 'close to 1e-3'; here 1.3e-3), 2 % settling below 1 ms
-    (here 0.43 ms; the open loop takes 222 ms)."""
+    (here 0.45 ms; the open loop takes 222 ms)."""
     from avc.analysis import sensitivity_peaks
     hp = reference["rom"]["ziegler_nichols"]["hand_tuned_PD"]
     pd = PDController(hp["Kp"], hp["Kd"])
