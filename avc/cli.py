@@ -7,16 +7,24 @@ function that adds its parsers (with ``parents=[common]``) and sets
 
 Errors: a :class:`~avc.errors.UserError` is printed on one line and the
 command exits with status 2; a :class:`~avc.errors.NumericalError` exits
-with status 3.  No traceback is shown for either.
+with status 3.  No traceback is shown for either.  A file that cannot be
+read or written (an :class:`OSError` that a command did not turn into a
+user error) and a request larger than the memory exit with status 2 too.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
-from avc.errors import NumericalError, UserError, InvalidRequestError
+from avc.errors import InvalidRequestError, NumericalError, UserError, excerpt, one_line
+
+#: a negative number, or a comma-separated list starting with one (``-1e-9``, ``-1e-6,1e-3``):
+#: an option's value, not an option name
+_NUMBER = r"(?:(?:\d+\.?\d*|\.\d+)(?:e[-+]?\d+)?|inf|infinity|nan)"
+_NEGATIVE = re.compile(rf"^-{_NUMBER}(?:,\s*[-+]?{_NUMBER})*$", re.IGNORECASE)
 
 #: Modules that contribute subcommands, in the order they appear in ``--help``.
 COMMAND_MODULES = (
@@ -44,7 +52,12 @@ def _common_parser() -> argparse.ArgumentParser:
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line (exit status 2), like every other bad-input path."""
+    """argparse whose errors are one line (exit status 2), like every other bad-input path, and
+    which takes ``-1e-9`` or ``-1e-6,1e-3`` as a value."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
@@ -60,7 +73,18 @@ def build_parser() -> argparse.ArgumentParser:
     common = _common_parser()
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(sub, common)
+    _remember_parsers(parser)
     return parser
+
+
+def _remember_parsers(parser):
+    """Each subcommand's parser as the default ``_parser``: ``--set name=value`` converts and
+    checks ``value`` as that parser's option ``--name`` would (:func:`apply_option_overrides`)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                sub.set_defaults(_parser=sub)
+                _remember_parsers(sub)
 
 
 def parse_value(text: str):
@@ -89,14 +113,45 @@ def split_overrides(items) -> list[tuple[str, object]]:
 
 
 def apply_option_overrides(args: argparse.Namespace) -> None:
-    """For commands without a model file: ``--set name=value`` sets option ``name``."""
-    for key, value in split_overrides(args.overrides):
+    """For commands without a model file: ``--set name=value`` sets option ``name``.
+
+    The value is converted and checked as the option itself would be (its type and choices), so
+    ``--set gain=abc`` is refused as ``--gain abc`` is.
+    """
+    actions = {a.dest: a for a in getattr(args, "_parser", argparse.ArgumentParser())._actions}
+    for item, (key, value) in zip(args.overrides, split_overrides(args.overrides)):
         attr = key.replace("-", "_")
-        if attr in ("overrides", "func", "command") or not hasattr(args, attr):
+        if attr in ("overrides", "func", "command", "_parser") or not hasattr(args, attr):
             raise InvalidRequestError(
                 "unknown option; this command accepts --set for its own options only",
                 key=f"--set {key}")
+        action = actions.get(attr)
+        if action is not None:
+            value = _option_value(action, item.partition("=")[2].strip(), value, key)
         setattr(args, attr, value)
+
+
+def _option_value(action, text, parsed, key):
+    """``text`` converted as ``--key text`` would be by argparse."""
+    where = f"--set {key}"
+    if action.nargs == 0:                      # a flag: true or false
+        if not isinstance(parsed, bool):
+            raise InvalidRequestError(f"expected true or false, got {excerpt(text)}", key=where)
+        return parsed
+    if not isinstance(action, argparse._StoreAction):
+        raise InvalidRequestError("this option cannot be set with --set; give it as an option",
+                                  key=where)
+    value = text
+    if action.type is not None:
+        try:
+            value = action.type(text)
+        except (argparse.ArgumentTypeError, TypeError, ValueError) as exc:
+            raise InvalidRequestError(str(exc) if isinstance(exc, argparse.ArgumentTypeError)
+                                      else f"invalid value {excerpt(text)}", key=where) from None
+    if action.choices is not None and value not in action.choices:
+        raise InvalidRequestError(f"expected one of {', '.join(map(str, action.choices))}, got "
+                                  f"{excerpt(text)}", key=where)
+    return value
 
 
 def main(argv=None) -> int:
@@ -108,8 +163,16 @@ def main(argv=None) -> int:
         print(f"avc {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except NumericalError as exc:
-        print(f"avc {args.command}: numerical error: {exc}", file=sys.stderr)
+        print(f"avc {args.command}: numerical error: {one_line(exc)}", file=sys.stderr)
         return 3
+    except OSError as exc:                   # a path no command check caught: still one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(one_line(f"avc {args.command}: error: {where}{exc.strerror or exc}"), file=sys.stderr)
+        return 2
+    except MemoryError:
+        print(f"avc {args.command}: error: not enough memory for this request (see the limits "
+              "in docs/limits.md)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"avc {args.command}: interrupted", file=sys.stderr)
         return 130

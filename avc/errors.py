@@ -13,6 +13,38 @@ Two families:
 
 from __future__ import annotations
 
+import re
+
+#: characters that would break a one-line message or drive a terminal (control, line separators)
+_UNPRINTABLE = re.compile(r"[\x00-\x1f\x7f-\x9f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+def one_line(text) -> str:
+    """``text`` with every control character escaped (``\\n``, ``\\x1b``): one printable line.
+
+    >>> one_line("a\\nb\\x1b[31m")
+    'a\\\\nb\\\\x1b[31m'
+    """
+    def esc(m):
+        c = m.group(0)
+        named = {"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(c)
+        return named or (f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}")
+    return _UNPRINTABLE.sub(esc, str(text))
+
+
+def excerpt(text, limit: int = 40) -> str:
+    """A short quotation of untrusted text (file content, a value) for an error message.
+
+    At most ``limit`` characters, quoted, control characters escaped, ``...`` when cut, so that
+    a message never echoes more than a few words of a file that may not be the user's.
+
+    >>> excerpt("root:x:0:0:root:/root:/bin/bash", 12)
+    "'root:x:0:0:r...'"
+    """
+    text = str(text)
+    cut = text[:limit]
+    return "'" + one_line(cut).replace("'", "\\'") + ("...'" if len(text) > limit else "'")
+
 
 class AvcError(Exception):
     """Base class of every error raised on purpose by avc."""
@@ -49,7 +81,7 @@ class UserError(AvcError, ValueError):
         if self.key:
             where.append(str(self.key))
         prefix = ": ".join(where)
-        return f"{prefix}: {self.message}" if prefix else self.message
+        return one_line(f"{prefix}: {self.message}" if prefix else self.message)
 
 
 class ModelFileError(UserError):

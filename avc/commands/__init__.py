@@ -1,1 +1,61 @@
-"""Subcommands of the ``avc`` command, one module per area (see :mod:`avc.cli`)."""
+"""Subcommands of the ``avc`` command, one module per area (see :mod:`avc.cli`).
+
+The option types below check a value when it is parsed (``--kp nan`` and ``--set kp=nan`` are
+refused with the option named), so no command starts work on a value it cannot use.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def _float(text) -> float:
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise argparse.ArgumentTypeError(f"expected a number, got {str(text)!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {str(text)!r}")
+    return value
+
+
+def number(text) -> float:
+    """A finite real number."""
+    return _float(text)
+
+
+def positive(text) -> float:
+    """A finite number > 0."""
+    value = _float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {str(text)!r}")
+    return value
+
+
+def nonnegative(text) -> float:
+    """A finite number >= 0."""
+    value = _float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {str(text)!r}")
+    return value
+
+
+def _int(text, low) -> int:
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {str(text)!r}") from None
+    if value < low:
+        raise argparse.ArgumentTypeError(f"expected an integer >= {low}, got {str(text)!r}")
+    return value
+
+
+def count(text) -> int:
+    """An integer >= 1."""
+    return _int(text, 1)
+
+
+def natural(text) -> int:
+    """An integer >= 0."""
+    return _int(text, 0)

@@ -11,7 +11,9 @@ CSV layout::
     45.0,1.2e-3,-3.4e-5
     ...
 
-Frequencies must be finite, positive or zero, and strictly increasing.
+Frequencies must be finite, positive or zero, strictly increasing and at most
+``MAX_FREQUENCY_HZ``; response values finite with magnitudes within ``RESPONSE_RANGE``
+(a response of 1e300 is a unit mistake that would overflow every later step).
 """
 
 from __future__ import annotations
@@ -21,11 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from avc.errors import DataFileError, InvalidRequestError
+from avc.errors import DataFileError, InvalidRequestError, excerpt
 from avc.io.files import atomic_path, atomic_write
 
 CSV_HEADER = ("freq_hz", "re", "im")
 _UFF_SUFFIXES = (".uff", ".unv")
+#: largest frequency (Hz) and the range of non-zero response magnitudes an FRF file may hold
+MAX_FREQUENCY_HZ = 1e12
+RESPONSE_RANGE = (1e-60, 1e60)
 
 
 def read_frf(path):
@@ -48,14 +53,23 @@ def read_frf(path):
         NaN or infinite value, duplicate or decreasing frequency.  The
         message names the file and, for CSV, the line.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise DataFileError("FRF file not found", file=path)
+    from avc.io.files import check_regular
+    path = check_regular(path, "FRF file")
     if path.suffix.lower() in _UFF_SUFFIXES:
         freq_hz, resp = _read_uff58(path)
     else:
         freq_hz, resp = _read_csv(path)
+    _check_magnitudes(resp, path)
     return _to_frd(freq_hz, resp)
+
+
+def _check_magnitudes(resp, path):
+    mag = np.abs(np.asarray(resp))
+    low, high = RESPONSE_RANGE
+    bad = np.flatnonzero((mag > high) | ((mag < low) & (mag > 0)))
+    if bad.size:
+        raise DataFileError(f"response magnitude {mag[bad[0]]:.3g} at point {bad[0] + 1} is outside "
+                            f"{low:g} to {high:g}: check the units", file=path)
 
 
 def write_frf(path, frd):
@@ -91,10 +105,8 @@ def _to_frd(freq_hz, resp):
 
 
 def _read_csv(path):
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"cannot read FRF file ({exc})", file=path) from None
+    from avc.io.files import read_text
+    text = read_text(path, "FRF file")
     rows, header_seen = [], False
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()
@@ -103,7 +115,7 @@ def _read_csv(path):
         cells = [c.strip() for c in line.split(",")]
         if not header_seen:
             if tuple(c.lower() for c in cells) != CSV_HEADER:
-                raise DataFileError(f"expected header 'freq_hz,re,im', got {line!r}",
+                raise DataFileError(f"expected header 'freq_hz,re,im', got {excerpt(line)}",
                                     file=path, line=lineno)
             header_seen = True
             continue
@@ -127,10 +139,10 @@ def _parse_row(cells, path, lineno):
         try:
             value = float(cell)
         except ValueError:
-            raise DataFileError(f"non-numeric {name} entry {cell!r}",
+            raise DataFileError(f"non-numeric {name} entry {excerpt(cell)}",
                                 file=path, line=lineno) from None
         if not math.isfinite(value):
-            raise DataFileError(f"{name} is {cell!r}; expected a finite number",
+            raise DataFileError(f"{name} is {excerpt(cell)}; expected a finite number",
                                 file=path, line=lineno)
         values.append(value)
     return values[0], complex(values[1], values[2])
@@ -140,9 +152,9 @@ def _check_frequencies(freq, path, lines=None):
     """Finite, non-negative, strictly increasing; errors name the line (or index)."""
     for i, f in enumerate(freq):
         where = {"line": lines[i]} if lines else {"key": f"point {i + 1}"}
-        if not math.isfinite(f) or f < 0:
-            raise DataFileError(f"frequency {f!r} Hz is not a finite non-negative number",
-                                file=path, **where)
+        if not math.isfinite(f) or f < 0 or f > MAX_FREQUENCY_HZ:
+            raise DataFileError(f"frequency {f!r} Hz is not a finite non-negative number up to "
+                                f"{MAX_FREQUENCY_HZ:g} Hz", file=path, **where)
         if i and f == freq[i - 1]:
             raise DataFileError(f"duplicate frequency {f!r} Hz", file=path, **where)
         if i and f < freq[i - 1]:
@@ -155,14 +167,20 @@ def _read_uff58(path):
     try:
         sets = pyuff.UFF(str(path)).read_sets()
     except Exception as exc:  # pyuff raises bare Exceptions on malformed files
-        raise DataFileError(f"cannot read universal file ({exc})", file=path) from None
+        raise DataFileError(f"cannot read universal file ({excerpt(exc, 80)})", file=path) from None
     sets = [sets] if isinstance(sets, dict) else list(sets)
     frfs = [s for s in sets if s.get("type") == 58]
     if not frfs:
         raise DataFileError("no dataset 58 (function at nodal DOF) in universal file", file=path)
     dset = frfs[0]
-    freq = np.asarray(dset["x"], float)
-    resp = np.asarray(dset["data"]).astype(complex)
+    try:
+        freq = np.asarray(dset["x"], float).ravel()
+        resp = np.asarray(dset["data"]).astype(complex).ravel()
+    except (KeyError, TypeError, ValueError):
+        raise DataFileError("dataset 58 without numeric abscissa and data", file=path) from None
+    if freq.size == 0 or freq.size != resp.size:
+        raise DataFileError(f"dataset 58 has {freq.size} frequencies for {resp.size} values",
+                            file=path)
     bad = np.flatnonzero(~np.isfinite(resp))
     if bad.size:
         raise DataFileError("NaN or infinite response value", file=path,

@@ -44,8 +44,9 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from avc.errors import DataFileError, InvalidRequestError
-from avc.io.files import atomic_path, atomic_write
+from avc.errors import DataFileError, InvalidRequestError, UserError, excerpt
+from avc.io import limits
+from avc.io.files import atomic_path, atomic_write, check_regular, read_bytes, read_text
 
 FORMATS = ("mtx", "npz", "mul2")
 LARGE = 1e20
@@ -133,29 +134,55 @@ def read_matrices(path, fmt: str | None = None) -> MatrixSet:
         fmt = "npz" if path.suffix == ".npz" else "mtx" if (path / "K.mtx").exists() else "mul2"
     if fmt not in FORMATS:
         raise InvalidRequestError(f"matrix format {fmt!r}: expected one of {', '.join(FORMATS)}", key="format")
-    if not path.exists():
-        raise DataFileError("matrix file or folder not found", file=path)
+    if fmt == "npz":
+        check_regular(path, "matrix file")
+    elif not path.is_dir():
+        raise DataFileError("matrix folder not found" if not path.exists() else "is not a folder", file=path)
     reader = {"npz": _read_npz, "mtx": _read_mtx, "mul2": _read_mul2}[fmt]
     return reader(path)
 
 
 def _need(path):
-    if not path.is_file():
-        raise DataFileError("file not found (the matrix set needs it)", file=path)
-    return path
+    return check_regular(path, "matrix file (the set needs it)")
+
+
+def _check_size(n, path, key=None):
+    """A matrix size from a file, refused above the DOF limit before anything of that size exists."""
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise DataFileError(f"expected a positive matrix size, got {n!r}", file=path, key=key)
+    limits.check("dofs", int(n), "the matrix set", file=path, key=key)
+    return int(n)
 
 
 def _read_npz(path) -> MatrixSet:
+    import zipfile
+    try:
+        with zipfile.ZipFile(path) as zf:        # the arrays' size before any is decompressed
+            unpacked = sum(info.file_size for info in zf.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise DataFileError(f"not a readable .npz file ({excerpt(exc, 60)})", file=path) from None
+    limits.check("file_bytes", unpacked, "the arrays of the .npz file", file=path)
     try:
         z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise DataFileError(f"not a readable .npz file ({exc})", file=path) from None
+    except (OSError, ValueError, EOFError) as exc:
+        raise DataFileError(f"not a readable .npz file ({excerpt(exc, 60)})", file=path) from None
+    try:
+        return _npz_set(path, z)
+    except UserError:
+        raise
+    except (ValueError, TypeError, IndexError, EOFError, zipfile.BadZipFile) as exc:
+        raise DataFileError(f"not a matrix set written by avc ({excerpt(exc, 60)})", file=path) from None
+    finally:
+        z.close()
+
+
+def _npz_set(path, z) -> MatrixSet:
     with z:
         missing = [k for k in ("n", "K_row", "K_col", "K_val", "M_row", "M_col", "M_val", "F", "dof_node",
                                "dof_field", "node_xyz") if k not in z.files]
         if missing:
             raise DataFileError(f"missing arrays {', '.join(missing)}", file=path, key=missing[0])
-        n = int(z["n"])
+        n = _check_size(z["n"].item() if z["n"].size == 1 else None, path, "n")
         mats = {}
         for name in ("K", "M"):
             r, c, v = z[f"{name}_row"], z[f"{name}_col"], z[f"{name}_val"]
@@ -173,6 +200,7 @@ def _read_mtx(path) -> MatrixSet:
     mats = {}
     for name in ("K", "M", "F"):
         f = _need(path / f"{name}.mtx")
+        _mtx_header(f)
         try:
             A = scipy.io.mmread(f)
         except (ValueError, IndexError, OSError) as exc:
@@ -183,44 +211,58 @@ def _read_mtx(path) -> MatrixSet:
     return _finish(path, sp.csr_matrix(mats["K"]), sp.csr_matrix(mats["M"]), F, conn, {})
 
 
+def _mtx_header(path):
+    """Refuse a MatrixMarket file whose declared size is above the limits, before scipy reads it."""
+    text = read_bytes(path, "matrix file")[:4096].decode("ascii", "replace")
+    sizes = next((line.split() for line in text.splitlines()[1:] if line.strip() and not line.startswith("%")),
+                 [])
+    try:
+        rows, cols, *entries = (int(v) for v in sizes)
+    except ValueError:
+        raise DataFileError("not a valid MatrixMarket file (no size line)", file=path) from None
+    _check_size(max(rows, cols), path)
+    if entries:
+        limits.check("entries", entries[0], "the matrix file", file=path)
+
+
 def _parse_lines(path, ncols, kinds):
     """Table of numbers of a text file (n_rows, ncols) and the line of each row; '#' starts a comment.
 
     A well-formed file is read by ``np.loadtxt``; otherwise line by line, which names
     the first bad line.
     """
-    with open(path, encoding="utf-8") as fh:
-        lines = np.array([i for i, t in enumerate(fh, 1) if t.split("#", 1)[0].strip()], int)
+    import io
+    text = read_text(path, "matrix file")
+    lines = np.array([i for i, t in enumerate(text.splitlines(), 1) if t.split("#", 1)[0].strip()], int)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)       # empty file
-            data = np.loadtxt(path, comments="#", ndmin=2)
+            data = np.loadtxt(io.StringIO(text), comments="#", ndmin=2)
         ints = [i for i, k in enumerate(kinds) if k is int]
         if data.shape == (len(lines), ncols) and np.all(np.isfinite(data)) and \
                 np.all(data[:, ints] == np.round(data[:, ints])):
             return data, lines
     except ValueError:
         pass
-    return _parse_slowly(path, ncols, kinds), lines
+    return _parse_slowly(path, text, ncols, kinds), lines
 
 
-def _parse_slowly(path, ncols, kinds):
+def _parse_slowly(path, text, ncols, kinds):
     rows = []
-    with open(path, encoding="utf-8") as fh:
-        for lineno, text in enumerate(fh, 1):
-            text = text.split("#", 1)[0].strip()
-            if not text:
-                continue
-            cells = text.replace(",", " ").split()
-            if len(cells) != ncols:
-                raise DataFileError(f"expected {ncols} columns, found {len(cells)}", file=path, line=lineno)
-            try:
-                vals = [k(c) for k, c in zip(kinds, cells)]
-            except ValueError:
-                raise DataFileError(f"non-numeric entry in {text!r}", file=path, line=lineno) from None
-            if not all(np.isfinite(v) for v in vals):
-                raise DataFileError(f"non-finite entry in {text!r}", file=path, line=lineno)
-            rows.append(vals)
+    for lineno, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = line.replace(",", " ").split()
+        if len(cells) != ncols:
+            raise DataFileError(f"expected {ncols} columns, found {len(cells)}", file=path, line=lineno)
+        try:
+            vals = [k(c) for k, c in zip(kinds, cells)]
+        except ValueError:
+            raise DataFileError(f"non-numeric entry in {excerpt(line)}", file=path, line=lineno) from None
+        if not all(np.isfinite(v) for v in vals):
+            raise DataFileError(f"non-finite entry in {excerpt(line)}", file=path, line=lineno)
+        rows.append(vals)
     return np.array(rows, float).reshape(-1, ncols)
 
 
@@ -253,6 +295,10 @@ def _read_connectivity(path):
     if node.min() < 0 or fld.min() < 0 or fld.max() > 3:
         k = int(np.flatnonzero((node < 0) | (fld < 0) | (fld > 3))[0])
         raise DataFileError("node must be >= 1 and field 0-3", file=path, line=int(lines[k]))
+    if node.max() >= len(node):
+        k = int(np.argmax(node))
+        raise DataFileError(f"node {node[k] + 1} but only {len(node)} DOFs: nodes are numbered 1 to the "
+                            "number of nodes", file=path, line=int(lines[k]))
     xyz = np.zeros((node.max() + 1, 3))
     xyz[node] = rows[:, 3:]
     return node, fld, xyz

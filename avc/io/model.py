@@ -15,7 +15,7 @@ import tomllib
 from pathlib import Path
 
 from avc.errors import ModelFileError
-from avc.io.schema import UNITS, Array, Key, MapOf, Table, Validator, markdown
+from avc.io.schema import PHYSICAL, SI_NAME, UNITS, Array, Key, MapOf, Table, Validator, markdown
 
 FIELD_NAMES = ("ux", "uy", "uz", "phi")
 
@@ -105,10 +105,12 @@ _BC = Table({
                 default="fixed", choices=("fixed", "prescribed", "spring")),
     "where": _WHERE,
     "fields": Key("strs", "Fields constrained.", default=["ux", "uy", "uz"], choices=FIELD_NAMES),
-    "value": Key("float", "Prescribed value (m for displacements, V for the potential).", default=0.0),
+    "value": Key("float", "Prescribed value (m for displacements, V for the potential).", default=0.0,
+                 minimum=-1e6, maximum=1e6),
     "stiffness": Key("float", "Spring stiffness per unit area of the plane, N/m^3 (type `spring`).", default=0.0,
-                     minimum=0.0),
-    "tol": Key("float", "Coordinate matching tolerance.", dim="length", default=1e-9, exclusive_minimum=0),
+                     minimum=0.0, maximum=1e20),
+    "tol": Key("float", "Coordinate matching tolerance.", dim="length", default=1e-9, exclusive_minimum=0,
+               physical=False),
 }, doc="Boundary condition on a set of nodes. Constrained DOFs are eliminated exactly.")
 
 _LOAD = Table({
@@ -128,7 +130,8 @@ _ELECTRODE = Table({
 
 _MASS = Table({
     "at": Key("vec3", "Point [x, y, z] of the added mass.", dim="length"),
-    "mass": Key("float", "Mass, kg (a wire, a reflective tape, an accelerometer).", exclusive_minimum=0),
+    "mass": Key("float", "Mass, kg (a wire, a reflective tape, an accelerometer).", exclusive_minimum=0,
+                maximum=1e6),
 }, doc="A point mass added to the mass matrix through the shape and expansion functions at the point.")
 
 _PROBE = Table({
@@ -142,8 +145,9 @@ def _beam_check(beam, path, err):
         err("give either `breaks` or both `length` and `elements`", path)
     if beam["breaks"] is not None:
         b = beam["breaks"]
-        if len(b) < 2 or any(b2 <= b1 for b1, b2 in zip(b, b[1:])):
-            err("breaks must be at least two increasing coordinates", f"{path}.breaks")
+        if len(b) < 2 or any(b2 - b1 < PHYSICAL["length"][0] for b1, b2 in zip(b, b[1:])):
+            err(f"breaks must be at least two increasing coordinates, {PHYSICAL['length'][0]:g} m apart "
+                "or more", f"{path}.breaks")
 
 
 def _section_check(section, path, err):
@@ -214,11 +218,9 @@ def load_model(path, overrides=()) -> dict:
         Applied to the raw file before validation (``--set`` on the command line).
         A unit-suffixed override (``thickness_mm``) replaces the key in any unit.
     """
+    from avc.io.files import read_text
+    text = read_text(path, "model file", ModelFileError)
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ModelFileError(f"cannot read model file ({exc.strerror})", file=path) from None
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -370,7 +372,15 @@ def markdown_reference_page() -> str:
             "`--set section.expansion=TE8`, `--set layers.1.thickness_mm=1.03`). Bad files give one "
             "line naming the file, line and key, and exit status 2.\n\n"
             "This page is generated from the schema in `avc/io/model.py` "
-            "(`python -m avc.io.model > docs/model-files.md`); a test checks it is current.\n")
+            "(`python -m avc.io.model > docs/model-files.md`); a test checks it is current.\n\n"
+            "Every quantity must also lie in the plausible range of its dimension (after conversion to "
+            "SI; 0 is allowed where the key allows it): a value outside is a typo or a unit mistake that "
+            "would only end in a singular or overflowing matrix, and is refused with the key named.\n\n"
+            "| dimension | smallest non-zero magnitude | largest magnitude |\n|---|---|---|\n"
+            + "".join(f"| {dim.replace('_', ' ')} | {lo:g} {SI_NAME[dim]} | {hi:g} {SI_NAME[dim]} |\n"
+                      for dim, (lo, hi) in PHYSICAL.items())
+            + "\nThe size of a model (DOFs, matrix entries, section elements) is checked before meshing "
+            "against the limits of `docs/limits.md`.\n")
     return head + reference_markdown() + "\n"
 
 

@@ -26,6 +26,20 @@ UNITS = {
     "voltage": {"": 1.0, "V": 1.0},
     "frequency": {"hz": 1.0, "": 1.0},
 }
+#: Physically plausible magnitudes per dimension, in SI: (smallest non-zero, largest).  A value
+#: outside them is a typo or a unit mistake (a thickness of 1e-300 m, a modulus that overflows)
+#: that would only end in a singular or overflowing matrix; documented in docs/model-files.md.
+PHYSICAL = {
+    "length": (1e-9, 1e4),
+    "stress": (1.0, 1e13),
+    "density": (1e-3, 1e5),
+    "permittivity": (1e-15, 1e-3),
+    "charge_density": (1e-12, 1e4),
+    "angle": (0.0, 1e4),
+    "force": (0.0, 1e15),
+    "voltage": (0.0, 1e9),
+    "frequency": (0.0, 1e12),
+}
 SI_NAME = {"length": "m", "stress": "Pa", "density": "kg/m^3", "permittivity": "F/m",
            "charge_density": "C/m^2", "angle": "rad", "force": "N", "voltage": "V",
            "frequency": "Hz", None: ""}
@@ -48,6 +62,7 @@ class Key:
     exclusive_minimum: float | None = None
     maximum: float | None = None
     pattern: str | None = None
+    physical: bool = True      # check the dimension's plausible range (PHYSICAL)
 
 
 @dataclass
@@ -175,38 +190,50 @@ class Validator:
 
         def num(v, p):
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                self.err(f"expected a number, got {v!r}", p)
+                self.err(f"expected a number, got {_short(v)}", p)
             if not math.isfinite(v):
                 self.err(f"expected a finite number, got {v!r}", p)
-            return float(v) * factor
+            try:
+                si = float(v) * factor
+            except OverflowError:
+                si = math.inf
+            if not math.isfinite(si):
+                self.err(f"{v!r} {suffix} overflows after conversion to {SI_NAME[spec.dim]}", p)
+            if spec.dim in PHYSICAL and spec.physical and si != 0:
+                low, high = PHYSICAL[spec.dim]
+                if not low <= abs(si) <= high:
+                    self.err(f"{v!r}{' ' + suffix if suffix else ''} is outside the plausible range "
+                             f"of a {spec.dim.replace('_', ' ')}: |value| from {low:g} to {high:g} "
+                             f"{SI_NAME[spec.dim]} (or 0)", p)
+            return si
 
         def check_range(v, p):
             # bounds are in SI units, as the value is after conversion
             if spec.minimum is not None and v < spec.minimum:
-                self.err(f"must be >= {spec.minimum:g} {SI_NAME[spec.dim]}, got {value!r}", p)
+                self.err(f"must be >= {spec.minimum:g} {SI_NAME[spec.dim]}, got {_short(value)}", p)
             if spec.exclusive_minimum is not None and v <= spec.exclusive_minimum:
-                self.err(f"must be > {spec.exclusive_minimum:g} {SI_NAME[spec.dim]}, got {value!r}", p)
+                self.err(f"must be > {spec.exclusive_minimum:g} {SI_NAME[spec.dim]}, got {_short(value)}", p)
             if spec.maximum is not None and v > spec.maximum:
-                self.err(f"must be <= {spec.maximum:g} {SI_NAME[spec.dim]}, got {value!r}", p)
+                self.err(f"must be <= {spec.maximum:g} {SI_NAME[spec.dim]}, got {_short(value)}", p)
             return v
 
         if kind == "float":
             return check_range(num(value, path), path)
         if kind == "int":
             if isinstance(value, bool) or not isinstance(value, int):
-                self.err(f"expected an integer, got {value!r}", path)
+                self.err(f"expected an integer, got {_short(value)}", path)
             return int(check_range(value, path))
         if kind == "bool":
             if not isinstance(value, bool):
-                self.err(f"expected true or false, got {value!r}", path)
+                self.err(f"expected true or false, got {_short(value)}", path)
             return value
         if kind == "str":
             if not isinstance(value, str):
-                self.err(f"expected a string, got {value!r}", path)
+                self.err(f"expected a string, got {_short(value)}", path)
             if spec.choices and value not in spec.choices:
-                self.err(f"expected one of {', '.join(map(repr, spec.choices))}, got {value!r}", path)
+                self.err(f"expected one of {', '.join(map(repr, spec.choices))}, got {_short(value)}", path)
             if spec.pattern and not re.fullmatch(spec.pattern, value):
-                self.err(f"{value!r} is not of the expected form ({spec.doc})", path)
+                self.err(f"{_short(value)} is not of the expected form ({spec.doc})", path)
             return value
         if kind == "strs":
             if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
@@ -214,7 +241,7 @@ class Validator:
             if spec.choices:
                 for v in value:
                     if v not in spec.choices:
-                        self.err(f"expected items among {', '.join(map(repr, spec.choices))}, got {v!r}", path)
+                        self.err(f"expected items among {', '.join(map(repr, spec.choices))}, got {_short(v)}", path)
             return list(value)
         if kind == "scalar_or_floats":
             if isinstance(value, list):
@@ -222,15 +249,24 @@ class Validator:
             return check_range(num(value, path), path)
         if kind in ("floats", "pair", "vec3"):
             if not isinstance(value, list):
-                self.err(f"expected a list of numbers, got {value!r}", path)
+                self.err(f"expected a list of numbers, got {_short(value)}", path)
             vals = [check_range(num(v, path), path) for v in value]
             if kind == "pair":
                 if len(vals) != 2 or not vals[0] < vals[1]:
-                    self.err(f"expected [start, end] with start < end, got {value!r}", path)
+                    self.err(f"expected [start, end] with start < end, got {_short(value)}", path)
+                if spec.dim in PHYSICAL and spec.physical and vals[1] - vals[0] < PHYSICAL[spec.dim][0]:
+                    self.err(f"the extent {_short(value)} is below {PHYSICAL[spec.dim][0]:g} "
+                             f"{SI_NAME[spec.dim]}", path)
             if kind == "vec3" and len(vals) != 3:
-                self.err(f"expected [x, y, z], got {value!r}", path)
+                self.err(f"expected [x, y, z], got {_short(value)}", path)
             return vals
         raise TypeError(kind)
+
+
+def _short(value, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters (a value may be a whole array or a long text)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def markdown(schema: Table, title_path: str = "") -> str:

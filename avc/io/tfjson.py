@@ -14,8 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
-from avc.errors import DataFileError, InvalidRequestError
+from avc.errors import DataFileError, InvalidRequestError, excerpt
 from avc.io.files import atomic_write
+
+#: largest coefficient magnitude relative to the leading denominator coefficient
+MAX_COEFFICIENT = 1e150
+#: most coefficients of one polynomial (a degree above a few hundred is not a fitted model)
+MAX_TERMS = 1000
 
 
 def tf_coefficients(tf):
@@ -57,22 +62,40 @@ def read_tf_json(path):
         non-finite coefficient, zero leading denominator coefficient.
     """
     import control
+
+    from avc.io.files import read_text
     path = Path(path)
+    text = read_text(path, "transfer-function file")
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataFileError("transfer-function file not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"cannot read transfer-function file ({exc})", file=path) from None
+        doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise DataFileError(f"invalid JSON ({exc.msg})", file=path, line=exc.lineno) from None
+    except (RecursionError, ValueError) as exc:      # nested too deeply, an integer of 5000 digits
+        raise DataFileError(f"invalid JSON ({excerpt(exc, 60)})", file=path) from None
     if not isinstance(doc, dict):
         raise DataFileError("expected a JSON object with keys 'num' and 'den'", file=path)
     num = _coefficients(doc, "num", path)
     den = _coefficients(doc, "den", path)
     if den[0] == 0.0:
         raise DataFileError("leading denominator coefficient is zero", file=path, key="den")
+    _check_scale(num, den, path)
     return control.tf(num, den)
+
+
+def _check_scale(num, den, path):
+    """Coefficients that python-control can evaluate without overflow: the ratios to the leading
+    denominator coefficient stay within ``MAX_COEFFICIENT`` and the poles and zeros are finite."""
+    ratios = np.abs(np.concatenate([num, den])) / abs(den[0])
+    if not np.all(np.isfinite(ratios)) or ratios.max() > MAX_COEFFICIENT:
+        raise DataFileError(f"coefficients relative to den[0] reach {ratios.max():.3g}, above "
+                            f"{MAX_COEFFICIENT:g}: rescale the model (frequencies in rad/s, SI units)",
+                            file=path, key="num" if np.abs(num).max() >= np.abs(den).max() else "den")
+    for key, c in (("den", den), ("num", num)):
+        c = np.trim_zeros(np.asarray(c, float), "f")
+        if c.size > 1:
+            if not np.all(np.isfinite(np.roots(c / np.abs(c).max()))):
+                raise DataFileError("the roots of these coefficients cannot be computed reliably",
+                                    file=path, key=key)
 
 
 def _coefficients(doc, key, path):
@@ -83,8 +106,16 @@ def _coefficients(doc, key, path):
     if not isinstance(value, list) or not value:
         raise DataFileError(f"expected a non-empty list of numbers, got {type(value).__name__}",
                             file=path, key=key)
+    if len(value) > MAX_TERMS:
+        raise DataFileError(f"{len(value)} coefficients: at most {MAX_TERMS}", file=path, key=key)
+    out = []
     for i, c in enumerate(value):
-        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
-            raise DataFileError(f"coefficient {i} is {c!r}; expected a finite number",
+        try:
+            x = float(c) if isinstance(c, (int, float)) and not isinstance(c, bool) else math.nan
+        except OverflowError:
+            x = math.inf
+        if not math.isfinite(x):
+            raise DataFileError(f"coefficient {i} is {excerpt(repr(c))}; expected a finite number",
                                 file=path, key=f"{key}[{i}]")
-    return [float(c) for c in value]
+        out.append(x)
+    return out
