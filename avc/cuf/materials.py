@@ -173,3 +173,34 @@ def piezoelectric(name, rho, c: dict, e: dict, eps: dict, poling=(0.0, 0.0, 1.0)
     P = np.diag([eps["eps11"], eps.get("eps22", eps["eps11"]), eps["eps33"]])
     mat = Material(name, rho, C, E, P)
     return mat.rotated(rotation_to(poling))
+
+
+def smallest_eigenvalue(A: np.ndarray) -> float:
+    """Smallest eigenvalue of the symmetric part of ``A`` relative to its largest magnitude
+    (negative or about zero: not positive definite); ``-inf`` if it has a non-finite entry."""
+    A = np.asarray(A, float)
+    if not np.all(np.isfinite(A)):
+        return -np.inf
+    scale = np.abs(A).max()
+    if scale == 0:
+        return 0.0
+    return float(np.linalg.eigvalsh((A + A.T) / (2 * scale)).min())
+
+
+def check_material(mat: Material) -> str:
+    """Why ``mat`` cannot be physical (``""`` if it can): its stiffness, and for a piezoelectric
+    its permittivity, must be positive definite (a strain or a field of any shape stores
+    positive energy), and every entry finite.
+
+    References
+    ----------
+    Thesis eqs. 2.43-2.48 (the electric enthalpy is positive for positive definite C^E, eps^S).
+    """
+    if smallest_eigenvalue(mat.C) <= 1e-12:
+        return "its elastic stiffness matrix is not positive definite (a strain would release energy)"
+    if mat.piezoelectric:
+        if not np.all(np.isfinite(mat.e)):
+            return "its piezoelectric constants are not finite"
+        if smallest_eigenvalue(mat.eps) <= 1e-12:
+            return "its permittivity matrix is not positive definite"
+    return ""

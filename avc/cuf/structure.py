@@ -19,6 +19,7 @@ from avc.cuf.assembly import Assembly, BeamMesh, assemble
 from avc.cuf.dofmap import FIELDS, MECHANICAL
 from avc.cuf.expansions import parse_expansion
 from avc.cuf.section import Section, mesh_rectangle
+from avc.cuf.size import check_model
 from avc.cuf.shapes import BEAM_ELEMENTS
 from avc.errors import ModelFileError
 from avc.io.model import load_model
@@ -28,21 +29,34 @@ _POLING = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0),
 
 
 def build_materials(spec) -> dict[str, mt.Material]:
+    """The materials of a validated specification; a material that cannot be physical (stiffness
+    or permittivity not positive definite) is refused with its key named."""
     out = {}
     for name, m in spec["materials"].items():
-        if m["type"] == "isotropic":
-            out[name] = mt.isotropic(name, m["E"], m["nu"], m["rho"])
-        elif m["type"] == "orthotropic":
-            C = mt.orthotropic_stiffness(m["E1"], m["E2"], m["E3"], m["nu12"], m["nu13"], m["nu23"],
-                                         m["G12"], m["G13"], m["G23"])
-            out[name] = mt.Material(name, m["rho"], C).rotated(mt.rotation_z(m["angle"]))
-        else:
-            c = {k: m[k] for k in ("c11", "c12", "c13", "c33", "c44", "c22", "c23", "c55", "c66")
-                 if m[k] is not None}
-            e = {k: m[k] for k in ("e31", "e33", "e15", "e32", "e24") if m[k] is not None}
-            eps = {k: m[k] for k in ("eps11", "eps33", "eps22") if m[k] is not None}
-            out[name] = mt.piezoelectric(name, m["rho"], c, e, eps, _POLING[m["poling"]])
+        out[name] = _material(name, m)
+        why = mt.check_material(out[name])
+        if why:
+            raise ModelFileError(f"{why}; check its constants (e.g. the Poisson's ratios against the moduli)",
+                                 file=spec.get("_file"), key=f"materials.{name}")
     return out
+
+
+def _material(name, m) -> mt.Material:
+    with np.errstate(all="ignore"):           # an orthotropic compliance may be singular
+        if m["type"] == "isotropic":
+            return mt.isotropic(name, m["E"], m["nu"], m["rho"])
+        if m["type"] == "orthotropic":
+            try:
+                C = mt.orthotropic_stiffness(m["E1"], m["E2"], m["E3"], m["nu12"], m["nu13"], m["nu23"],
+                                             m["G12"], m["G13"], m["G23"])
+            except np.linalg.LinAlgError:
+                C = np.full((6, 6), np.nan)
+            return mt.Material(name, m["rho"], C).rotated(mt.rotation_z(m["angle"]))
+        c = {k: m[k] for k in ("c11", "c12", "c13", "c33", "c44", "c22", "c23", "c55", "c66")
+             if m[k] is not None}
+        e = {k: m[k] for k in ("e31", "e33", "e15", "e32", "e24") if m[k] is not None}
+        eps = {k: m[k] for k in ("eps11", "eps33", "eps22") if m[k] is not None}
+        return mt.piezoelectric(name, m["rho"], c, e, eps, _POLING[m["poling"]])
 
 
 def section_regions(spec) -> list[dict]:
@@ -63,7 +77,8 @@ def section_regions(spec) -> list[dict]:
             x = la["x"] or [geo["x0"], geo["x0"] + geo["width"]]
             regions.append(dict(name=la["name"], material=la["material"], x=x, z=[z[i], z[i + 1]],
                                 y=la["y"], nx=la["nx"] or sec["nx"], nz=la["nz"],
-                                element=la["element"] or sec["element"], key=f"layers.{i}"))
+                                element=la["element"] or sec["element"], key=f"layers.{i}",
+                                nx_key=f"layers.{i}.nx" if la["nx"] else "section.nx"))
     return regions
 
 
@@ -253,7 +268,8 @@ def build_structure(spec: dict) -> Structure:
     materials = build_materials(spec)
     expansion = parse_expansion(spec["section"]["expansion"])
     regions = section_regions(spec)
-    breaks = _beam_breaks(spec, regions, err)
+    piezo = {name for name, m in materials.items() if m.piezoelectric}
+    breaks = check_model(spec, regions, lambda: _beam_breaks(spec, regions, err), expansion, piezo, err)
     mids = (breaks[:-1] + breaks[1:]) / 2
     sections: dict[str, Section] = {}
     names = []

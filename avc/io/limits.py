@@ -38,9 +38,9 @@ class Limit:
 LIMITS = {
     "dofs": Limit("AVC_MAX_DOFS", 500_000, "DOFs",
                   "degrees of freedom of a model (estimated from the model file before meshing)"),
-    "entries": Limit("AVC_MAX_MATRIX_ENTRIES", 40_000_000, "matrix entries",
+    "entries": Limit("AVC_MAX_MATRIX_ENTRIES", 50_000_000, "matrix entries",
                      "values held while assembling K and M: element blocks and section integrals "
-                     "(about 60 bytes each at the peak)"),
+                     "(12 to 35 bytes each at the peak, measured)"),
     "cells": Limit("AVC_MAX_SECTION_CELLS", 100_000, "section elements",
                    "section elements of a model"),
     "modes": Limit("AVC_MAX_MODES", 2_000, "modes", "modes of one modal analysis or reduction"),
