@@ -330,7 +330,9 @@ class Netlist:
     subcircuits : tuple
         Further subcircuit definitions.
     includes : tuple of str
-        Files to ``.include`` (validated paths, e.g. a vendor op-amp model).
+        Files to ``.include`` (e.g. a vendor op-amp model): each is checked as
+        :func:`avc.circuits.decks.check_include_file` checks it (a regular file of allowed
+        cards) and kept as an absolute path.
     notes : tuple of str
         Further comment lines.
     """
@@ -347,8 +349,9 @@ class Netlist:
         check_text(self.implements, "implements")
         for note in self.notes:
             check_text(note, "note")
-        for path in self.includes:
-            check_text(path, "include path")
+        from avc.circuits.decks import check_include_file
+        object.__setattr__(self, "includes", tuple(check_include_file(check_text(p, "include path"))
+                                                   for p in self.includes))
         object.__setattr__(self, "elements", _check_elements(self.elements, "netlist"))
         check_identifier(self.input_source, "input source")
         check_identifier(self.output_node, "output node")

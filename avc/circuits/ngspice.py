@@ -1,20 +1,25 @@
 """Run the ngspice command in batch mode and read its results.
 
-``ngspice -b -n -r out.raw deck.cir`` is run in a fresh temporary folder
-(``-n``: no ``.spiceinit``), on a deck without ``.control`` block.  The raw
-file is binary unless ``ascii=True`` (environment variable
-``SPICE_ASCIIRAWFILE=1``, which the Debian build honours).  Because
-ngspice's exit status is 0 even for broken decks (a resistor without value
-is set to 1 mOhm with a warning; a floating node only gives "singular
-matrix" warnings), its log is scanned and any error or warning makes the
-run fail with ngspice's own lines.
+Every deck goes through :func:`avc.circuits.decks.checked_deck` first (an allow-list of cards,
+its includes written inline), then ``ngspice -b -n -r out.raw deck.cir`` runs in a fresh
+temporary folder that is also its home, with a minimal environment: ``-n`` skips the local and
+the user's ``.spiceinit``, and ``SPICE_SCRIPTS`` names an empty folder, so no ``spinit`` is read
+either (ngspice 39 has no switch for that; it then prints one note, which is expected).  The run
+has a timeout (``spice_seconds``) and a cap on the bytes it may write (``spice_output_bytes``,
+as the process's file-size limit), both from :mod:`avc.io.limits`.  The raw file is binary
+unless ``ascii=True`` (``SPICE_ASCIIRAWFILE=1``, which the Debian build honours).  Because
+ngspice's exit status is 0 even for broken decks (a resistor without value is set to 1 mOhm with
+a warning; a floating node only gives "singular matrix" warnings), its log is scanned and any
+error or warning makes the run fail with ngspice's own lines.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import resource
 import shutil
+import signal
 import subprocess
 import tempfile
 from dataclasses import dataclass
@@ -26,10 +31,13 @@ from avc.circuits.netlist import check_value
 from avc.circuits.raw import read_raw, select_plot
 from avc.circuits.spice import fmt, write_spice
 from avc.errors import DataFileError, InvalidRequestError, NumericalError
+from avc.io import limits
 
 #: log lines that make a run fail
 _BAD = re.compile(r"\b(?:error|warning)\b\s*[:,!]|singular matrix|timestep too small|aborted"
                   r"|simulation interrupted|gmin stepping failed|can't find", re.IGNORECASE)
+#: the note ngspice prints because no spinit is read (on purpose)
+_NO_SPINIT = "Note: can't find the initialization file spinit."
 
 
 class SpiceError(NumericalError):
@@ -38,7 +46,8 @@ class SpiceError(NumericalError):
     def __init__(self, messages, log=""):
         self.messages = list(messages)
         self.log = log
-        super().__init__("ngspice failed: " + " | ".join(self.messages[:6]))
+        super().__init__("ngspice failed: " + " | ".join(m if len(m) <= 120 else m[:117] + "..."
+                                                       for m in self.messages[:6]))
 
 
 @dataclass(frozen=True)
@@ -117,46 +126,64 @@ def log_problems(log):
     seen, out = set(), []
     for line in log.splitlines():
         line = line.strip()
-        if line and _BAD.search(line) and line not in seen:
+        if line and line != _NO_SPINIT and _BAD.search(line) and line not in seen:
             seen.add(line)
             out.append(line)
     return out
 
 
-def run_text(deck, ascii=False, timeout=600.0):
-    """Run an already checked deck text; return a :class:`SpiceResult`.
+def run_text(deck, ascii=False, timeout=None):
+    """Check a deck (:func:`~avc.circuits.decks.checked_deck`) and run it; a :class:`SpiceResult`.
 
     Parameters
     ----------
     deck : str
-        SPICE text, without ``.control`` block (see :mod:`avc.circuits.decks`).
+        SPICE text; includes must be absolute paths (they are checked and written inline).
     ascii : bool
         Ask for an ASCII raw file instead of a binary one.
-    timeout : float
-        Seconds before ngspice is stopped.
+    timeout : float, optional
+        Seconds before ngspice is stopped (default: the ``spice_seconds`` limit).
 
     Raises
     ------
+    InvalidRequestError
+        The deck holds a card that is not allowed, or asks for too many points.
     SpiceError
         ngspice reported an error or a warning, wrote no results, or timed out.
     """
-    env = dict(os.environ)
-    env.pop("SPICE_ASCIIRAWFILE", None)
-    if ascii:
-        env["SPICE_ASCIIRAWFILE"] = "1"
+    from avc.circuits.decks import checked_deck
+    text = checked_deck(deck)
+    timeout = limits.limit("spice_seconds") if timeout is None else timeout
+    cap = int(limits.limit("spice_output_bytes"))
+    exe = ngspice_command()
     with tempfile.TemporaryDirectory(prefix="avc_spice_") as tmp:
-        Path(tmp, "deck.cir").write_text(deck, encoding="utf-8")
-        try:
-            proc = subprocess.run([ngspice_command(), "-b", "-n", "-r", "out.raw", "deck.cir"],
-                                  cwd=tmp, env=env, capture_output=True, text=True,
-                                  timeout=timeout, stdin=subprocess.DEVNULL)
-        except subprocess.TimeoutExpired:
-            raise SpiceError([f"no result after {timeout:g} s"]) from None
-        log = proc.stdout + proc.stderr
-        problems = log_problems(log)
+        scripts = Path(tmp, "no_scripts")
+        scripts.mkdir()
+        env = {"PATH": "/usr/bin:/bin", "HOME": tmp, "TMPDIR": tmp, "LC_ALL": "C", "LANG": "C",
+               "SPICE_SCRIPTS": str(scripts)}
+        if ascii:
+            env["SPICE_ASCIIRAWFILE"] = "1"
+        Path(tmp, "deck.cir").write_bytes(text.encode("latin-1"))
+        log_path = Path(tmp, "log.txt")
+        with open(log_path, "wb") as log_file:
+            proc = subprocess.Popen([exe, "-b", "-n", "-r", "out.raw", "deck.cir"], cwd=tmp, env=env,
+                                    stdin=subprocess.DEVNULL, stdout=log_file, stderr=subprocess.STDOUT,
+                                    start_new_session=True, preexec_fn=_child_limits(cap, timeout))
+            try:
+                code = proc.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                _kill(proc)
+                raise SpiceError([f"no result after {timeout:g} s (limit AVC_SPICE_TIMEOUT_S)"]) from None
         raw = Path(tmp, "out.raw")
-        if problems or proc.returncode != 0 or not raw.exists():
-            raise SpiceError(problems or [f"exit status {proc.returncode}, no raw file"], log)
+        sizes = [p.stat().st_size for p in (raw, log_path) if p.exists()]
+        if code == -signal.SIGXFSZ or max(sizes) >= cap:
+            raise limits.ResourceLimitError(f"ngspice wrote {cap:,} bytes, the limit "
+                                            "(AVC_MAX_SPICE_OUTPUT_BYTES), and was stopped")
+        with open(log_path, "rb") as fh:
+            log = fh.read(1 << 20).decode("latin-1")
+        problems = log_problems(log)
+        if problems or code != 0 or not raw.exists():
+            raise SpiceError(problems or [f"exit status {code}, no raw file"], log)
         try:
             plots = read_raw(raw)
         except DataFileError as exc:
@@ -164,6 +191,24 @@ def run_text(deck, ascii=False, timeout=600.0):
     return SpiceResult(plots, deck, log)
 
 
-def simulate(netlist, analyses, ascii=False, timeout=600.0):
+def _child_limits(file_bytes, seconds):
+    """Limits of the ngspice process: bytes it may write, CPU seconds (a second net for the timeout)."""
+    cpu = int(seconds) + 10
+
+    def apply():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (file_bytes, file_bytes))
+        resource.setrlimit(resource.RLIMIT_CPU, (cpu, cpu))
+    return apply
+
+
+def _kill(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
+
+
+def simulate(netlist, analyses, ascii=False, timeout=None):
     """Write ``netlist`` with ``analyses`` (pure writer) and run it in ngspice."""
     return run_text(write_spice(netlist, analyses), ascii=ascii, timeout=timeout)

@@ -136,10 +136,12 @@ class VendorOpAmp:
     Parameters
     ----------
     path : str
-        Model file; must exist and contain no newline, quote, backtick or
-        ``.control``/``ng_script`` (in its name or in its text).
+        Model file: a regular file of the cards :mod:`avc.circuits.decks` allows (its own
+        includes too), with no space, quote, ``$``, ``~`` or backslash in its name; kept as
+        an absolute path.
     name : str
-        Name of the ``.subckt`` in that file (e.g. ``TL072``).
+        Name of a ``.subckt`` defined in that file (e.g. ``TL072``), with one pin per entry
+        of ``pins``.
     pins : tuple of str
         The subcircuit's pin order, each one of ``inp``, ``inn``, ``out``,
         ``vcc``, ``vee`` (TI macromodels: ``inp inn vcc vee out``).
@@ -152,14 +154,24 @@ class VendorOpAmp:
     supply: float = 12.0
 
     def __post_init__(self):
-        from avc.circuits.decks import check_include_file
-        check_include_file(check_text(str(self.path), "model path"))
+        from avc.circuits.decks import check_include_file, subcircuits
+        path = check_include_file(check_text(str(self.path), "model path"))
+        object.__setattr__(self, "path", path)
         check_identifier(self.name, "subcircuit name")
         object.__setattr__(self, "pins", tuple(self.pins))
         allowed = set(_PINS) | {"vcc", "vee"}
         if len(set(self.pins)) != len(self.pins) or not set(_PINS) <= set(self.pins) <= allowed:
             raise InvalidRequestError(f"vendor pins {self.pins} must name inp, inn and out "
                                       "(and optionally vcc, vee)", key="pins")
+        found = subcircuits(path)
+        if self.name.upper() not in found:
+            raise InvalidRequestError(
+                f"defines no subcircuit {self.name!r} (it defines "
+                f"{', '.join(sorted(found)[:8]) or 'none'})", file=path, key="--vendor-subckt")
+        if found[self.name.upper()] != len(self.pins):
+            raise InvalidRequestError(
+                f"subcircuit {self.name!r} has {found[self.name.upper()]} pins, the pin order "
+                f"{','.join(self.pins)} names {len(self.pins)}", file=path, key="--vendor-pins")
         check_value(self.supply, "supply", positive=True)
 
     def subcircuit(self):
