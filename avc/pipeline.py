@@ -2,9 +2,12 @@
 
 Every step is a call of :mod:`avc.api`. A step that raises a :class:`~avc.errors.UserError` or
 :class:`~avc.errors.NumericalError` is recorded as failed with its message; the steps that need it
-are skipped with the reason; the others still run. The folder is built in a temporary sibling and
-moved onto ``out`` only when the report is complete, so an existing folder is replaced whole or
-not at all; a model that cannot be built raises before anything is written.
+are skipped with the reason; the others still run. Every run option is checked before any work
+(:func:`run_options`). The folder is built in a temporary sibling and moved onto ``out`` only
+when the report is complete (:class:`avc.io.files.FolderOutput`): an existing folder is replaced
+whole or not at all, and only if avc wrote it as a run report and it holds nothing else. A run
+that fails does not replace a good report: it goes to ``OUT-failed`` unless ``replace_failed``.
+A model that cannot be built raises before anything is written.
 
 References
 ----------
@@ -15,10 +18,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,6 +35,26 @@ OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "point
            "sim_modes": 40, "full_steps": 1000, "step_volts": 8.0, "mode_pictures": 3}
 #: What ``--quick`` changes.
 QUICK = {"points": 400, "steps": 2500, "full_steps": 200}
+#: The values each option may take: (integer?, smallest, largest, why); a limit name of
+#: :mod:`avc.io.limits` as the largest is read from there.
+RULES = {
+    "poles": (True, 1, 40, "poles of the ROM"),
+    "zeros": (True, 0, 39, "zeros of the ROM (fewer than the poles)"),
+    "fmin_hz": (False, 1e-3, 1e9, "lowest FRF frequency (Hz)"),
+    "fmax_hz": (False, 1e-3, 1e9, "highest FRF frequency (Hz), above fmin_hz"),
+    "points": (True, 20, "frf_points", "FRF points"),
+    "ms_max": (False, 1.0, 100.0, "sensitivity limit: Ms >= 1 for every loop whose gain falls off, so "
+                                  "it must exceed 1"),
+    "kp_max": (False, 0.0, 1e9, "upper bound of Kp (> 0)"),
+    "kd_max": (False, 0.0, 1e3, "upper bound of Kd in s (> 0)"),
+    "dt_s": (False, 1e-9, 1e-2, "sample time of the simulated loop (s)"),
+    "steps": (True, 10, "steps", "simulated steps"),
+    "sim_modes": (True, 1, "modes", "modes of the simulated modal path"),
+    "full_steps": (True, 10, "steps", "full-order steps of the check"),
+    "step_volts": (False, -1e3, 1e3, "disturbance step (V)"),
+    "mode_pictures": (True, 0, 50, "mode-shape pictures"),
+}
+_OPEN = {"ms_max", "kp_max", "kd_max"}          # the smallest value itself is not allowed
 
 
 @dataclass
@@ -83,7 +103,9 @@ class _Context:
 
 
 def run_options(overrides, quick=False):
-    """Split ``--set`` overrides into model keys and ``run.*`` options (defaults :data:`OPTIONS`)."""
+    """Split ``--set`` overrides into model keys and ``run.*`` options (defaults :data:`OPTIONS`),
+    every option checked against :data:`RULES` before any work."""
+    from avc.io import limits
     opt = dict(OPTIONS, **(QUICK if quick else {}))
     model_keys = []
     for key, value in overrides:
@@ -94,45 +116,55 @@ def run_options(overrides, quick=False):
         if name not in OPTIONS:
             raise InvalidRequestError(f"unknown run option; expected one of {', '.join(OPTIONS)}",
                                       key=f"--set {key}")
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise InvalidRequestError(f"expected a number, got {value!r}", key=f"--set {key}")
+        integer, low, high, what = RULES[name]
+        if isinstance(value, bool) or not isinstance(value, int if integer else (int, float)) \
+                or not math.isfinite(value):
+            raise InvalidRequestError(f"expected {'an integer' if integer else 'a finite number'} "
+                                      f"({what}), got {value!r}", key=f"--set {key}")
+        if isinstance(high, str):
+            limits.check(high, value, f"run.{name} = {value}", key=f"--set {key}")
+            high = math.inf
+        if not (low < value if name in _OPEN else low <= value) or value > high:
+            bound = f"> {low:g}" if name in _OPEN else f">= {low:g}"
+            raise InvalidRequestError(f"expected {bound} and <= {high:g} ({what}), got {value!r}",
+                                      key=f"--set {key}")
         opt[name] = value
+    if not opt["fmin_hz"] < opt["fmax_hz"]:
+        raise InvalidRequestError(f"fmin_hz ({opt['fmin_hz']:g}) must be below fmax_hz "
+                                  f"({opt['fmax_hz']:g})", key="--set run.fmin_hz")
+    if opt["zeros"] is not None and opt["zeros"] >= opt["poles"]:
+        raise InvalidRequestError(f"zeros ({opt['zeros']}) must be fewer than poles ({opt['poles']})",
+                                  key="--set run.zeros")
     return model_keys, opt
 
 
-def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True) -> RunResult:
-    """Run every step on ``model`` (default ``models/thesis_plate.toml``) into folder ``out``."""
+def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
+                 replace_failed=False) -> RunResult:
+    """Run every step on ``model`` (default ``models/thesis_plate.toml``) into folder ``out``.
+
+    ``out`` must be new, empty or a report avc wrote (and nothing else).  If the run fails and
+    ``out`` holds a good report, that report is kept and this one goes to ``OUT-failed``, unless
+    ``replace_failed``; :attr:`RunResult.out` says where it went.
+    """
     from avc.commands.fem import default_model
+    from avc.io.files import Outputs
     model = Path(model) if model else default_model()
-    out = Path(out)
-    _check_output(out)
-    out = out.resolve()
     model_keys, opt = run_options(overrides, quick)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-", dir=out.parent))
-    try:
-        ctx = _Context(tmp, opt, progress)
+    with Outputs(inputs=[model]) as outputs:
+        folder = outputs.folder(out, "run")
+        keep_good = (folder.previous is not None and folder.previous["status"] == "ok"
+                     and not replace_failed)
+        failed_out = Path(out).with_name(Path(out).name + "-failed") if keep_good else None
+        if failed_out is not None:
+            folder.check(failed_out)                # where a failed run would go: checked now
+        ctx = _Context(folder.staging, opt, progress)
         records = _run_steps(ctx, model, model_keys)
         status = _exit_status(records)
         _write_outputs(ctx, records, model, overrides, quick)
-        _replace_folder(tmp, out)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return RunResult(out, records, ctx.values, status)
-
-
-def _check_output(out: Path):
-    """The folder is replaced whole: refuse the working folder, its parents, a file, and a
-    non-empty folder that is not an earlier report (no ``results.json``)."""
-    where = out.resolve()
-    if where == Path.cwd().resolve() or where in Path.cwd().resolve().parents:
-        raise InvalidRequestError("the report folder would replace the working folder; give a new "
-                                  "folder, e.g. --out report", key="--out")
-    if out.exists() and not out.is_dir():
-        raise InvalidRequestError("the output exists and is not a folder", file=out)
-    if out.is_dir() and any(out.iterdir()) and not (out / "results.json").is_file():
-        raise InvalidRequestError("the folder exists and is not an avc report (no results.json); it "
-                                  "would be replaced whole: give another --out or remove it", file=out)
+        folder.status = "ok" if status == 0 else "failed"
+        if status and failed_out is not None:
+            folder.retarget(failed_out)
+    return RunResult(folder.path, records, ctx.values, status)
 
 
 def _run_steps(ctx, model, model_keys):
@@ -174,28 +206,6 @@ def _exit_status(records) -> int:
     if not failed:
         return 0
     return 3 if any(r.numerical for r in failed) else 2
-
-
-def _replace_folder(tmp: Path, out: Path):
-    """Move the finished ``tmp`` onto ``out``; the old folder is removed only after the move.
-    Modes follow the umask (the temporary folder and files were private)."""
-    umask = os.umask(0)
-    os.umask(umask)
-    for f in tmp.iterdir():
-        f.chmod(0o666 & ~umask)
-    tmp.chmod(0o777 & ~umask)
-    old = None
-    if out.exists():
-        old = out.with_name(f".{out.name}.old-{os.getpid()}")
-        os.replace(out, old)
-    try:
-        os.replace(tmp, out)
-    except OSError:
-        if old is not None:
-            os.replace(old, out)
-        raise
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 # --- the steps: each calls avc.api, writes its files into ctx.dir, returns a JSON summary ---

@@ -91,16 +91,21 @@ def test_coarse_run_numbers(coarse_run):
 
 
 @pytest.mark.slow
-def test_failed_step_is_reported_and_earlier_results_stay(tmp_path, capsys):
-    """An impossible request (Ms <= 0.5 < 1) fails the tuning: the report says so with the
+def test_failed_step_is_reported_and_earlier_results_stay(tmp_path, capsys, monkeypatch):
+    """An impossible request (Ms <= 0.5 < 1, which `--set run.ms_max=0.5` refuses before any work,
+    so it is passed to the tuning step here) fails the tuning: the report says so with the
     message, the steps that need the controller are skipped with the reason, the earlier results
-    (ROM, margins) are in the report, the exit status is 2 (a UserError), and the folder that was
-    there before is replaced whole (its old file is gone); --json prints results.json."""
+    (ROM, margins) are in the report, the exit status is 2 (a UserError), and the failed report
+    avc wrote there before is replaced whole (its old file is gone); --json prints results.json."""
+    from avc import api
+    from avc.io.files import write_marker
+    tune = api.tune
+    monkeypatch.setattr(api, "tune", lambda plant, **kw: tune(plant, **{**kw, "ms_max": 0.5}))
     out = tmp_path / "rep"
     out.mkdir()
     (out / "old.txt").write_text("old")
-    (out / "results.json").write_text("{}")          # an earlier report
-    code = main(["run", *COARSE, "--quick", "--quiet", "--set", "run.ms_max=0.5",
+    write_marker(out, "run", "failed")               # an earlier failed report
+    code = main(["run", *COARSE, "--quick", "--quiet",
                  "--set", "run.points=150", "--set", "run.mode_pictures=0", "--json", "--out", str(out)])
     assert code == 2
     printed = capsys.readouterr()
@@ -136,7 +141,7 @@ def test_bad_model_key_leaves_the_old_folder(tmp_path, capsys):
 
 @pytest.mark.parametrize("where", ["other", "cwd", "parent"])
 def test_a_folder_that_is_not_a_report_is_not_replaced(tmp_path, monkeypatch, capsys, where):
-    """The folder is replaced whole, so a non-empty folder without results.json, the working
+    """The folder is replaced whole, so a non-empty folder avc did not write, the working
     folder and its parents are refused (status 2) and keep their files."""
     work = tmp_path / "work"
     (work / "other").mkdir(parents=True)

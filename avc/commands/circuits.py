@@ -6,18 +6,27 @@ import json
 import math
 from pathlib import Path
 
-from avc.errors import InvalidRequestError
+from avc.commands import nonnegative, number, positive
+from avc.errors import InvalidRequestError, excerpt
+
+#: files ``avc netlist -o`` writes (a SPICE deck); its bill of materials is DECK.bom.csv
+DECK_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".ckt")
+#: the first line of a bill of materials avc writes (avc.circuits.bom)
+BOM_HEADER = "part,kind,value,unit,standard,error"
 
 
 def _floats(text, key, count=None):
+    import math
     try:
         values = tuple(float(v) for v in str(text).split(",") if v.strip())
     except ValueError:
-        raise InvalidRequestError(f"expected comma-separated numbers, got {text!r}",
+        raise InvalidRequestError(f"expected comma-separated numbers, got {excerpt(text)}",
                                   key=key) from None
     if count is not None and len(values) != count:
-        raise InvalidRequestError(f"expected {count} comma-separated numbers, got {text!r}",
+        raise InvalidRequestError(f"expected {count} comma-separated numbers, got {excerpt(text)}",
                                   key=key)
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidRequestError(f"expected finite numbers, got {excerpt(text)}", key=key)
     return values
 
 
@@ -45,8 +54,34 @@ def _rlc_design(args):
     from avc.circuits.rlc import rlc_design
     from avc.io.tfjson import read_tf_json
     tf = read_tf_json(args.fit)
+    den = [c for c in tf.den[0][0]]
+    if len(den) < 3:
+        raise InvalidRequestError(f"the transfer function has {len(den) - 1} pole(s): an RLC realisation "
+                                  "needs at least one mode (a pair of poles)", file=args.fit, key="den")
+    if len(tf.num[0][0]) >= len(den):
+        raise InvalidRequestError("the transfer function is not strictly proper (numerator degree "
+                                  ">= denominator degree): no RLC realisation", file=args.fit, key="num")
     caps = _floats(args.caps, "--caps") if args.caps else None
+    if caps is not None and not all(c > 0 for c in caps):
+        raise InvalidRequestError(f"expected positive capacitances, got {excerpt(args.caps)}", key="--caps")
     return rlc_design(tf, caps=caps, r_f=args.rf, numerator=args.numerator)
+
+
+def _outputs(args, inputs=()):
+    """The deck and its bill of materials, declared before any work: the BOM beside the deck is
+    replaced only if it is one avc wrote."""
+    from avc.io.files import Outputs
+    outputs = Outputs(inputs=[*inputs, args.vendor_model])
+    deck = outputs.file(args.output, "-o", DECK_SUFFIXES)
+    outputs.file(deck.with_suffix(".bom.csv"), "-o (its bill of materials)",
+                 replace_if=_not_a_bom)
+    return outputs
+
+
+def _not_a_bom(path) -> str:
+    from avc.io.files import read_bytes
+    head = read_bytes(path, "bill of materials")[:len(BOM_HEADER) + 1].decode("latin-1").strip()
+    return "" if head == BOM_HEADER else "is not a bill of materials avc wrote"
 
 
 def _write(args, netlist, choices=(), extra=None):
@@ -57,8 +92,9 @@ def _write(args, netlist, choices=(), extra=None):
     rows = bill_of_materials(netlist, choices)
     out = Path(args.output)
     bom_path = out.with_suffix(".bom.csv")
-    atomic_write(out, deck)
-    atomic_write(bom_path, bom_csv(rows))
+    with args.outputs:
+        atomic_write(out, deck)
+        atomic_write(bom_path, bom_csv(rows))
     extra = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
              for k, v in (extra or {}).items()}          # JSON has no infinity
     summary = dict(deck=str(out), bom=str(bom_path), implements=netlist.implements,
@@ -80,6 +116,7 @@ def run_pd(args):
     from avc.circuits.eseries import snap_pd
     from avc.circuits.pd import pd_netlist
     apply_option_overrides(args)
+    args.outputs = _outputs(args)
     values, choices, extra = _pd_values(args), (), {}
     if args.series:
         ideal = values
@@ -110,6 +147,7 @@ def run_rlc(args):
     from avc.circuits.bom import part_changes
     from avc.circuits.rlc import rlc_netlist
     apply_option_overrides(args)
+    args.outputs = _outputs(args, [args.fit])
     ideal = _rlc_design(args)
     design, report = _snapped_rlc(args, ideal)
     opamp, source = _opamp(args), Path(args.fit).name
@@ -126,6 +164,7 @@ def run_loop(args):
     from avc.circuits.eseries import snap_pd
     from avc.circuits.loop import loop_netlist
     apply_option_overrides(args)
+    args.outputs = _outputs(args, [args.fit])
     ideal, ideal_pd = _rlc_design(args), _pd_values(args)
     design, report = _snapped_rlc(args, ideal)
     values, errors = ideal_pd, {}
@@ -150,15 +189,16 @@ def run_spice(args):
         analyses.append(Tran(*_floats(args.tran, "--tran", 2)))
     if args.ac:
         analyses.append(AC(*_floats(args.ac, "--ac", 2)))
+    from avc.io.files import Outputs, read_bytes
     path = Path(args.deck)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidRequestError(f"cannot read deck ({exc})", file=path) from None
-    deck = prepare_user_deck(text, path, analyses)
-    node = args.node or _output_node(text, path)
-    result = run_text(deck, ascii=args.ascii)
-    summary = _summarise(result, node, args)
+    with Outputs(inputs=[path]) as outputs:
+        args.output = outputs.file(args.output, "-o", (".csv",))
+        args.plot = outputs.file(args.plot, "--plot", (".png",))
+        text = read_bytes(path, "deck", InvalidRequestError)
+        deck = prepare_user_deck(text, path, analyses)
+        node = args.node or _output_node(text.decode("latin-1"), path)
+        result = run_text(deck, ascii=args.ascii)
+        summary = _summarise(result, node, args)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -199,13 +239,14 @@ def _summarise(result, node, args):
     if args.plot:
         from avc.plots.circuits import plot_spice_result
         plot_spice_result(result, node, args.plot)
-    return dict(deck=str(args.deck), node=node, plots=plots, csv=args.output, plot=args.plot)
+    return dict(deck=str(args.deck), node=node, plots=plots, csv=args.output and str(args.output),
+                plot=args.plot and str(args.plot))
 
 
 def _opamp_options(p):
     p.add_argument("--opamp", choices=("tl07x", "ideal"), default="tl07x",
                    help="op-amp model: behavioural TL07x-like (default) or ideal-ish")
-    p.add_argument("--supply", type=float, default=12.0, help="symmetric supply (V)")
+    p.add_argument("--supply", type=positive, default=12.0, help="symmetric supply (V)")
     p.add_argument("--vendor-model", metavar="PATH", help="include a vendor op-amp model file")
     p.add_argument("--vendor-subckt", metavar="NAME", help="subcircuit name in that file")
     p.add_argument("--vendor-pins", default="inp,inn,vcc,vee,out",
@@ -215,13 +256,13 @@ def _opamp_options(p):
 
 
 def _pd_options(p):
-    p.add_argument("--kp", type=float, default=0.0, help="proportional gain K_P (V/V); 0 drops U1")
-    p.add_argument("--kd", type=float, default=0.0, help="derivative gain K_D (s); 0 drops U2")
-    p.add_argument("--rin", type=float, default=10e3, help="R_in of U1 (ohm)")
-    p.add_argument("--cd", type=float, default=3.3e-9, help="C_d of U2 (F)")
-    p.add_argument("--cf", type=float, default=None,
+    p.add_argument("--kp", type=number, default=0.0, help="proportional gain K_P (V/V); 0 drops U1")
+    p.add_argument("--kd", type=number, default=0.0, help="derivative gain K_D (s); 0 drops U2")
+    p.add_argument("--rin", type=number, default=10e3, help="R_in of U1 (ohm)")
+    p.add_argument("--cd", type=number, default=3.3e-9, help="C_d of U2 (F)")
+    p.add_argument("--cf", type=number, default=None,
                    help="C_f of U2 (F); the thesis used C_f = C_d = 3.3e-9")
-    p.add_argument("--filter-hz", type=float, default=20e3,
+    p.add_argument("--filter-hz", type=nonnegative, default=20e3,
                    help="derivative filter corner when --cf is not given (0: no C_f)")
 
 
@@ -229,7 +270,7 @@ def _fit_options(p):
     p.add_argument("fit", help="transfer-function JSON written by 'avc fit'")
     p.add_argument("--caps", help="capacitor per mode, lowest mode first (F), "
                                   "default 5e-6 then 1e-6 (thesis)")
-    p.add_argument("--rf", type=float, default=1e3, help="adder feedback R_F (ohm)")
+    p.add_argument("--rf", type=positive, default=1e3, help="adder feedback R_F (ohm)")
     p.add_argument("--numerator", choices=("full", "constant"), default="full",
                    help="realise a_i s + b_i (exact, default) or b_i only (thesis)")
     p.add_argument("--series", choices=("E12", "E24", "E96"),

@@ -7,7 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from avc.commands import count, natural, nonnegative, number, positive
 from avc.errors import InvalidRequestError
+
+#: fewest frequencies of an FRF used as a loop (margins between two points are guesses)
+MIN_FRF_POINTS = 8
 
 
 def register(subparsers, common):
@@ -18,10 +22,10 @@ def register(subparsers, common):
                     "(a fit JSON from 'avc fit' or an FRF CSV freq_hz,re,im) and C an optional "
                     "PD controller.")
     p.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
-    p.add_argument("--gain", type=float, default=1.0, help="loop gain K (default 1)")
+    p.add_argument("--gain", type=number, default=1.0, help="loop gain K (default 1)")
     _model_options(p)
     _pd_options(p)
-    p.add_argument("--open-loop-unstable-poles", type=int, default=None,
+    p.add_argument("--open-loop-unstable-poles", type=natural, default=None,
                    help="right-half-plane open-loop poles of an FRF (default assumed 0)")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("--plot", metavar="PNG", help="write Bode, sensitivity and Nyquist plots")
@@ -37,24 +41,24 @@ def register(subparsers, common):
                     "stability is read from the Nyquist count, the open loop assumed stable).")
     t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
     _model_options(t)
-    t.add_argument("--gain", type=float, default=1.0,
+    t.add_argument("--gain", type=number, default=1.0,
                    help="tune the plant K G (default 1; -1 for a plant whose static gain is negative)")
     t.add_argument("--objective", choices=("decay", "peak"), default="decay",
                    help="slowest band decay rate (rational plants) or band peak of y/d")
-    t.add_argument("--ms-max", type=float, default=2.0, help="sensitivity limit (default 2)")
-    t.add_argument("--kp-min", type=float, default=0.0)
-    t.add_argument("--kp-max", type=float, default=1000.0)
-    t.add_argument("--kd-min", type=float, default=0.0)
-    t.add_argument("--kd-max", type=float, default=1.0)
-    t.add_argument("--tau", type=float, default=None, help="fixed derivative filter (s)")
-    t.add_argument("--tau-min", type=float, default=None, help="tune tau within [min, max] (s)")
-    t.add_argument("--tau-max", type=float, default=None)
-    t.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
-    t.add_argument("--v-max", type=float, default=None, help="peak actuator voltage (V)")
-    t.add_argument("--disturbance", type=float, default=1.0, help="step disturbance (V)")
-    t.add_argument("--wc-max", type=float, default=None, help="crossover limit (rad/s)")
-    t.add_argument("--band-min", type=float, default=None, help="settling band (rad/s)")
-    t.add_argument("--band-max", type=float, default=None)
+    t.add_argument("--ms-max", type=positive, default=2.0, help="sensitivity limit (default 2)")
+    t.add_argument("--kp-min", type=number, default=0.0)
+    t.add_argument("--kp-max", type=number, default=1000.0)
+    t.add_argument("--kd-min", type=number, default=0.0)
+    t.add_argument("--kd-max", type=number, default=1.0)
+    t.add_argument("--tau", type=positive, default=None, help="fixed derivative filter (s)")
+    t.add_argument("--tau-min", type=positive, default=None, help="tune tau within [min, max] (s)")
+    t.add_argument("--tau-max", type=positive, default=None)
+    t.add_argument("--delay", type=nonnegative, default=0.0, help="loop delay (s)")
+    t.add_argument("--v-max", type=positive, default=None, help="peak actuator voltage (V)")
+    t.add_argument("--disturbance", type=number, default=1.0, help="step disturbance (V)")
+    t.add_argument("--wc-max", type=positive, default=None, help="crossover limit (rad/s)")
+    t.add_argument("--band-min", type=positive, default=None, help="settling band (rad/s)")
+    t.add_argument("--band-max", type=positive, default=None)
     t.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     t.add_argument("--plot", metavar="PNG", help="write the disturbance step response")
     t.set_defaults(func=run_tune)
@@ -67,16 +71,16 @@ def _model_options(p):
                                                   "(default: the first sensor)")
     g.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B",
                    help="Rayleigh damping alpha,beta (default Table 11: 4.5,2.25e-6)")
-    g.add_argument("--modes", type=int, default=60, help="modes of the modal state space (default 60)")
+    g.add_argument("--modes", type=count, default=60, help="modes of the modal state space (default 60)")
     g.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition of the other electrodes")
 
 
 def _pd_options(p):
-    p.add_argument("--kp", type=float, default=None, help="controller proportional gain")
-    p.add_argument("--kd", type=float, default=None, help="controller derivative gain (s)")
-    p.add_argument("--tau", type=float, default=None, help="derivative filter (s); none = ideal")
-    p.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
+    p.add_argument("--kp", type=number, default=None, help="controller proportional gain")
+    p.add_argument("--kd", type=number, default=None, help="controller derivative gain (s)")
+    p.add_argument("--tau", type=positive, default=None, help="derivative filter (s); none = ideal")
+    p.add_argument("--delay", type=nonnegative, default=0.0, help="loop delay (s)")
 
 
 def load_system(path, args=None):
@@ -89,7 +93,11 @@ def load_system(path, args=None):
         return read_tf_json(path)
     if suffix in (".csv", ".uff", ".unv"):
         from avc.io.frf import read_frf
-        return read_frf(path)
+        frd = read_frf(path)
+        if len(frd.omega) < MIN_FRF_POINTS:
+            raise InvalidRequestError(f"{len(frd.omega)} frequencies: a loop read from an FRF needs at "
+                                      f"least {MIN_FRF_POINTS}", file=path)
+        return frd
     if suffix == ".toml":
         return _model_plant(path, args)
     raise InvalidRequestError(f"unknown SYSTEM type {suffix or '(no suffix)'!r}; expected a fit "
@@ -140,15 +148,18 @@ def run_margins(args) -> int:
     from avc.analysis import allmargin, sensitivity_peaks
     from avc.analysis.response import LoopResponse
 
+    from avc.io.files import Outputs
     _apply_overrides(args)
-    system = load_system(args.system, args)
-    loop = LoopResponse(build_loop(system, args.gain, args.kp, args.kd, args.tau, args.delay),
-                        args.open_loop_unstable_poles)
-    m = allmargin(loop)
-    s = sensitivity_peaks(loop)
-    if args.plot:
-        from avc.plots.control import plot_margins
-        plot_margins(loop, m, s, args.plot)
+    with Outputs(inputs=[args.system]) as out:
+        plot = out.file(args.plot, "--plot", (".png",))
+        system = load_system(args.system, args)
+        loop = LoopResponse(build_loop(system, args.gain, args.kp, args.kd, args.tau, args.delay),
+                            args.open_loop_unstable_poles)
+        m = allmargin(loop)
+        s = sensitivity_peaks(loop)
+        if plot:
+            from avc.plots.control import plot_margins
+            plot_margins(loop, m, s, plot)
     if args.json:
         print(json.dumps({"margins": m.to_dict(), "sensitivity": s.to_dict()}, indent=2))
     else:
@@ -189,7 +200,12 @@ def _num(x):
 def run_tune(args) -> int:
     from avc.tuning import tune_pd
 
+    from avc.io.files import Outputs
     _apply_overrides(args)
+    if args.gain == 0:
+        raise InvalidRequestError("a loop gain of 0 leaves nothing to tune", key="--gain")
+    outputs = Outputs(inputs=[args.system])
+    plot = outputs.file(args.plot, "--plot", (".png",))
     system = args.gain * load_system(args.system, args)
     tau = args.tau
     if args.tau_min is not None or args.tau_max is not None:
@@ -205,12 +221,13 @@ def run_tune(args) -> int:
                 kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
                 v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band,
                 objective=args.objective)
-    if args.plot:
+    if plot:
         from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
-        if isinstance(r.checks[0].stable_eigenvalues, bool):
-            plot_disturbance_response(system, r.controller, args.plot, amplitude=args.disturbance)
-        else:
-            plot_closed_loop_bode(system, {"tuned PD": r.controller}, args.plot)
+        with outputs:
+            if isinstance(r.checks[0].stable_eigenvalues, bool):
+                plot_disturbance_response(system, r.controller, plot, amplitude=args.disturbance)
+            else:
+                plot_closed_loop_bode(system, {"tuned PD": r.controller}, plot)
     if args.json:
         print(json.dumps(r.to_dict(), indent=2, default=float))
     else:

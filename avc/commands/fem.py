@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from avc.commands import count
 from avc.errors import InvalidRequestError
 
 DEFAULT_MODEL_CANDIDATES = ("thesis_plate.toml", "box_beam.toml")
@@ -43,6 +44,7 @@ def static_summary(structure, result) -> dict:
 
 def parse_volts(items) -> dict:
     """``["actuator=1", ...]`` -> ``{"actuator": 1.0}``; clear error otherwise."""
+    import math
     volts = {}
     for item in items or []:
         name, sep, value = item.partition("=")
@@ -50,8 +52,10 @@ def parse_volts(items) -> dict:
             volts[name.strip()] = float(value)
         except ValueError:
             sep = ""
-        if not sep or not name.strip():
-            raise InvalidRequestError(f"expected ELECTRODE=VOLTS, got {item!r}", key="--volts")
+        if not sep or not name.strip() or not math.isfinite(volts.get(name.strip(), 0.0)) \
+                or abs(volts.get(name.strip(), 0.0)) > 1e9:
+            raise InvalidRequestError(f"expected ELECTRODE=VOLTS with a finite voltage up to 1e9 V, "
+                                      f"got {item!r}", key="--volts")
     return volts
 
 
@@ -64,18 +68,24 @@ def _print(summary: dict, as_json: bool, lines):
             print(line)
 
 
+#: files ``avc modal --export`` writes (meshio formats)
+EXPORT_SUFFIXES = (".vtu", ".vtk", ".msh")
+
+
 def run_modal(args) -> int:
-    s = _structure(args)
-    if args.modes is not None and args.modes < 1:
-        raise InvalidRequestError(f"expected a positive number of modes, got {args.modes}", key="--modes")
-    r = s.modal(args.modes, electrodes=args.electrodes)
-    summary = modal_summary(s, r)
-    if args.export:
-        from avc.cuf.export import write_mesh
-        write_mesh(s, args.export, r.shapes)
-    if args.plot:
-        from avc.plots.modes import plot_mode
-        plot_mode(s, r.shapes[:, 0], args.plot, f"mode 1: {r.frequencies_hz[0]:.2f} Hz ({r.kinds[0]})")
+    from avc.io.files import Outputs
+    with Outputs(inputs=[args.model]) as out:
+        export = out.file(args.export, "--export", EXPORT_SUFFIXES)
+        plot = out.file(args.plot, "--plot", (".png",))
+        s = _structure(args)
+        r = s.modal(args.modes, electrodes=args.electrodes)
+        summary = modal_summary(s, r)
+        if export:
+            from avc.cuf.export import write_mesh
+            write_mesh(s, export, r.shapes)
+        if plot:
+            from avc.plots.modes import plot_mode
+            plot_mode(s, r.shapes[:, 0], plot, f"mode 1: {r.frequencies_hz[0]:.2f} Hz ({r.kinds[0]})")
     _print(summary, args.json, [f"{summary['model']}: {s.n_nodes} nodes, {s.n_dofs} DOFs"] +
            [f"mode {i + 1:3d}  {m['f_hz']:12.4f} Hz  {m['kind']}" for i, m in enumerate(summary["modes"])])
     return 0
@@ -103,7 +113,7 @@ def register(sub, common):
     p = sub.add_parser("modal", parents=[common], help="natural frequencies and mode kinds of a model",
                        description="Modal analysis (thesis eq. 2.7) of a model file.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML)")
-    p.add_argument("--modes", type=int, default=None, help="number of modes (default: modal.modes)")
+    p.add_argument("--modes", type=count, default=None, help="number of modes (default: modal.modes)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--export", metavar="FILE", help="write mesh and mode shapes (.vtu, .vtk, .msh)")
     p.add_argument("--plot", metavar="PNG", help="write a picture of the first mode shape")

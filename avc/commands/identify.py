@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+from avc.commands import count, natural
+
 
 def register(subparsers, common):
     p = subparsers.add_parser(
@@ -12,11 +14,11 @@ def register(subparsers, common):
                     "least-squares refinement of thesis eq. 2.75) from an FRF file: CSV with "
                     "header freq_hz,re,im or UFF dataset 58 (.uff/.unv).")
     p.add_argument("frf", metavar="FRF", help="FRF file (.csv, .uff, .unv)")
-    p.add_argument("--poles", type=int, default=None, help="number of poles (required)")
-    p.add_argument("--zeros", type=int, default=None, help="number of zeros (default poles - 2)")
+    p.add_argument("--poles", type=count, default=None, help="number of poles (required)")
+    p.add_argument("--zeros", type=natural, default=None, help="number of zeros (default poles - 2)")
     p.add_argument("--weight", choices=("unit", "inverse"), default="unit",
                    help="W of eq. 2.74: unit (eq. 2.75) or inverse magnitude (relative error)")
-    p.add_argument("--max-iter", type=int, default=300, help="IPOPT iteration limit")
+    p.add_argument("--max-iter", type=count, default=300, help="IPOPT iteration limit")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("-o", "--output", metavar="FIT.json",
                    help="write num, den, poles, modes and metrics to this JSON file")
@@ -31,24 +33,40 @@ def run(args) -> int:
     from avc.io.frf import read_frf
     from avc.io.tfjson import tf_coefficients, write_tf_json
 
+    from avc.io.files import Outputs
+
     apply_option_overrides(args)
     if args.poles is None:
         raise InvalidRequestError("the number of poles is required", key="--poles")
-    frd = read_frf(args.frf)
-    result = tfest(frd, args.poles, args.zeros,
-                   weight=None if args.weight == "unit" else "inverse", max_iter=args.max_iter)
-    summary = result.to_dict()
-    if args.output:
-        write_tf_json(args.output, result.tf, **summary)
-    if args.plot:
-        from avc.plots.identify import plot_fit
-        plot_fit(frd, result, args.plot)
+    with Outputs(inputs=[args.frf]) as out:
+        output = out.file(args.output, "-o", (".json",))
+        plot = out.file(args.plot, "--plot", (".png",))
+        frd = read_frf(args.frf)
+        _check_points(frd, args)
+        result = tfest(frd, args.poles, args.zeros,
+                       weight=None if args.weight == "unit" else "inverse", max_iter=args.max_iter)
+        summary = result.to_dict()
+        if output:
+            write_tf_json(output, result.tf, **summary)
+        if plot:
+            from avc.plots.identify import plot_fit
+            plot_fit(frd, result, plot)
     if args.json:
         num, den = tf_coefficients(result.tf)
         print(json.dumps({"num": num, "den": den, **summary}, indent=2))
     else:
         print(_text(result, args.frf))
     return 0
+
+
+def _check_points(frd, args):
+    """A fit of P poles and Z zeros has P + Z + 1 real unknowns: it needs more complex points."""
+    from avc.errors import InvalidRequestError
+    zeros = args.poles - 2 if args.zeros is None else args.zeros
+    unknowns = args.poles + max(zeros, 0) + 1
+    if 2 * len(frd.omega) <= unknowns:
+        raise InvalidRequestError(f"{len(frd.omega)} frequencies cannot determine {unknowns} coefficients "
+                                  f"({args.poles} poles, {zeros} zeros)", file=args.frf)
 
 
 def _text(result, source) -> str:

@@ -13,7 +13,9 @@ def register(subparsers, common):
                     "sensor FRF with Rayleigh damping, an 8-pole ROM, margins, Ziegler-Nichols and CasADi "
                     "PD, the closed-loop step response (ROM and full model), PD and RLC netlists run in "
                     "ngspice; writes report.md, report.html, results.json and every data file into DIR. "
-                    "DIR is replaced only when the report is complete. --set KEY=VALUE overrides a model "
+                    "DIR is replaced only when the report is complete, and only if avc wrote it as a run "
+                    "report and it holds nothing else; a failed run leaves a good report in place and "
+                    "writes DIR-failed instead (unless --replace-failed). --set KEY=VALUE overrides a model "
                     "key; --set run.NAME=VALUE a run option (poles, zeros, fmin_hz, fmax_hz, points, "
                     "ms_max, kp_max, kd_max, dt_s, steps, sim_modes, full_steps, step_volts, "
                     "mode_pictures). Exit status 2 or 3 when a step failed (the report says which).")
@@ -24,15 +26,20 @@ def register(subparsers, common):
                    help="fewer FRF points (400) and shorter simulations (2500 and 200 steps)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--json", action="store_true", help="print results.json on stdout")
+    p.add_argument("--replace-failed", action="store_true",
+                   help="let a failed run replace a good report in DIR (default: it goes to DIR-failed)")
     p.set_defaults(func=run_main)
 
 
 def run_main(args) -> int:
-    from avc.api import run
     from avc.cli import split_overrides
-    result = run(args.model, args.out, split_overrides(args.overrides), quick=args.quick,
-                 progress=not args.quiet)
-    out = Path(args.out)
+    from avc.pipeline import run_pipeline
+    result = run_pipeline(args.model, Path(args.out), split_overrides(args.overrides), quick=args.quick,
+                          progress=not args.quiet, replace_failed=args.replace_failed)
+    out = result.out
+    if out != Path(args.out):
+        print(f"avc run: the run failed, so the good report in {args.out} is kept; this run's report is "
+              f"in {out} (--replace-failed replaces the good one)", file=sys.stderr)
     if args.json:
         sys.stdout.write((out / "results.json").read_text(encoding="utf-8"))
     else:

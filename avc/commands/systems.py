@@ -7,51 +7,63 @@ import sys
 
 import numpy as np
 
+from avc.commands import natural, positive
 from avc.errors import InvalidRequestError
+
+#: files ``avc frf -o`` writes: CSV, or UFF 58 (avc.io.frf)
+FRF_SUFFIXES = (".csv", ".uff", ".unv")
 
 
 def parse_rayleigh(text):
-    """``"4.5,2.25e-6"`` -> ``(4.5, 2.25e-6)`` (alpha_M in 1/s, beta_K in s)."""
+    """``"4.5,2.25e-6"`` -> ``(4.5, 2.25e-6)`` (alpha_M in 1/s, beta_K in s, finite, >= 0)."""
     if text is None:
         return None
-    parts = text.split(",")
+    parts = str(text).split(",")
     try:
         alpha, beta = (float(p) for p in parts)
     except ValueError:
         raise InvalidRequestError(f"expected ALPHA,BETA (two numbers), got {text!r}", key="--rayleigh") from None
+    if not (0 <= alpha < 1e9 and 0 <= beta < 1.0):
+        raise InvalidRequestError(f"expected 0 <= ALPHA < 1e9 1/s and 0 <= BETA < 1 s, got {text!r}",
+                                  key="--rayleigh")
     return alpha, beta
 
 
 def _frequencies(args):
-    if not (0 < args.fmin < args.fmax) or args.n < 2:
-        raise InvalidRequestError(f"expected 0 < fmin < fmax and n >= 2, got fmin={args.fmin}, fmax={args.fmax}, "
-                                  f"n={args.n}", key="--fmin")
+    from avc.io import limits
+    if not (0 < args.fmin < args.fmax <= 1e12) or args.n < 2:
+        raise InvalidRequestError(f"expected 0 < fmin < fmax <= 1e12 and n >= 2, got fmin={args.fmin}, "
+                                  f"fmax={args.fmax}, n={args.n}", key="--fmin")
+    limits.check("frf_points", args.n, "the frequency response", key="-n")
     return np.geomspace(args.fmin, args.fmax, args.n)
 
 
 def run_frf(args) -> int:
     from avc.cli import split_overrides
     from avc.cuf.structure import load_structure
+    from avc.io.files import Outputs
     from avc.io.frf import write_frf
     from avc.systems.plant import PiezoPlant
     f = _frequencies(args)
-    structure = load_structure(args.model, split_overrides(args.overrides))
-    plant = PiezoPlant(structure, inputs=[args.input] if args.input in structure.electrodes else None,
-                       base=args.base, electrodes=args.electrodes, rayleigh=parse_rayleigh(args.rayleigh),
-                       stiffness=args.stiffness)
-    sys_ = plant.select([args.input], [args.output])
-    if sys_.shape != (1, 1):
-        raise InvalidRequestError(f"{args.output!r} names {sys_.shape[0]} outputs; give one (e.g. tip_uz)",
-                                  key="--output")
-    if args.workers < 0:
-        raise InvalidRequestError(f"expected workers >= 0, got {args.workers}", key="--workers")
-    kw = {"workers": args.workers} if args.method == "exact" and args.workers else {}
-    frd = sys_.frequency_response(2 * np.pi * f, args.method, **kw)
-    if args.out:
-        write_frf(args.out, frd)
-    if args.plot:
-        from avc.plots.systems import plot_bode
-        plot_bode(frd, args.plot, f"{args.input} -> {args.output} ({args.method})")
+    rayleigh = parse_rayleigh(args.rayleigh)
+    with Outputs(inputs=[args.model]) as out:
+        output = out.file(args.out, "-o", FRF_SUFFIXES)
+        plot = out.file(args.plot, "--plot", (".png",))
+        structure = load_structure(args.model, split_overrides(args.overrides))
+        plant = PiezoPlant(structure, inputs=[args.input] if args.input in structure.electrodes else None,
+                           base=args.base, electrodes=args.electrodes, rayleigh=rayleigh,
+                           stiffness=args.stiffness)
+        sys_ = plant.select([args.input], [args.output])
+        if sys_.shape != (1, 1):
+            raise InvalidRequestError(f"{args.output!r} names {sys_.shape[0]} outputs; give one (e.g. tip_uz)",
+                                      key="--output")
+        kw = {"workers": args.workers} if args.method == "exact" and args.workers else {}
+        frd = sys_.frequency_response(2 * np.pi * f, args.method, **kw)
+        if output:
+            write_frf(output, frd)
+        if plot:
+            from avc.plots.systems import plot_bode
+            plot_bode(frd, plot, f"{args.input} -> {args.output} ({args.method})")
     H = np.asarray(frd.frdata)[0, 0]
     k = int(np.argmax(np.abs(H)))
     summary = {"model": structure.spec["model"]["name"], "input": args.input, "output": args.output,
@@ -81,15 +93,15 @@ def register(sub, common):
     p.add_argument("--input", default="actuator", help="driven electrode, or base_a<x|y|z> with --base")
     p.add_argument("--output", default="sensor", help="sensor electrode, or <probe>_u<x|y|z> / _v<x|y|z>")
     p.add_argument("--base", choices=("x", "y", "z"), help="add the base acceleration along this axis as input")
-    p.add_argument("--fmin", type=float, default=45.0, help="lowest frequency (Hz)")
-    p.add_argument("--fmax", type=float, default=2000.0, help="highest frequency (Hz)")
+    p.add_argument("--fmin", type=positive, default=45.0, help="lowest frequency (Hz)")
+    p.add_argument("--fmax", type=positive, default=2000.0, help="highest frequency (Hz)")
     p.add_argument("-n", type=int, default=2000, help="number of log-spaced frequencies")
     p.add_argument("--rayleigh", metavar="A,B", help="Rayleigh damping alpha_M,beta_K (eq. 2.60)")
     p.add_argument("--stiffness", choices=("K_uu", "K_cond"), default="K_uu",
                    help="Rayleigh stiffness term: K_uu (eq. 2.60, default) or K_cond")
     p.add_argument("--method", choices=("fast", "exact"), default="fast",
                    help="fast: modal with residual correction, self-checked; exact: sparse solve per frequency")
-    p.add_argument("--workers", type=int, default=0,
+    p.add_argument("--workers", type=natural, default=0,
                    help="exact method: solve the frequencies in this many parallel processes (dask)")
     p.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition of the other electrodes")

@@ -21,7 +21,8 @@ from avc.cuf.expansions import parse_expansion
 from avc.cuf.section import Section, mesh_rectangle
 from avc.cuf.size import check_model
 from avc.cuf.shapes import BEAM_ELEMENTS
-from avc.errors import ModelFileError
+from avc.errors import InvalidRequestError, ModelFileError
+from avc.io import limits
 from avc.io.model import load_model
 
 _POLING = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "-y": (0, -1, 0),
@@ -247,11 +248,17 @@ class Structure:
         from avc.cuf.modes import classify
         from avc.cuf.solvers import solve_modal
         n = n_modes or self.spec["modal"]["modes"]
+        limits.check("modes", n, "the modal analysis", file=self.spec.get("_file"), key="modes")
         setup = self.electric(electrodes)
         Kr, Mr = setup.reduce(self.K), setup.reduce(self.M)
         mask = np.ones(Kr.shape[0], bool)
         mask[setup.fixed] = False
         mech = np.unique(setup.T[self.dofmap.mechanical].indices)
+        n_free = len(np.intersect1d(mech, np.flatnonzero(mask)))
+        if n >= n_free:
+            raise InvalidRequestError(f"{n} modes asked, but the model has only {n_free} free "
+                                      "displacement DOFs: ask for fewer", file=self.spec.get("_file"),
+                                      key="modes")
         freqs, shapes_r = solve_modal(Kr, Mr, np.flatnonzero(mask), mech, n)
         shapes = setup.T @ shapes_r
         kinds, fractions = classify(self, shapes)

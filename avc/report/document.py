@@ -34,8 +34,9 @@ _CSS = ("body{font-family:sans-serif;max-width:60em;margin:2em auto;padding:0 1e
 _CSP = "default-src 'none'; img-src data:; style-src 'unsafe-inline'"
 #: a link target or figure of the report: a plain file name of its folder
 _LOCAL = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]*\Z")
-#: characters escaped in text (CommonMark: any ASCII punctuation may be backslash-escaped)
-_SPECIAL = re.compile(r"([\\`*_\[\]<>&!|~#{}])")
+#: characters escaped in text (CommonMark: any ASCII punctuation may be backslash-escaped); an
+#: underscore between two letters or digits cannot delimit emphasis and is left alone
+_SPECIAL = re.compile(r"([\\`*\[\]<>&|~]|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9]))")
 
 
 def _parser() -> MarkdownIt:
@@ -95,7 +96,7 @@ def inline(text, table=False) -> str:
 
 def _paragraph(line) -> str:
     """A paragraph line that cannot start a list or underline a heading."""
-    if re.match(r"[-+=]", line):
+    if re.match(r"[-+=#]", line):
         line = "\\" + line
     return re.sub(r"^(\d+)([.)])", r"\1\\\2", line)
 
