@@ -154,6 +154,12 @@ def _option_value(action, text, parsed, key):
     return value
 
 
+def _numerical(exc) -> bool:
+    """An arithmetic failure (overflow, division by zero) or numpy's LinAlgError."""
+    linalg = getattr(sys.modules.get("numpy.linalg"), "LinAlgError", ())
+    return isinstance(exc, (ArithmeticError, linalg))
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -173,6 +179,12 @@ def main(argv=None) -> int:
         print(f"avc {args.command}: error: not enough memory for this request (see the limits "
               "in docs/limits.md)", file=sys.stderr)
         return 2
+    except Exception as exc:                 # an overflow or a singular matrix deep in a library
+        if not _numerical(exc):
+            raise
+        print(one_line(f"avc {args.command}: numerical error: {type(exc).__name__}: {exc}"),
+              file=sys.stderr)
+        return 3
     except KeyboardInterrupt:
         print(f"avc {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -59,3 +59,24 @@ def count(text) -> int:
 def natural(text) -> int:
     """An integer >= 0."""
     return _int(text, 0)
+
+
+def within(low: float, high: float, what: str = "a number"):
+    """A type: a finite number with ``low <= |value| <= high`` checked as ``low <= value <= high``
+    (give ``low = -high`` for a signed quantity)."""
+    def check(text) -> float:
+        value = _float(text)
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected {what} from {low:g} to {high:g}, got {str(text)!r}")
+        return value
+    return check
+
+
+def integer(low: int, high: int):
+    """A type: an integer from ``low`` to ``high``."""
+    def check(text) -> int:
+        value = _int(text, low)
+        if value > high:
+            raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {str(text)!r}")
+        return value
+    return check

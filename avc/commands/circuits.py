@@ -6,7 +6,7 @@ import json
 import math
 from pathlib import Path
 
-from avc.commands import nonnegative, number, positive
+from avc.commands import nonnegative, number, positive, within
 from avc.errors import InvalidRequestError, excerpt
 
 #: files ``avc netlist -o`` writes (a SPICE deck); its bill of materials is DECK.bom.csv
@@ -84,10 +84,26 @@ def _not_a_bom(path) -> str:
     return "" if head == BOM_HEADER else "is not a bill of materials avc wrote"
 
 
+#: values a part can have and still be bought (ohm, farad, henry)
+PART_RANGES = {"Resistor": (1e-3, 1e12, "ohm"), "Capacitor": (1e-18, 10.0, "F"), "Inductor": (1e-12, 1e6, "H")}
+
+
+def _check_parts(netlist, options):
+    """Refuse a deck whose passive parts could not be built (e.g. R_p = 1e304 ohm from --kp 1e300)."""
+    for el in netlist.elements:
+        if type(el).__name__ not in PART_RANGES:
+            continue
+        low, high, unit = PART_RANGES[type(el).__name__]
+        if not low <= el.value <= high:
+            raise InvalidRequestError(f"part {el.name} would be {el.value:.3g} {unit}, outside {low:g} to "
+                                      f"{high:g} {unit}: check {options}")
+
+
 def _write(args, netlist, choices=(), extra=None):
     from avc.circuits.bom import bill_of_materials, bom_csv
     from avc.circuits.spice import write_spice
     from avc.io.files import atomic_write
+    _check_parts(netlist, "--kp, --kd, --rin, --cd, --cf, --rf, --caps and the fit")
     deck = write_spice(netlist)          # all checks happen here, before any file is written
     rows = bill_of_materials(netlist, choices)
     out = Path(args.output)
@@ -246,7 +262,8 @@ def _summarise(result, node, args):
 def _opamp_options(p):
     p.add_argument("--opamp", choices=("tl07x", "ideal"), default="tl07x",
                    help="op-amp model: behavioural TL07x-like (default) or ideal-ish")
-    p.add_argument("--supply", type=positive, default=12.0, help="symmetric supply (V)")
+    p.add_argument("--supply", type=within(0.1, 1e3, "a supply voltage (V)"), default=12.0,
+                   help="symmetric supply (V)")
     p.add_argument("--vendor-model", metavar="PATH", help="include a vendor op-amp model file")
     p.add_argument("--vendor-subckt", metavar="NAME", help="subcircuit name in that file")
     p.add_argument("--vendor-pins", default="inp,inn,vcc,vee,out",

@@ -7,11 +7,18 @@ from pathlib import Path
 
 import numpy as np
 
-from avc.commands import count, natural, nonnegative, number, positive
+from avc.commands import count, natural, within
 from avc.errors import InvalidRequestError
 
 #: fewest frequencies of an FRF used as a loop (margins between two points are guesses)
 MIN_FRF_POINTS = 8
+#: the values the loop's options may take (beyond them every response overflows or vanishes)
+GAIN = within(-1e9, 1e9, "a gain")
+KP = within(-1e9, 1e9, "a gain (V/V)")
+KD = within(-1e3, 1e3, "a derivative gain (s)")
+TAU = within(1e-12, 1.0, "a time constant (s)")
+DELAY = within(0.0, 1.0, "a delay (s)")
+RATE = within(1e-6, 1e12, "a frequency (rad/s)")
 
 
 def register(subparsers, common):
@@ -22,7 +29,7 @@ def register(subparsers, common):
                     "(a fit JSON from 'avc fit' or an FRF CSV freq_hz,re,im) and C an optional "
                     "PD controller.")
     p.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
-    p.add_argument("--gain", type=number, default=1.0, help="loop gain K (default 1)")
+    p.add_argument("--gain", type=GAIN, default=1.0, help="loop gain K (default 1)")
     _model_options(p)
     _pd_options(p)
     p.add_argument("--open-loop-unstable-poles", type=natural, default=None,
@@ -41,24 +48,27 @@ def register(subparsers, common):
                     "stability is read from the Nyquist count, the open loop assumed stable).")
     t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
     _model_options(t)
-    t.add_argument("--gain", type=number, default=1.0,
+    t.add_argument("--gain", type=GAIN, default=1.0,
                    help="tune the plant K G (default 1; -1 for a plant whose static gain is negative)")
     t.add_argument("--objective", choices=("decay", "peak"), default="decay",
                    help="slowest band decay rate (rational plants) or band peak of y/d")
-    t.add_argument("--ms-max", type=positive, default=2.0, help="sensitivity limit (default 2)")
-    t.add_argument("--kp-min", type=number, default=0.0)
-    t.add_argument("--kp-max", type=number, default=1000.0)
-    t.add_argument("--kd-min", type=number, default=0.0)
-    t.add_argument("--kd-max", type=number, default=1.0)
-    t.add_argument("--tau", type=positive, default=None, help="fixed derivative filter (s)")
-    t.add_argument("--tau-min", type=positive, default=None, help="tune tau within [min, max] (s)")
-    t.add_argument("--tau-max", type=positive, default=None)
-    t.add_argument("--delay", type=nonnegative, default=0.0, help="loop delay (s)")
-    t.add_argument("--v-max", type=positive, default=None, help="peak actuator voltage (V)")
-    t.add_argument("--disturbance", type=number, default=1.0, help="step disturbance (V)")
-    t.add_argument("--wc-max", type=positive, default=None, help="crossover limit (rad/s)")
-    t.add_argument("--band-min", type=positive, default=None, help="settling band (rad/s)")
-    t.add_argument("--band-max", type=positive, default=None)
+    t.add_argument("--ms-max", type=within(1.0, 100.0, "an Ms limit"), default=2.0,
+                   help="sensitivity limit (default 2)")
+    t.add_argument("--kp-min", type=KP, default=0.0)
+    t.add_argument("--kp-max", type=KP, default=1000.0)
+    t.add_argument("--kd-min", type=KD, default=0.0)
+    t.add_argument("--kd-max", type=KD, default=1.0)
+    t.add_argument("--tau", type=TAU, default=None, help="fixed derivative filter (s)")
+    t.add_argument("--tau-min", type=TAU, default=None, help="tune tau within [min, max] (s)")
+    t.add_argument("--tau-max", type=TAU, default=None)
+    t.add_argument("--delay", type=DELAY, default=0.0, help="loop delay (s)")
+    t.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None,
+                   help="peak actuator voltage (V)")
+    t.add_argument("--disturbance", type=within(-1e6, 1e6, "a voltage (V)"), default=1.0,
+                   help="step disturbance (V)")
+    t.add_argument("--wc-max", type=RATE, default=None, help="crossover limit (rad/s)")
+    t.add_argument("--band-min", type=RATE, default=None, help="settling band (rad/s)")
+    t.add_argument("--band-max", type=RATE, default=None)
     t.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     t.add_argument("--plot", metavar="PNG", help="write the disturbance step response")
     t.set_defaults(func=run_tune)
@@ -77,10 +87,10 @@ def _model_options(p):
 
 
 def _pd_options(p):
-    p.add_argument("--kp", type=number, default=None, help="controller proportional gain")
-    p.add_argument("--kd", type=number, default=None, help="controller derivative gain (s)")
-    p.add_argument("--tau", type=positive, default=None, help="derivative filter (s); none = ideal")
-    p.add_argument("--delay", type=nonnegative, default=0.0, help="loop delay (s)")
+    p.add_argument("--kp", type=KP, default=None, help="controller proportional gain")
+    p.add_argument("--kd", type=KD, default=None, help="controller derivative gain (s)")
+    p.add_argument("--tau", type=TAU, default=None, help="derivative filter (s); none = ideal")
+    p.add_argument("--delay", type=DELAY, default=0.0, help="loop delay (s)")
 
 
 def load_system(path, args=None):

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 
-from avc.commands import count, natural
+from avc.commands import count, integer
+
+#: most poles (and zeros) of a fit; more are not a reduced-order model
+MAX_ORDER = 40
 
 
 def register(subparsers, common):
@@ -14,8 +17,8 @@ def register(subparsers, common):
                     "least-squares refinement of thesis eq. 2.75) from an FRF file: CSV with "
                     "header freq_hz,re,im or UFF dataset 58 (.uff/.unv).")
     p.add_argument("frf", metavar="FRF", help="FRF file (.csv, .uff, .unv)")
-    p.add_argument("--poles", type=count, default=None, help="number of poles (required)")
-    p.add_argument("--zeros", type=natural, default=None, help="number of zeros (default poles - 2)")
+    p.add_argument("--poles", type=integer(1, MAX_ORDER), default=None, help="number of poles (required)")
+    p.add_argument("--zeros", type=integer(0, MAX_ORDER), default=None, help="number of zeros (default poles - 2)")
     p.add_argument("--weight", choices=("unit", "inverse"), default="unit",
                    help="W of eq. 2.74: unit (eq. 2.75) or inverse magnitude (relative error)")
     p.add_argument("--max-iter", type=count, default=300, help="IPOPT iteration limit")
@@ -33,6 +36,9 @@ def run(args) -> int:
     from avc.io.frf import read_frf
     from avc.io.tfjson import tf_coefficients, write_tf_json
 
+    import numpy as np
+
+    from avc.errors import NumericalError
     from avc.io.files import Outputs
 
     apply_option_overrides(args)
@@ -43,8 +49,12 @@ def run(args) -> int:
         plot = out.file(args.plot, "--plot", (".png",))
         frd = read_frf(args.frf)
         _check_points(frd, args)
-        result = tfest(frd, args.poles, args.zeros,
-                       weight=None if args.weight == "unit" else "inverse", max_iter=args.max_iter)
+        try:
+            result = tfest(frd, args.poles, args.zeros,
+                           weight=None if args.weight == "unit" else "inverse", max_iter=args.max_iter)
+        except np.linalg.LinAlgError as exc:
+            raise NumericalError(f"the fit of {args.poles} poles to {args.frf} failed ({exc}); try "
+                                 "fewer poles (--poles)") from None
         summary = result.to_dict()
         if output:
             write_tf_json(output, result.tf, **summary)

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from avc.commands import count, number
+from avc.commands import count, number, within
 from avc.errors import InvalidRequestError
 
 
@@ -19,14 +19,14 @@ def register(subparsers, common):
                     "model by HHT-alpha or its modal reduction. Writes time_s,sensor_V,tip_m,actuator_V.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML) with an actuator and a sensor electrode")
     p.add_argument("--controller", choices=("none", "p", "d", "pd"), default="pd")
-    p.add_argument("--kp", type=number, default=0.0, help="proportional gain (V/V)")
-    p.add_argument("--kd", type=number, default=0.0, help="derivative gain (V s/V)")
+    p.add_argument("--kp", type=within(-1e9, 1e9, "a gain (V/V)"), default=0.0, help="proportional gain (V/V)")
+    p.add_argument("--kd", type=within(-1e3, 1e3, "a derivative gain (s)"), default=0.0, help="derivative gain (V s/V)")
     p.add_argument("--law", choices=("thesis", "backward"), default="thesis",
                    help="eq. 3.17 as printed (default) or the textbook backward difference")
     p.add_argument("--polarity", choices=("raw", "positive"), default="raw",
                    help="read the sensor potential as the model gives it (default) or with the sign that makes "
                         "its static gain from the actuator positive; decides the sign of the loop")
-    p.add_argument("--step-volts", type=number, default=8.0, help="disturbance step on the actuator (V)")
+    p.add_argument("--step-volts", type=within(-1e3, 1e3, "a voltage (V)"), default=8.0, help="disturbance step on the actuator (V)")
     p.add_argument("--duration", type=number, default=0.2, help="simulated time (s)")
     p.add_argument("--dt", type=number, default=20e-6, help="sample time (s)")
     p.add_argument("--method", choices=("full", "modal"), default="full")

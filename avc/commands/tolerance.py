@@ -6,6 +6,7 @@ import json
 import sys
 from pathlib import Path
 
+from avc.commands import natural, positive
 from avc.errors import InvalidRequestError
 
 
@@ -19,11 +20,11 @@ def register(subparsers, common):
                     "DIR/tolerance.md, DIR/samples.csv and DIR/tolerance.png.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML), e.g. models/thesis_plate.toml")
     p.add_argument("--samples", type=int, default=200, metavar="N", help="samples per scenario (default 200)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--seed", type=natural, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--clamp-range", default="8.1e12,3.2e13", metavar="LO,HI",
                    help="clamp stiffness range in N/m^3 (default: the values fitted on prototypes 1 and 3)")
-    p.add_argument("--spread-scale", type=float, default=1.0, metavar="K",
+    p.add_argument("--spread-scale", type=positive, default=1.0, metavar="K",
                    help="factor on the dimensions' standard deviations (default 1)")
     p.add_argument("--bond", action="store_true",
                    help="also sample the epoxy thickness (Table 5 D) as a 3 GPa bond layer under each patch")
@@ -31,9 +32,9 @@ def register(subparsers, common):
                    help="dimensions alone, with the clamp range, or both (default)")
     p.add_argument("--mesh", choices=("coarse", "model"), default="coarse",
                    help="solve the samples on a coarse mesh corrected at the centre (default) or on the model's")
-    p.add_argument("--check", type=int, default=2, metavar="K",
+    p.add_argument("--check", type=natural, default=2, metavar="K",
                    help="samples per scenario also solved on the model's mesh to measure the coarse error (default 2)")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
+    p.add_argument("--workers", type=natural, default=None, metavar="N",
                    help="local dask workers (default: one per core; 0 = in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (tcp://host:8786)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -41,35 +42,44 @@ def register(subparsers, common):
 
 
 def _clamp_range(text):
+    import math
     try:
         lo, hi = (float(v) for v in text.split(","))
     except ValueError:
         raise InvalidRequestError(f"expected LO,HI (two numbers in N/m^3), got {text!r}", key="--clamp-range") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi <= 1e20):
+        raise InvalidRequestError(f"expected 0 < LO <= HI <= 1e20 N/m^3, got {text!r}", key="--clamp-range")
     return lo, hi
 
 
 def _check_args(args):
+    from avc.io import limits
     if args.samples < 2:
         raise InvalidRequestError(f"expected N >= 2, got {args.samples}", key="--samples")
-    if args.check < 0 or (args.workers is not None and args.workers < 0):
-        raise InvalidRequestError("expected --check >= 0 and --workers >= 0", key="--check/--workers")
-    if Path(args.out).exists() and not Path(args.out).is_dir():
-        raise InvalidRequestError("exists and is not a folder", key=f"--out {args.out}")
+    limits.check("samples", args.samples, "the Monte Carlo run", key="--samples")
+    if args.check > args.samples:
+        raise InvalidRequestError(f"expected --check <= --samples ({args.samples}), got {args.check}",
+                                  key="--check")
 
 
 def run_tolerance(args) -> int:
     from avc.cli import split_overrides
     from avc.gap.tolerance import SCENARIOS, Tolerances, monte_carlo, summary, with_bond
+    from avc.io.files import Outputs
+    from avc.io.model import load_model
     _check_args(args)
     tol = Tolerances(clamp_range=_clamp_range(args.clamp_range), spread_scale=args.spread_scale)
     tol = with_bond(tol) if args.bond else tol
     scenarios = {"both": SCENARIOS, "dimensions": SCENARIOS[:1], "clamp": SCENARIOS[1:]}[args.scenarios]
-    result = monte_carlo(args.model, args.samples, args.seed, split_overrides(args.overrides), tol, scenarios,
-                         coarse=args.mesh == "coarse", check=args.check, n_workers=args.workers,
-                         scheduler=args.scheduler)
-    out = summary(result, tol, args.seed)
-    out.update(model=str(args.model), overrides=args.overrides, mesh=args.mesh)
-    _write(Path(args.out), result, out)
+    with Outputs(inputs=[args.model]) as outputs:
+        folder = outputs.folder(args.out, "tolerance")
+        load_model(args.model, split_overrides(args.overrides))    # a bad model fails before the samples
+        result = monte_carlo(args.model, args.samples, args.seed, split_overrides(args.overrides), tol,
+                             scenarios, coarse=args.mesh == "coarse", check=args.check, n_workers=args.workers,
+                             scheduler=args.scheduler)
+        out = summary(result, tol, args.seed)
+        out.update(model=str(args.model), overrides=args.overrides, mesh=args.mesh)
+        _write(folder.staging, result, out)
     if args.json:
         json.dump(out, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -81,7 +91,6 @@ def run_tolerance(args) -> int:
 def _write(folder: Path, result, out):
     from avc.io.files import atomic_write
     from avc.plots.tolerance import plot_tolerance
-    folder.mkdir(parents=True, exist_ok=True)
     atomic_write(folder / "samples.csv", samples_csv(result))
     plot_tolerance(result.scenarios, folder / "tolerance.png")
     atomic_write(folder / "tolerance.md", table_markdown(out) + "\n")
