@@ -73,7 +73,7 @@ def _outputs(args, inputs=()):
     from avc.io.files import Outputs
     outputs = Outputs(inputs=[*inputs, args.vendor_model])
     deck = outputs.file(args.output, "-o", DECK_SUFFIXES)
-    outputs.file(deck.with_suffix(".bom.csv"), "-o (its bill of materials)",
+    outputs.file(deck.with_suffix(".bom.csv"), "-o",
                  replace_if=_not_a_bom)
     return outputs
 

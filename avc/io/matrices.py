@@ -37,6 +37,7 @@ Matrix Market exchange formats* (NIST, 1996).
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,12 +127,13 @@ def _write_connectivity(path, mset):
 def read_matrices(path, fmt: str | None = None) -> MatrixSet:
     """Read a matrix set written by :func:`write_matrices` (or by MUL2, ``fmt="mul2"``).
 
-    ``fmt`` defaults to ``npz`` for a file ending in ``.npz``, else ``mtx`` if the folder
-    holds ``K.mtx``, else ``mul2``.
+    ``fmt`` defaults to ``npz`` for a file (or a name ending in ``.npz``), else ``mtx`` if the
+    folder holds ``K.mtx``, else ``mul2``.
     """
     path = Path(path)
     if fmt is None:
-        fmt = "npz" if path.suffix == ".npz" else "mtx" if (path / "K.mtx").exists() else "mul2"
+        folder = path.is_dir() or not os.path.lexists(path)
+        fmt = "npz" if path.suffix == ".npz" or not folder else "mtx" if (path / "K.mtx").exists() else "mul2"
     if fmt not in FORMATS:
         raise InvalidRequestError(f"matrix format {fmt!r}: expected one of {', '.join(FORMATS)}", key="format")
     if fmt == "npz":
