@@ -79,16 +79,18 @@ def test_the_cli_refuses_devices_through_links_at_once(tmp_path):
 
 
 def test_size_limit_is_checked_before_reading(tmp_path, monkeypatch):
-    """A file above AVC_MAX_FILE_BYTES is refused with the limit named (a sparse 10 GB file is
-    refused without reading it); below the limit it is read."""
+    """A file above its limit (AVC_MAX_TEXT_BYTES for a text parsed whole, AVC_MAX_FILE_BYTES for
+    numeric data) is refused with the limit named (a sparse 10 GB file without reading it)."""
     big = tmp_path / "big.csv"
     with open(big, "wb") as fh:
         fh.truncate(10 * 2**30)
-    with pytest.raises(ResourceLimitError, match="AVC_MAX_FILE_BYTES"):
+    with pytest.raises(ResourceLimitError, match="AVC_MAX_TEXT_BYTES"):
         read_frf(big)
+    with pytest.raises(ResourceLimitError, match="AVC_MAX_FILE_BYTES"):
+        read_matrices(big.rename(tmp_path / "big.npz"))
     small = tmp_path / "small.toml"
     small.write_text("x" * 2000)
-    monkeypatch.setenv("AVC_MAX_FILE_BYTES", "1000")
+    monkeypatch.setenv("AVC_MAX_TEXT_BYTES", "1000")
     with pytest.raises(ResourceLimitError, match="2,000 bytes"):
         load_model(small)
     monkeypatch.setenv("AVC_MAX_FILE_BYTES", "abc")

@@ -74,7 +74,7 @@ class _Flattener:
         real = path.resolve()
         if real in self.stack:
             _refuse(f"{path} includes itself", source, line)
-        data = read_bytes(path, "included file", InvalidRequestError)
+        data = read_bytes(path, "included file", InvalidRequestError, limit="text_bytes")
         self.stack.append(real)
         self.out.append(f"* included: {_comment_safe(str(path))}" + (f" section {section}" if section else ""))
         self._lines(data.decode("latin-1"), str(path), path.parent, title=False, section=section)
@@ -90,7 +90,7 @@ class _Flattener:
             line = raw[:-1] if raw.endswith("\r") else raw
             _check_characters(line, source, number)
             self.bytes += len(line) + 1
-            limits.check("file_bytes", self.bytes, "the deck with its includes", file=source)
+            limits.check("text_bytes", self.bytes, "the deck with its includes", file=source)
             if title and number == 1:
                 self.out.append(TITLE)
                 self.out.append("* title: " + line.lstrip("* \t") if line.strip() else "*")

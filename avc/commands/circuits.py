@@ -79,8 +79,9 @@ def _outputs(args, inputs=()):
 
 
 def _not_a_bom(path) -> str:
-    from avc.io.files import read_bytes
-    head = read_bytes(path, "bill of materials")[:len(BOM_HEADER) + 1].decode("latin-1").strip()
+    from avc.io.files import check_regular
+    with open(check_regular(path, "bill of materials", InvalidRequestError), "rb") as fh:
+        head = fh.read(len(BOM_HEADER) + 2).decode("latin-1").strip()
     return "" if head == BOM_HEADER else "is not a bill of materials avc wrote"
 
 
@@ -210,7 +211,7 @@ def run_spice(args):
     with Outputs(inputs=[path]) as outputs:
         args.output = outputs.file(args.output, "-o", (".csv",))
         args.plot = outputs.file(args.plot, "--plot", (".png",))
-        text = read_bytes(path, "deck", InvalidRequestError)
+        text = read_bytes(path, "deck", InvalidRequestError, limit="text_bytes")
         deck = prepare_user_deck(text, path, analyses)
         node = args.node or _output_node(text.decode("latin-1"), path)
         result = run_text(deck, ascii=args.ascii)

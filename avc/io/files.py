@@ -74,8 +74,11 @@ def _stat_regular(p: Path, what: str, error):
     return st
 
 
-def check_regular(path, what: str = "file", error=DataFileError) -> Path:
+def check_regular(path, what: str = "file", error=DataFileError, limit: str = "file_bytes") -> Path:
     """Check that ``path`` is a regular file within the size limit, for a library that opens it.
+
+    ``limit`` names the size limit of :mod:`avc.io.limits`: ``file_bytes`` for numeric data,
+    ``text_bytes`` for a text parsed whole into Python objects.
 
     Raises
     ------
@@ -87,16 +90,16 @@ def check_regular(path, what: str = "file", error=DataFileError) -> Path:
     from avc.io import limits
     p = _as_path(path, what, error)
     st = _stat_regular(p, what, error)
-    limits.check("file_bytes", st.st_size, f"reading the {what}", file=p)
+    limits.check(limit, st.st_size, f"reading the {what}", file=p)
     _note_input(p)
     return p
 
 
-def read_bytes(path, what: str = "file", error=DataFileError) -> bytes:
-    """The bytes of a regular file, at most the ``file_bytes`` limit (see :func:`check_regular`)."""
+def read_bytes(path, what: str = "file", error=DataFileError, limit: str = "file_bytes") -> bytes:
+    """The bytes of a regular file, at most the size limit ``limit`` (see :func:`check_regular`)."""
     from avc.io import limits
-    p = check_regular(path, what, error)
-    cap = int(limits.limit("file_bytes"))
+    p = check_regular(path, what, error, limit)
+    cap = int(limits.limit(limit))
     try:
         fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except OSError as exc:
@@ -116,7 +119,7 @@ def read_bytes(path, what: str = "file", error=DataFileError) -> bytes:
         raise error(f"cannot read the {what} ({exc.strerror})", file=p) from None
     finally:
         os.close(fd)
-    limits.check("file_bytes", size, f"reading the {what}", file=p)
+    limits.check(limit, size, f"reading the {what}", file=p)
     return b"".join(chunks)
 
 
@@ -130,9 +133,9 @@ def decode_text(data: bytes, file=None, what: str = "file", error=DataFileError)
                     file=file, line=line) from None
 
 
-def read_text(path, what: str = "file", error=DataFileError) -> str:
-    """The UTF-8 text of a regular file (see :func:`read_bytes` and :func:`decode_text`)."""
-    return decode_text(read_bytes(path, what, error), path, what, error)
+def read_text(path, what: str = "file", error=DataFileError, limit: str = "text_bytes") -> str:
+    """The UTF-8 text of a regular file within ``limit`` (see :func:`read_bytes`, :func:`decode_text`)."""
+    return decode_text(read_bytes(path, what, error, limit), path, what, error)
 
 
 def resolve_under(base_file, value, key: str, error=DataFileError, allow_outside: bool = False) -> Path:

@@ -54,8 +54,9 @@ def read_frf(path):
         message names the file and, for CSV, the line.
     """
     from avc.io.files import check_regular
-    path = check_regular(path, "FRF file")
-    if path.suffix.lower() in _UFF_SUFFIXES:
+    uff = Path(str(path)).suffix.lower() in _UFF_SUFFIXES
+    path = check_regular(path, "FRF file", limit="file_bytes" if uff else "text_bytes")
+    if uff:
         freq_hz, resp = _read_uff58(path)
     else:
         freq_hz, resp = _read_csv(path)
@@ -105,8 +106,10 @@ def _to_frd(freq_hz, resp):
 
 
 def _read_csv(path):
+    from avc.io import limits
     from avc.io.files import read_text
     text = read_text(path, "FRF file")
+    limits.check("frf_points", text.count("\n"), "the FRF file's lines", file=path)
     rows, header_seen = [], False
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.strip()

@@ -52,7 +52,14 @@ LIMITS = {
     "spice_seconds": Limit("AVC_SPICE_TIMEOUT_S", 600, "seconds", "seconds one ngspice run may take"),
     "spice_output_bytes": Limit("AVC_MAX_SPICE_OUTPUT_BYTES", 512 * 2**20, "bytes",
                                 "bytes one ngspice run may write (raw file and log)"),
-    "file_bytes": Limit("AVC_MAX_FILE_BYTES", 256 * 2**20, "bytes", "bytes of one file read"),
+    "file_bytes": Limit("AVC_MAX_FILE_BYTES", 256 * 2**20, "bytes",
+                        "bytes of one numeric data file read (matrices, .npz, UFF)"),
+    "text_bytes": Limit("AVC_MAX_TEXT_BYTES", 16 * 2**20, "bytes",
+                        "bytes of one text file parsed whole (model, manifest, fit JSON, FRF CSV, deck "
+                        "with its includes)"),
+    "regions": Limit("AVC_MAX_REGIONS", 2_000, "regions", "section regions and layers of a model"),
+    "items": Limit("AVC_MAX_ITEMS", 10_000, "entries",
+                   "boundary conditions, loads, masses, electrodes and probes of a model"),
     "samples": Limit("AVC_MAX_SAMPLES", 100_000, "samples", "Monte Carlo samples of one run"),
 }
 

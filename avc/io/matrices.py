@@ -215,7 +215,8 @@ def _read_mtx(path) -> MatrixSet:
 
 def _mtx_header(path):
     """Refuse a MatrixMarket file whose declared size is above the limits, before scipy reads it."""
-    text = read_bytes(path, "matrix file")[:4096].decode("ascii", "replace")
+    with open(check_regular(path, "matrix file"), "rb") as fh:
+        text = fh.read(4096).decode("ascii", "replace")
     sizes = next((line.split() for line in text.splitlines()[1:] if line.strip() and not line.startswith("%")),
                  [])
     try:
@@ -234,19 +235,41 @@ def _parse_lines(path, ncols, kinds):
     the first bad line.
     """
     import io
-    text = read_text(path, "matrix file")
-    lines = np.array([i for i, t in enumerate(text.splitlines(), 1) if t.split("#", 1)[0].strip()], int)
+    text = read_text(path, "matrix file", limit="file_bytes")
+    limits.check("entries", text.count("\n"), "the matrix file's lines", file=path)
+    rows = _DataLines(text)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)       # empty file
             data = np.loadtxt(io.StringIO(text), comments="#", ndmin=2)
         ints = [i for i, k in enumerate(kinds) if k is int]
-        if data.shape == (len(lines), ncols) and np.all(np.isfinite(data)) and \
+        if data.shape == (len(rows), ncols) and np.all(np.isfinite(data)) and \
                 np.all(data[:, ints] == np.round(data[:, ints])):
-            return data, lines
+            return data, rows
     except ValueError:
         pass
-    return _parse_slowly(path, text, ncols, kinds), lines
+    return _parse_slowly(path, text, ncols, kinds), rows
+
+
+class _DataLines:
+    """The line number of each data row of a text (comments and blank lines skipped), found only
+    when an error needs it: a list of every line would take more memory than the matrix."""
+
+    def __init__(self, text):
+        self.text = text
+        self._n = None
+
+    def _numbers(self):
+        return (i for i, t in enumerate(self.text.splitlines(), 1) if t.split("#", 1)[0].strip())
+
+    def __len__(self):
+        if self._n is None:
+            self._n = sum(1 for _ in self._numbers())
+        return self._n
+
+    def __getitem__(self, k):
+        k = int(k)
+        return next(n for i, n in enumerate(self._numbers()) if i == k)
 
 
 def _parse_slowly(path, text, ncols, kinds):

@@ -227,6 +227,8 @@ def load_model(path, overrides=()) -> dict:
         m = re.search(r"line (\d+)", str(exc))
         raise ModelFileError(f"not valid TOML: {exc}", file=path,
                              line=int(m.group(1)) if m else None) from None
+    except RecursionError:
+        raise ModelFileError("not valid TOML: arrays or tables nested too deeply", file=path) from None
     return validate_model(raw, file=path, text=text, overrides=overrides)
 
 
@@ -244,6 +246,14 @@ def validate_model(raw: dict, file=None, text: str | None = None, overrides=()) 
         line = _find_line(text, key) if text else None
         raise ModelFileError(msg, file=file, key=key, line=line)
 
+    from avc.io import limits
+    for group, name in (("section", "regions"), ("layers", "regions"), ("bc", "items"), ("loads", "items"),
+                        ("masses", "items"), ("electrodes", "items"), ("probes", "items")):
+        items = raw.get(group, [])
+        items = items.get("regions", []) if group == "section" and isinstance(items, dict) else items
+        if isinstance(items, list):
+            limits.check(name, len(items), f"the model's {group}", file=file,
+                         key=f"{group}.regions" if group == "section" else group)
     spec = Validator(err).table(raw, SCHEMA, "")
     if spec["model"]["name"] is None:
         spec["model"]["name"] = Path(file).stem if file else "model"
