@@ -67,7 +67,7 @@ class _Flattener:
     def deck(self, text, source, base, title=True):
         self._lines(_as_bytes_text(text), source, base, title=title, section=None)
 
-    def _file(self, path: Path, section, source, line):
+    def include(self, path: Path, section, source, line):
         from avc.io.files import read_bytes
         if len(self.stack) >= MAX_DEPTH:
             _refuse(f"includes nested more than {MAX_DEPTH} deep", source, line)
@@ -137,7 +137,7 @@ class _Flattener:
                 if word in (".include", ".inc", ".lib"):
                     path, sub = _include_args(word, args, source, number)
                     if taking:
-                        self._file(_resolve(path, base, source, number), sub, source, number)
+                        self.include(_resolve(path, base, source, number), sub, source, number)
                     last = None
                     continue
             else:
@@ -237,26 +237,18 @@ def prepare_user_deck(text, source, analyses=()):
     return deck
 
 
-def check_include_file(path):
+def check_include_file(path) -> str:
     """Check a file to be ``.include``\\ d (a vendor model): a regular file of allowed cards whose
-    own includes are allowed too.  Returns its resolved path."""
-    p = Path(path)
-    if not p.is_absolute():
-        p = p.resolve()
-    if _PATH_BAD.search(str(p)):
-        raise InvalidRequestError("include path with a space, quote, '$', '~', ';' or backslash",
-                                  file=excerpt(path, 80))
-    flat = _Flattener()
-    flat._file(p, None, str(p), None)
-    return str(p)
+    own includes are allowed too.  Returns its absolute path."""
+    return _read_include(path)[0]
 
 
-def subcircuits(path) -> dict:
-    """``{NAME: number of pins}`` of the ``.subckt`` cards of a checked model file (its includes too)."""
-    flat = _Flattener()
-    flat._file(Path(path), None, str(path), None)
+def subcircuits(path) -> tuple[str, dict]:
+    """The absolute path of a model file, checked as :func:`check_include_file` does, and
+    ``{NAME: number of pins}`` of its ``.subckt`` cards (its includes' too)."""
+    path, lines = _read_include(path)
     out = {}
-    for line in _cards(flat.out):
+    for line in _cards(lines):
         parts = line.split()
         if parts and parts[0].lower() == ".subckt" and len(parts) >= 2:
             pins = 0
@@ -265,7 +257,19 @@ def subcircuits(path) -> dict:
                     break
                 pins += 1
             out[parts[1].upper()] = pins
-    return out
+    return path, out
+
+
+def _read_include(path):
+    p = Path(path)
+    if not p.is_absolute():
+        p = p.resolve()
+    if _PATH_BAD.search(str(p)):
+        raise InvalidRequestError("include path with a space, quote, '$', '~', ';' or backslash",
+                                  file=excerpt(path, 80))
+    flat = _Flattener()
+    flat.include(p, None, str(p), None)
+    return str(p), flat.out
 
 
 def _cards(lines):

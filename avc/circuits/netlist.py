@@ -50,7 +50,8 @@ def check_text(text, what="text"):
     if not isinstance(text, str):
         raise InvalidRequestError(f"{what} must be text, got {type(text).__name__}", key=what)
     low = text.lower()
-    bad = [f for f in _FORBIDDEN if f in low] + [c for c in text if ord(c) < 32 and c not in "\t"]
+    bad = [f for f in _FORBIDDEN if f in low] + [c for c in text
+                                                 if (ord(c) < 32 and c != "\t") or ord(c) == 127]
     if bad:
         raise InvalidRequestError(f"{text!r} refused: contains {bad[0]!r}", key=what)
     return text

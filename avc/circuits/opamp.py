@@ -154,8 +154,8 @@ class VendorOpAmp:
     supply: float = 12.0
 
     def __post_init__(self):
-        from avc.circuits.decks import check_include_file, subcircuits
-        path = check_include_file(check_text(str(self.path), "model path"))
+        from avc.circuits.decks import subcircuits
+        path, found = subcircuits(check_text(str(self.path), "model path"))
         object.__setattr__(self, "path", path)
         check_identifier(self.name, "subcircuit name")
         object.__setattr__(self, "pins", tuple(self.pins))
@@ -163,7 +163,6 @@ class VendorOpAmp:
         if len(set(self.pins)) != len(self.pins) or not set(_PINS) <= set(self.pins) <= allowed:
             raise InvalidRequestError(f"vendor pins {self.pins} must name inp, inn and out "
                                       "(and optionally vcc, vee)", key="pins")
-        found = subcircuits(path)
         if self.name.upper() not in found:
             raise InvalidRequestError(
                 f"defines no subcircuit {self.name!r} (it defines "

@@ -80,3 +80,9 @@ def integer(low: int, high: int):
             raise argparse.ArgumentTypeError(f"expected an integer from {low} to {high}, got {str(text)!r}")
         return value
     return check
+
+
+def workers(text) -> int:
+    """Local worker processes: 0 (in this process) to four per core."""
+    import os
+    return integer(0, 4 * (os.cpu_count() or 1))(text)

@@ -81,8 +81,8 @@ def _outputs(args, inputs=()):
 def _not_a_bom(path) -> str:
     from avc.io.files import check_regular
     with open(check_regular(path, "bill of materials", InvalidRequestError), "rb") as fh:
-        head = fh.read(len(BOM_HEADER) + 2).decode("latin-1").strip()
-    return "" if head == BOM_HEADER else "is not a bill of materials avc wrote"
+        head = fh.read(len(BOM_HEADER) + 1).decode("latin-1")
+    return "" if head.rstrip("\n") == BOM_HEADER else "is not a bill of materials avc wrote"
 
 
 #: values a part can have and still be bought (ohm, farad, henry)

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from avc.commands import natural, positive
+from avc.commands import positive, workers
 from avc.errors import InvalidRequestError
 
 #: files ``avc frf -o`` writes: CSV, or UFF 58 (avc.io.frf)
@@ -101,7 +101,7 @@ def register(sub, common):
                    help="Rayleigh stiffness term: K_uu (eq. 2.60, default) or K_cond")
     p.add_argument("--method", choices=("fast", "exact"), default="fast",
                    help="fast: modal with residual correction, self-checked; exact: sparse solve per frequency")
-    p.add_argument("--workers", type=natural, default=0,
+    p.add_argument("--workers", type=workers, default=0,
                    help="exact method: solve the frequencies in this many parallel processes (dask)")
     p.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition of the other electrodes")

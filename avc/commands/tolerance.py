@@ -6,7 +6,7 @@ import json
 import sys
 from pathlib import Path
 
-from avc.commands import natural, positive
+from avc.commands import natural, within, workers
 from avc.errors import InvalidRequestError
 
 
@@ -24,7 +24,7 @@ def register(subparsers, common):
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--clamp-range", default="8.1e12,3.2e13", metavar="LO,HI",
                    help="clamp stiffness range in N/m^3 (default: the values fitted on prototypes 1 and 3)")
-    p.add_argument("--spread-scale", type=positive, default=1.0, metavar="K",
+    p.add_argument("--spread-scale", type=within(1e-6, 100.0, "a factor"), default=1.0, metavar="K",
                    help="factor on the dimensions' standard deviations (default 1)")
     p.add_argument("--bond", action="store_true",
                    help="also sample the epoxy thickness (Table 5 D) as a 3 GPa bond layer under each patch")
@@ -34,7 +34,7 @@ def register(subparsers, common):
                    help="solve the samples on a coarse mesh corrected at the centre (default) or on the model's")
     p.add_argument("--check", type=natural, default=2, metavar="K",
                    help="samples per scenario also solved on the model's mesh to measure the coarse error (default 2)")
-    p.add_argument("--workers", type=natural, default=None, metavar="N",
+    p.add_argument("--workers", type=workers, default=None, metavar="N",
                    help="local dask workers (default: one per core; 0 = in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (tcp://host:8786)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
