@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from avc.circuits.decks import check_include_file
 from avc.errors import DataFileError, InvalidRequestError, ModelFileError, UserError, excerpt
-from avc.io.files import read_bytes, read_text, resolve_under
+from avc.io.files import read_bytes, resolve_under
 from avc.io.frf import read_frf
 from avc.io.limits import ResourceLimitError
 from avc.io.matrices import read_matrices

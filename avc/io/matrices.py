@@ -47,7 +47,7 @@ import scipy.sparse as sp
 
 from avc.errors import DataFileError, InvalidRequestError, UserError, excerpt
 from avc.io import limits
-from avc.io.files import atomic_path, atomic_write, check_regular, read_bytes, read_text
+from avc.io.files import atomic_path, atomic_write, check_regular, read_text
 
 FORMATS = ("mtx", "npz", "mul2")
 LARGE = 1e20
