@@ -229,3 +229,21 @@ def test_an_input_inside_the_output_folder_is_refused(tmp_path):
     write_marker(out, "run", "ok")
     with pytest.raises(InvalidRequestError, match="holds an input"):
         Outputs(inputs=[model]).folder(out, "run")
+
+
+def test_matrix_folders_follow_the_same_rule(tmp_path):
+    """``write_matrices`` into a folder of the user's is refused; its own folder is replaced whole."""
+    import scipy.sparse as sp
+
+    from avc.io.matrices import MatrixSet, read_matrices, write_matrices
+    mset = MatrixSet(sp.identity(3, format="csr"), sp.identity(3, format="csr"), np.zeros(3),
+                     np.arange(3), np.zeros(3, int), np.zeros((3, 3)))
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "K.txt").write_text("my own stiffness\n")
+    with pytest.raises(InvalidRequestError, match="not a folder avc wrote"):
+        write_matrices(mine, mset, "mul2")
+    assert (mine / "K.txt").read_text() == "my own stiffness\n"
+    out = write_matrices(tmp_path / "set", mset, "mtx")
+    write_matrices(out, mset, "mul2")                       # avc's own folder: replaced whole
+    assert not (out / "K.mtx").exists() and read_matrices(out).n == 3

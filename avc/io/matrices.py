@@ -47,7 +47,7 @@ import scipy.sparse as sp
 
 from avc.errors import DataFileError, InvalidRequestError, UserError, excerpt
 from avc.io import limits
-from avc.io.files import atomic_path, atomic_write, check_regular, read_text
+from avc.io.files import Outputs, atomic_path, atomic_write, check_regular, read_text
 
 FORMATS = ("mtx", "npz", "mul2")
 LARGE = 1e20
@@ -77,7 +77,8 @@ class MatrixSet:
 def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
     """Write ``mset`` to ``path`` (a folder for ``mtx`` and ``mul2``, a file for ``npz``).
 
-    ``constrained`` (``mul2`` only): DOFs to mark by a large diagonal, as MUL2 does.
+    ``constrained`` (``mul2`` only): DOFs to mark by a large diagonal, as MUL2 does.  A folder is
+    written whole and replaces only a folder avc wrote as matrices (:class:`avc.io.files.Outputs`).
     """
     if fmt not in FORMATS:
         raise InvalidRequestError(f"matrix format {fmt!r}: expected one of {', '.join(FORMATS)}", key="format")
@@ -90,7 +91,12 @@ def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
                          M_val=M.data, F=mset.F, dof_node=mset.dof_node, dof_field=mset.dof_field,
                          node_xyz=mset.node_xyz)
         return path
-    path.mkdir(parents=True, exist_ok=True)
+    with Outputs() as outputs:
+        _write_folder(outputs.folder(path, "matrices", key="path").staging, mset, fmt, constrained)
+    return path
+
+
+def _write_folder(path, mset, fmt, constrained):
     _write_connectivity(path / "connectivity.txt", mset)
     if fmt == "mtx":
         import io
@@ -102,7 +108,7 @@ def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
         buf = io.BytesIO()
         scipy.io.mmwrite(buf, mset.F.reshape(-1, 1), precision=17)
         atomic_write(path / "F.mtx", buf.getvalue())
-        return path
+        return
     K = sp.lil_matrix(mset.K)
     F = mset.F.copy()
     for d in np.asarray(constrained if constrained is not None else [], int):
@@ -113,7 +119,6 @@ def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
         atomic_write(path / f"{name}.txt", "".join(f"{r + 1} {c + 1} {v:.17g}\n" for r, c, v in
                                                   zip(A.row, A.col, A.data)))
     atomic_write(path / "F.txt", "".join(f"{v:.17g}\n" for v in F))
-    return path
 
 
 def _write_connectivity(path, mset):
