@@ -147,7 +147,8 @@ def test_real_run_on_thesis_plate(tmp_path, capsys):
     printed = json.loads(capsys.readouterr().out)
     saved = json.loads((out / "results.json").read_text())
     assert printed == saved
-    assert {p.name for p in out.iterdir()} == {"results.json", "samples.csv", "tolerance.md", "tolerance.png"}
+    assert {p.name for p in out.iterdir()} == {"results.json", "samples.csv", "tolerance.md", "tolerance.png",
+                                               ".avc-folder.json"}        # the marker of a folder avc wrote
     assert len((out / "samples.csv").read_text().splitlines()) == 1 + 2 * 30
     dims, clamp = saved["scenarios"]["dimensions"], saved["scenarios"]["dimensions+clamp"]
     for sc in (dims, clamp):
