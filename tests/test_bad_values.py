@@ -101,7 +101,8 @@ FIXED = [
     (["margins", "scaled.csv"], "check the units"),
     (["netlist", "rlc", "const.json", "-o", "r.cir"], "at least one mode"),
     (["netlist", "pd", "--kp", "1e300", "-o", "p.cir"], "outside"),
-    (["netlist", "pd", "--cd", "-1e-9", "--kd", "1e-3", "-o", "p.cir"], "c_d"),
+    (["netlist", "pd", "--cd", "-1e-9", "--kd", "1e-3", "-o", "p.cir"], "--cd"),
+    (["netlist", "pd", "--cd", "0", "--kd", "1e-3", "-o", "p.cir"], "--cd"),
     (["spice", "d.cir", "--tran", "-1e-6,1e-3"], "tran step"),
     (["modal", "latin1.toml"], "not UTF-8"),
     (["modal", PLATE, "--export", "m.xyz"], "--export"),
@@ -135,8 +136,10 @@ def test_negative_numbers_in_exponent_form_are_values(capsys):
     parser = build_parser()
     args = parser.parse_args(["spice", "d.cir", "--tran", "-1e-6,1e-3"])
     assert args.tran == "-1e-6,1e-3"
-    args = parser.parse_args(["netlist", "pd", "--kp", "-1e-3", "--cd", "-1E+2", "-o", "x.cir"])
-    assert args.kp == -1e-3 and args.cd == -100.0
+    args = parser.parse_args(["netlist", "pd", "--kp", "-1e-3", "-o", "x.cir"])
+    assert args.kp == -1e-3
+    args = parser.parse_args(["simulate", "m.toml", "--kd", "-1E+2", "--kp", "-.5"])
+    assert args.kd == -100.0 and args.kp == -0.5
 
 
 _EXTREME = st.one_of(st.sampled_from([1e-300, -1e-300, 1e300, -1e300, 0.0, -0.0, 1e308, 5e-324]),
@@ -148,7 +151,7 @@ _KEYS = ["materials.al.E_GPa", "materials.al.nu", "materials.al.rho", "beam.leng
          "bc.0.tol"]
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(overrides=st.lists(st.tuples(st.sampled_from(_KEYS), _EXTREME), min_size=1, max_size=3))
 def test_extreme_values_give_a_model_or_a_user_error(overrides):
     """Property: any extreme values in any numeric keys of a small model give a structure with

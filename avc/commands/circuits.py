@@ -276,9 +276,9 @@ def _opamp_options(p):
 def _pd_options(p):
     p.add_argument("--kp", type=number, default=0.0, help="proportional gain K_P (V/V); 0 drops U1")
     p.add_argument("--kd", type=number, default=0.0, help="derivative gain K_D (s); 0 drops U2")
-    p.add_argument("--rin", type=number, default=10e3, help="R_in of U1 (ohm)")
-    p.add_argument("--cd", type=number, default=3.3e-9, help="C_d of U2 (F)")
-    p.add_argument("--cf", type=number, default=None,
+    p.add_argument("--rin", type=positive, default=10e3, help="R_in of U1 (ohm)")
+    p.add_argument("--cd", type=positive, default=3.3e-9, help="C_d of U2 (F)")
+    p.add_argument("--cf", type=positive, default=None,
                    help="C_f of U2 (F); the thesis used C_f = C_d = 3.3e-9")
     p.add_argument("--filter-hz", type=nonnegative, default=20e3,
                    help="derivative filter corner when --cf is not given (0: no C_f)")
