@@ -208,15 +208,12 @@ def _num(x):
 
 
 def run_tune(args) -> int:
+    from avc.io.files import Outputs
     from avc.tuning import tune_pd
 
-    from avc.io.files import Outputs
     _apply_overrides(args)
     if args.gain == 0:
         raise InvalidRequestError("a loop gain of 0 leaves nothing to tune", key="--gain")
-    outputs = Outputs(inputs=[args.system])
-    plot = outputs.file(args.plot, "--plot", (".png",))
-    system = args.gain * load_system(args.system, args)
     tau = args.tau
     if args.tau_min is not None or args.tau_max is not None:
         if args.tau_min is None or args.tau_max is None or tau is not None:
@@ -227,13 +224,15 @@ def run_tune(args) -> int:
         if args.band_min is None or args.band_max is None:
             raise InvalidRequestError("give both --band-min and --band-max", key="--band-min")
         band = (args.band_min, args.band_max)
-    r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
-                kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
-                v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band,
-                objective=args.objective)
-    if plot:
-        from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
-        with outputs:
+    with Outputs(inputs=[args.system]) as out:
+        plot = out.file(args.plot, "--plot", (".png",))
+        system = args.gain * load_system(args.system, args)
+        r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
+                    kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
+                    v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band,
+                    objective=args.objective)
+        if plot:
+            from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
             if isinstance(r.checks[0].stable_eigenvalues, bool):
                 plot_disturbance_response(system, r.controller, plot, amplitude=args.disturbance)
             else:

@@ -48,14 +48,15 @@ def parse_volts(items) -> dict:
     volts = {}
     for item in items or []:
         name, sep, value = item.partition("=")
+        name = name.strip()
         try:
-            volts[name.strip()] = float(value)
+            v = float(value)
         except ValueError:
-            sep = ""
-        if not sep or not name.strip() or not math.isfinite(volts.get(name.strip(), 0.0)) \
-                or abs(volts.get(name.strip(), 0.0)) > 1e9:
+            v = math.nan
+        if not sep or not name or not (math.isfinite(v) and abs(v) <= 1e9):
             raise InvalidRequestError(f"expected ELECTRODE=VOLTS with a finite voltage up to 1e9 V, "
                                       f"got {item!r}", key="--volts")
+        volts[name] = v
     return volts
 
 
