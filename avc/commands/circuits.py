@@ -6,18 +6,27 @@ import json
 import math
 from pathlib import Path
 
-from avc.errors import InvalidRequestError
+from avc.commands import nonnegative, number, positive, within
+from avc.errors import InvalidRequestError, excerpt
+
+#: files ``avc netlist -o`` writes (a SPICE deck); its bill of materials is DECK.bom.csv
+DECK_SUFFIXES = (".cir", ".sp", ".spice", ".net", ".ckt")
+#: the first line of a bill of materials avc writes (avc.circuits.bom)
+BOM_HEADER = "part,kind,value,unit,standard,error"
 
 
 def _floats(text, key, count=None):
+    import math
     try:
         values = tuple(float(v) for v in str(text).split(",") if v.strip())
     except ValueError:
-        raise InvalidRequestError(f"expected comma-separated numbers, got {text!r}",
+        raise InvalidRequestError(f"expected comma-separated numbers, got {excerpt(text)}",
                                   key=key) from None
     if count is not None and len(values) != count:
-        raise InvalidRequestError(f"expected {count} comma-separated numbers, got {text!r}",
+        raise InvalidRequestError(f"expected {count} comma-separated numbers, got {excerpt(text)}",
                                   key=key)
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidRequestError(f"expected finite numbers, got {excerpt(text)}", key=key)
     return values
 
 
@@ -45,23 +54,68 @@ def _rlc_design(args):
     from avc.circuits.rlc import rlc_design
     from avc.io.tfjson import read_tf_json
     tf = read_tf_json(args.fit)
+    den = [c for c in tf.den[0][0]]
+    if len(den) < 3:
+        raise InvalidRequestError(f"the transfer function has {len(den) - 1} pole(s): an RLC realisation "
+                                  "needs at least one mode (a pair of poles)", file=args.fit, key="den")
+    if len(tf.num[0][0]) >= len(den):
+        raise InvalidRequestError("the transfer function is not strictly proper (numerator degree "
+                                  ">= denominator degree): no RLC realisation", file=args.fit, key="num")
     caps = _floats(args.caps, "--caps") if args.caps else None
+    if caps is not None and not all(c > 0 for c in caps):
+        raise InvalidRequestError(f"expected positive capacitances, got {excerpt(args.caps)}", key="--caps")
     return rlc_design(tf, caps=caps, r_f=args.rf, numerator=args.numerator)
+
+
+def _outputs(args, inputs=()):
+    """The deck and its bill of materials, declared before any work: the BOM beside the deck is
+    replaced only if it is one avc wrote."""
+    from avc.io.files import Outputs
+    outputs = Outputs(inputs=[*inputs, args.vendor_model])
+    deck = outputs.file(args.output, "-o", DECK_SUFFIXES)
+    outputs.file(deck.with_suffix(".bom.csv"), "-o",
+                 replace_if=_not_a_bom)
+    outputs.file(getattr(args, "schematic", None), "--schematic", (".png",))
+    return outputs
+
+
+def _not_a_bom(path) -> str:
+    from avc.io.files import check_regular
+    with open(check_regular(path, "bill of materials", InvalidRequestError), "rb") as fh:
+        head = fh.read(len(BOM_HEADER) + 1).decode("latin-1")
+    return "" if head.rstrip("\n") == BOM_HEADER else "is not a bill of materials avc wrote"
+
+
+#: values a part can have and still be bought (ohm, farad, henry)
+PART_RANGES = {"Resistor": (1e-3, 1e12, "ohm"), "Capacitor": (1e-18, 10.0, "F"), "Inductor": (1e-12, 1e6, "H")}
+
+
+def _check_parts(netlist, options):
+    """Refuse a deck whose passive parts could not be built (e.g. R_p = 1e304 ohm from --kp 1e300)."""
+    for el in netlist.elements:
+        if type(el).__name__ not in PART_RANGES:
+            continue
+        low, high, unit = PART_RANGES[type(el).__name__]
+        if not low <= el.value <= high:
+            raise InvalidRequestError(f"part {el.name} would be {el.value:.3g} {unit}, outside {low:g} to "
+                                      f"{high:g} {unit}: check {options}")
 
 
 def _write(args, netlist, choices=(), extra=None):
     from avc.circuits.bom import bill_of_materials, bom_csv
     from avc.circuits.spice import write_spice
     from avc.io.files import atomic_write
+    _check_parts(netlist, "--kp, --kd, --rin, --cd, --cf, --rf, --caps and the fit")
     deck = write_spice(netlist)          # all checks happen here, before any file is written
     rows = bill_of_materials(netlist, choices)
     out = Path(args.output)
     bom_path = out.with_suffix(".bom.csv")
-    atomic_write(out, deck)
-    atomic_write(bom_path, bom_csv(rows))
-    if getattr(args, "schematic", None):
-        from avc.plots.circuits import plot_schematic
-        plot_schematic(netlist, args.schematic)
+    with args.outputs:
+        atomic_write(out, deck)
+        atomic_write(bom_path, bom_csv(rows))
+        if getattr(args, "schematic", None):
+            from avc.plots.circuits import plot_schematic
+            plot_schematic(netlist, args.schematic)
     extra = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
              for k, v in (extra or {}).items()}          # JSON has no infinity
     summary = dict(deck=str(out), bom=str(bom_path), schematic=getattr(args, "schematic", None),
@@ -82,6 +136,7 @@ def run_pd(args):
     from avc.circuits.pd import pd_netlist
     from avc.circuits.standard import pd_standard
     apply_option_overrides(args)
+    args.outputs = _outputs(args)
     values, choices, extra = _pd_values(args), (), {}
     if args.series:
         ideal, std = values, pd_standard(values, args.series)
@@ -110,6 +165,7 @@ def run_rlc(args):
     from avc.circuits.bom import part_changes
     from avc.circuits.rlc import rlc_netlist
     apply_option_overrides(args)
+    args.outputs = _outputs(args, [args.fit])
     ideal = _rlc_design(args)
     design, report = _snapped_rlc(args, ideal)
     opamp, source = _opamp(args), Path(args.fit).name
@@ -126,6 +182,7 @@ def run_loop(args):
     from avc.circuits.eseries import snap_pd
     from avc.circuits.loop import loop_netlist
     apply_option_overrides(args)
+    args.outputs = _outputs(args, [args.fit])
     ideal, ideal_pd = _rlc_design(args), _pd_values(args)
     design, report = _snapped_rlc(args, ideal)
     values, errors = ideal_pd, {}
@@ -164,6 +221,7 @@ def run_realisation(args):
     from avc.cli import apply_option_overrides
     from avc.circuits.standard import standard_parts
     apply_option_overrides(args)
+    args.outputs = _outputs(args, [args.system] if args.kind == "tf" else [])
     real = _realisation(args)
     exact, choices, extra = real, (), {}
     if args.series:
@@ -220,15 +278,16 @@ def run_spice(args):
         analyses.append(Tran(*_floats(args.tran, "--tran", 2)))
     if args.ac:
         analyses.append(AC(*_floats(args.ac, "--ac", 2)))
+    from avc.io.files import Outputs, read_bytes
     path = Path(args.deck)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidRequestError(f"cannot read deck ({exc})", file=path) from None
-    deck = prepare_user_deck(text, path, analyses)
-    node = args.node or _output_node(text, path)
-    result = run_text(deck, ascii=args.ascii)
-    summary = _summarise(result, node, args)
+    with Outputs(inputs=[path]) as outputs:
+        args.output = outputs.file(args.output, "-o", (".csv",))
+        args.plot = outputs.file(args.plot, "--plot", (".png",))
+        text = read_bytes(path, "deck", InvalidRequestError, limit="text_bytes")
+        deck = prepare_user_deck(text, path, analyses)
+        node = args.node or _output_node(text.decode("latin-1"), path)
+        result = run_text(deck, ascii=args.ascii)
+        summary = _summarise(result, node, args)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -269,13 +328,15 @@ def _summarise(result, node, args):
     if args.plot:
         from avc.plots.circuits import plot_spice_result
         plot_spice_result(result, node, args.plot)
-    return dict(deck=str(args.deck), node=node, plots=plots, csv=args.output, plot=args.plot)
+    return dict(deck=str(args.deck), node=node, plots=plots, csv=args.output and str(args.output),
+                plot=args.plot and str(args.plot))
 
 
 def _opamp_options(p):
     p.add_argument("--opamp", choices=("tl07x", "ideal"), default="tl07x",
                    help="op-amp model: behavioural TL07x-like (default) or ideal-ish")
-    p.add_argument("--supply", type=float, default=12.0, help="symmetric supply (V)")
+    p.add_argument("--supply", type=within(0.1, 1e3, "a supply voltage (V)"), default=12.0,
+                   help="symmetric supply (V)")
     p.add_argument("--vendor-model", metavar="PATH", help="include a vendor op-amp model file")
     p.add_argument("--vendor-subckt", metavar="NAME", help="subcircuit name in that file")
     p.add_argument("--vendor-pins", default="inp,inn,vcc,vee,out",
@@ -286,15 +347,15 @@ def _opamp_options(p):
 
 
 def _pd_options(p):
-    p.add_argument("--kp", type=float, default=0.0,
+    p.add_argument("--kp", type=number, default=0.0,
                    help="proportional gain K_P (V/V); 0 drops U1, < 0 adds the inverter U1b")
-    p.add_argument("--kd", type=float, default=0.0,
+    p.add_argument("--kd", type=number, default=0.0,
                    help="derivative gain K_D (s); 0 drops U2, < 0 adds the inverter U2b")
-    p.add_argument("--rin", type=float, default=10e3, help="R_in of U1 (ohm)")
-    p.add_argument("--cd", type=float, default=3.3e-9, help="C_d of U2 (F)")
-    p.add_argument("--cf", type=float, default=None,
+    p.add_argument("--rin", type=positive, default=10e3, help="R_in of U1 (ohm)")
+    p.add_argument("--cd", type=positive, default=3.3e-9, help="C_d of U2 (F)")
+    p.add_argument("--cf", type=positive, default=None,
                    help="C_f of U2 (F); the thesis used C_f = C_d = 3.3e-9")
-    p.add_argument("--filter-hz", type=float, default=20e3,
+    p.add_argument("--filter-hz", type=nonnegative, default=20e3,
                    help="derivative filter corner when --cf is not given (0: no C_f)")
 
 
@@ -302,7 +363,7 @@ def _fit_options(p):
     p.add_argument("fit", help="transfer-function JSON written by 'avc fit'")
     p.add_argument("--caps", help="capacitor per mode, lowest mode first (F), "
                                   "default 5e-6 then 1e-6 (thesis)")
-    p.add_argument("--rf", type=float, default=1e3, help="adder feedback R_F (ohm)")
+    p.add_argument("--rf", type=positive, default=1e3, help="adder feedback R_F (ohm)")
     p.add_argument("--numerator", choices=("full", "constant"), default="full",
                    help="realise a_i s + b_i (exact, default) or b_i only (thesis)")
     p.add_argument("--series", choices=("E12", "E24", "E96"),

@@ -37,6 +37,7 @@ Matrix Market exchange formats* (NIST, 1996).
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,8 +45,9 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from avc.errors import DataFileError, InvalidRequestError
-from avc.io.files import atomic_path, atomic_write
+from avc.errors import DataFileError, InvalidRequestError, UserError, excerpt
+from avc.io import limits
+from avc.io.files import Outputs, atomic_path, atomic_write, check_regular, read_text
 
 FORMATS = ("mtx", "npz", "mul2")
 LARGE = 1e20
@@ -75,7 +77,8 @@ class MatrixSet:
 def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
     """Write ``mset`` to ``path`` (a folder for ``mtx`` and ``mul2``, a file for ``npz``).
 
-    ``constrained`` (``mul2`` only): DOFs to mark by a large diagonal, as MUL2 does.
+    ``constrained`` (``mul2`` only): DOFs to mark by a large diagonal, as MUL2 does.  A folder is
+    written whole and replaces only a folder avc wrote as matrices (:class:`avc.io.files.Outputs`).
     """
     if fmt not in FORMATS:
         raise InvalidRequestError(f"matrix format {fmt!r}: expected one of {', '.join(FORMATS)}", key="format")
@@ -88,7 +91,12 @@ def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
                          M_val=M.data, F=mset.F, dof_node=mset.dof_node, dof_field=mset.dof_field,
                          node_xyz=mset.node_xyz)
         return path
-    path.mkdir(parents=True, exist_ok=True)
+    with Outputs() as outputs:
+        _write_folder(outputs.folder(path, "matrices", key="path").staging, mset, fmt, constrained)
+    return path
+
+
+def _write_folder(path, mset, fmt, constrained):
     _write_connectivity(path / "connectivity.txt", mset)
     if fmt == "mtx":
         import io
@@ -100,7 +108,7 @@ def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
         buf = io.BytesIO()
         scipy.io.mmwrite(buf, mset.F.reshape(-1, 1), precision=17)
         atomic_write(path / "F.mtx", buf.getvalue())
-        return path
+        return
     K = sp.lil_matrix(mset.K)
     F = mset.F.copy()
     for d in np.asarray(constrained if constrained is not None else [], int):
@@ -111,7 +119,6 @@ def write_matrices(path, mset: MatrixSet, fmt: str, constrained=None):
         atomic_write(path / f"{name}.txt", "".join(f"{r + 1} {c + 1} {v:.17g}\n" for r, c, v in
                                                   zip(A.row, A.col, A.data)))
     atomic_write(path / "F.txt", "".join(f"{v:.17g}\n" for v in F))
-    return path
 
 
 def _write_connectivity(path, mset):
@@ -125,37 +132,64 @@ def _write_connectivity(path, mset):
 def read_matrices(path, fmt: str | None = None) -> MatrixSet:
     """Read a matrix set written by :func:`write_matrices` (or by MUL2, ``fmt="mul2"``).
 
-    ``fmt`` defaults to ``npz`` for a file ending in ``.npz``, else ``mtx`` if the folder
-    holds ``K.mtx``, else ``mul2``.
+    ``fmt`` defaults to ``npz`` for a file (or a name ending in ``.npz``), else ``mtx`` if the
+    folder holds ``K.mtx``, else ``mul2``.
     """
     path = Path(path)
     if fmt is None:
-        fmt = "npz" if path.suffix == ".npz" else "mtx" if (path / "K.mtx").exists() else "mul2"
+        folder = path.is_dir() or not os.path.lexists(path)
+        fmt = "npz" if path.suffix == ".npz" or not folder else "mtx" if (path / "K.mtx").exists() else "mul2"
     if fmt not in FORMATS:
         raise InvalidRequestError(f"matrix format {fmt!r}: expected one of {', '.join(FORMATS)}", key="format")
-    if not path.exists():
-        raise DataFileError("matrix file or folder not found", file=path)
+    if fmt == "npz":
+        check_regular(path, "matrix file")
+    elif not path.is_dir():
+        raise DataFileError("matrix folder not found" if not path.exists() else "is not a folder", file=path)
     reader = {"npz": _read_npz, "mtx": _read_mtx, "mul2": _read_mul2}[fmt]
     return reader(path)
 
 
 def _need(path):
-    if not path.is_file():
-        raise DataFileError("file not found (the matrix set needs it)", file=path)
-    return path
+    return check_regular(path, "matrix file (the set needs it)")
+
+
+def _check_size(n, path, key=None):
+    """A matrix size from a file, refused above the DOF limit before anything of that size exists."""
+    if not (isinstance(n, (int, np.integer)) and n >= 1):
+        raise DataFileError(f"expected a positive matrix size, got {n!r}", file=path, key=key)
+    limits.check("dofs", int(n), "the matrix set", file=path, key=key)
+    return int(n)
 
 
 def _read_npz(path) -> MatrixSet:
+    import zipfile
+    try:
+        with zipfile.ZipFile(path) as zf:        # the arrays' size before any is decompressed
+            unpacked = sum(info.file_size for info in zf.infolist())
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise DataFileError(f"not a readable .npz file ({excerpt(exc, 60)})", file=path) from None
+    limits.check("file_bytes", unpacked, "the arrays of the .npz file", file=path)
     try:
         z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise DataFileError(f"not a readable .npz file ({exc})", file=path) from None
+    except (OSError, ValueError, EOFError) as exc:
+        raise DataFileError(f"not a readable .npz file ({excerpt(exc, 60)})", file=path) from None
+    try:
+        return _npz_set(path, z)
+    except UserError:
+        raise
+    except (ValueError, TypeError, IndexError, EOFError, zipfile.BadZipFile) as exc:
+        raise DataFileError(f"not a matrix set written by avc ({excerpt(exc, 60)})", file=path) from None
+    finally:
+        z.close()
+
+
+def _npz_set(path, z) -> MatrixSet:
     with z:
         missing = [k for k in ("n", "K_row", "K_col", "K_val", "M_row", "M_col", "M_val", "F", "dof_node",
                                "dof_field", "node_xyz") if k not in z.files]
         if missing:
             raise DataFileError(f"missing arrays {', '.join(missing)}", file=path, key=missing[0])
-        n = int(z["n"])
+        n = _check_size(z["n"].item() if z["n"].size == 1 else None, path, "n")
         mats = {}
         for name in ("K", "M"):
             r, c, v = z[f"{name}_row"], z[f"{name}_col"], z[f"{name}_val"]
@@ -173,6 +207,7 @@ def _read_mtx(path) -> MatrixSet:
     mats = {}
     for name in ("K", "M", "F"):
         f = _need(path / f"{name}.mtx")
+        _mtx_header(f)
         try:
             A = scipy.io.mmread(f)
         except (ValueError, IndexError, OSError) as exc:
@@ -183,44 +218,81 @@ def _read_mtx(path) -> MatrixSet:
     return _finish(path, sp.csr_matrix(mats["K"]), sp.csr_matrix(mats["M"]), F, conn, {})
 
 
+def _mtx_header(path):
+    """Refuse a MatrixMarket file whose declared size is above the limits, before scipy reads it."""
+    with open(check_regular(path, "matrix file"), "rb") as fh:
+        text = fh.read(4096).decode("ascii", "replace")
+    sizes = next((line.split() for line in text.splitlines()[1:] if line.strip() and not line.startswith("%")),
+                 [])
+    try:
+        rows, cols, *entries = (int(v) for v in sizes)
+    except ValueError:
+        raise DataFileError("not a valid MatrixMarket file (no size line)", file=path) from None
+    _check_size(max(rows, cols), path)
+    if entries:
+        limits.check("entries", entries[0], "the matrix file", file=path)
+
+
 def _parse_lines(path, ncols, kinds):
     """Table of numbers of a text file (n_rows, ncols) and the line of each row; '#' starts a comment.
 
     A well-formed file is read by ``np.loadtxt``; otherwise line by line, which names
     the first bad line.
     """
-    with open(path, encoding="utf-8") as fh:
-        lines = np.array([i for i, t in enumerate(fh, 1) if t.split("#", 1)[0].strip()], int)
+    import io
+    text = read_text(path, "matrix file", limit="file_bytes")
+    limits.check("entries", text.count("\n"), "the matrix file's lines", file=path)
+    rows = _DataLines(text)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)       # empty file
-            data = np.loadtxt(path, comments="#", ndmin=2)
+            data = np.loadtxt(io.StringIO(text), comments="#", ndmin=2)
         ints = [i for i, k in enumerate(kinds) if k is int]
-        if data.shape == (len(lines), ncols) and np.all(np.isfinite(data)) and \
+        if data.shape == (len(rows), ncols) and np.all(np.isfinite(data)) and \
                 np.all(data[:, ints] == np.round(data[:, ints])):
-            return data, lines
+            return data, rows
     except ValueError:
         pass
-    return _parse_slowly(path, ncols, kinds), lines
+    return _parse_slowly(path, text, ncols, kinds), rows
 
 
-def _parse_slowly(path, ncols, kinds):
+class _DataLines:
+    """The line number of each data row of a text (comments and blank lines skipped), found only
+    when an error needs it: a list of every line would take more memory than the matrix."""
+
+    def __init__(self, text):
+        self.text = text
+        self._n = None
+
+    def _numbers(self):
+        return (i for i, t in enumerate(self.text.splitlines(), 1) if t.split("#", 1)[0].strip())
+
+    def __len__(self):
+        if self._n is None:
+            self._n = sum(1 for _ in self._numbers())
+        return self._n
+
+    def __getitem__(self, k):
+        k = int(k)
+        return next(n for i, n in enumerate(self._numbers()) if i == k)
+
+
+def _parse_slowly(path, text, ncols, kinds):
     rows = []
-    with open(path, encoding="utf-8") as fh:
-        for lineno, text in enumerate(fh, 1):
-            text = text.split("#", 1)[0].strip()
-            if not text:
-                continue
-            cells = text.replace(",", " ").split()
-            if len(cells) != ncols:
-                raise DataFileError(f"expected {ncols} columns, found {len(cells)}", file=path, line=lineno)
-            try:
-                vals = [k(c) for k, c in zip(kinds, cells)]
-            except ValueError:
-                raise DataFileError(f"non-numeric entry in {text!r}", file=path, line=lineno) from None
-            if not all(np.isfinite(v) for v in vals):
-                raise DataFileError(f"non-finite entry in {text!r}", file=path, line=lineno)
-            rows.append(vals)
+    for lineno, line in enumerate(text.splitlines(), 1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = line.replace(",", " ").split()
+        if len(cells) != ncols:
+            raise DataFileError(f"expected {ncols} columns, found {len(cells)}", file=path, line=lineno)
+        try:
+            vals = [k(c) for k, c in zip(kinds, cells)]
+        except ValueError:
+            raise DataFileError(f"non-numeric entry in {excerpt(line)}", file=path, line=lineno) from None
+        if not all(np.isfinite(v) for v in vals):
+            raise DataFileError(f"non-finite entry in {excerpt(line)}", file=path, line=lineno)
+        rows.append(vals)
     return np.array(rows, float).reshape(-1, ncols)
 
 
@@ -253,6 +325,10 @@ def _read_connectivity(path):
     if node.min() < 0 or fld.min() < 0 or fld.max() > 3:
         k = int(np.flatnonzero((node < 0) | (fld < 0) | (fld > 3))[0])
         raise DataFileError("node must be >= 1 and field 0-3", file=path, line=int(lines[k]))
+    if node.max() >= len(node):
+        k = int(np.argmax(node))
+        raise DataFileError(f"node {node[k] + 1} but only {len(node)} DOFs: nodes are numbered 1 to the "
+                            "number of nodes", file=path, line=int(lines[k]))
     xyz = np.zeros((node.max() + 1, 3))
     xyz[node] = rows[:, 3:]
     return node, fld, xyz
