@@ -120,28 +120,103 @@ def test_synthetic_modes_with_noise(grid):
     assert res.fit_percent[0] > 99.0
 
 
-@pytest.mark.parametrize("n_poles", [8, 10])
-def test_too_high_an_order(n_poles):
-    # 3-mode data fitted with 8 or 10 poles.  Exact data: the spare poles go off the modes
-    # (real or overdamped), the three true modes stay to 1e-6 in f and zeta.  With 1 % noise the
-    # spare poles fit noise and the problem is nearly singular: either the true modes come out
-    # within 0.1 % / 5 %, or the refinement says it did not converge - never silent garbage.
+# --- over-modelled fits --------------------------------------------------------------------
+
+THESIS_GRID = 2 * np.pi * np.geomspace(45.0, 2000.0, 1000)   # docs/examples/identification.py
+
+
+def _assert_over_modelled(res, correct, f_true, zeta_true, rel_f, rel_zeta, omega):
+    """A converged fit with too many poles, judged against the fit of the correct order.
+
+    * Fit (eq. 2.76) at least the correct order's minus 0.5 points (Table 12: 10 poles fit
+      real data as well as 8);
+    * every true mode (closed form) in the modal table within ``rel_f`` / ``rel_zeta``;
+    * every other row flagged redundant (the data do not need it);
+    * every pole strictly stable and within 1000 times beyond the data band.
+    """
+    assert res.fit_percent[0] >= correct.fit_percent[0] - 0.5
+    est_f = np.array([m.f_hz for m in res.modes])
+    matched = set()
+    for fi, zi in zip(f_true, zeta_true):
+        k = int(np.argmin(np.abs(np.log(est_f / fi))))
+        matched.add(k)
+        assert res.modes[k].f_hz == pytest.approx(fi, rel=rel_f)
+        assert res.modes[k].zeta == pytest.approx(zi, rel=rel_zeta)
+        assert not res.modes[k].redundant
+    assert all(m.redundant for k, m in enumerate(res.modes) if k not in matched)
+    assert np.all(res.poles.real < 0)
+    mag = np.abs(res.poles)
+    assert mag.max() <= 1e3 * omega.max() and mag.min() >= omega.min() / 1e3
+
+
+def test_over_modelled_thesis_rom_converges(reference):
+    # The reproduction of docs/examples/identification.py: eq. 3.4 at 1000 log-spaced points
+    # 45-2000 Hz with 1 % relative noise (seed 3) fitted with 10 poles and 8 zeros.  It must
+    # converge, Fit at least the 8-pole one minus 0.5 (Table 12: np10 ~ np8), the four modes of
+    # eq. 3.4 / Table 13 within wn 0.2 % and zeta 5 % (the tolerances of the 8-pole test above),
+    # the spare pair reported as redundant.
+    truth = rom_tf(reference)
+    frd = noisy_frd(truth, THESIS_GRID, 0.01, seed=3)
+    correct, res = tfest(frd, 8), tfest(frd, 10, 8)
+    poles = reference["rom"]["poles"]
+    f_true = [math.sqrt(p[2]) / (2 * math.pi) for p in poles]
+    zeta_true = [p[1] / (2 * math.sqrt(p[2])) for p in poles]
+    _assert_over_modelled(res, correct, f_true, zeta_true, 2e-3, 0.05, THESIS_GRID)
+    assert abs(res.fit_percent[0] - correct.fit_percent[0]) < 0.5
+    assert res.info["bounded"] and len(res.info["redundant_poles"]) >= 2
+    assert res.n_poles == 10 and len(res.poles) == 10 and res.n_zeros == 8
+
+
+OVER_MODELLED = [                  # (case, grid, relative noise, seed, poles)
+    ("3 modes", "log", 0.01, 1, 8), ("3 modes", "log", 0.01, 1, 9), ("3 modes", "log", 0.01, 1, 10),
+    ("3 modes", "log", 0.0, 0, 8), ("3 modes", "log", 0.0, 0, 10),
+    ("close 4 %", "log", 0.005, 2, 10), ("close 4 %", "log", 0.005, 2, 12),
+    ("5 modes", "log", 0.005, 2, 12), ("6 modes", "linear", 0.005, 2, 14)]
+
+
+@pytest.mark.parametrize("case, grid, noise, seed, n_poles", OVER_MODELLED)
+def test_too_high_an_order(case, grid, noise, seed, n_poles):
+    # Modal sums (closed form, mixed-sign residues) fitted with 2 to 4 poles too many (an odd
+    # order adds a real pole).  Before the bounded second solve most noisy cases stopped with
+    # Maximum_Iterations_Exceeded or Error_In_Step_Computation, or returned poles at 1e26 rad/s.
+    # Now: converged, true modes to 1e-6 (exact data) or 0.1 % in f and 5 % in zeta (noise),
+    # spare rows flagged, poles within the limits.
+    f, zeta, residue = (np.array(v) for v in CASES[case])
+    truth, omega = modal_tf(f, zeta, residue), 2 * np.pi * _grid(grid)
+    frd = noisy_frd(truth, omega, noise, seed=seed) if noise else control.frd(truth, omega)
+    correct, res = tfest(frd, 2 * len(f)), tfest(frd, n_poles)
+    order = np.argsort(f)
+    tol_f, tol_zeta = (1e-3, 0.05) if noise else (1e-6, 1e-6)
+    _assert_over_modelled(res, correct, f[order], zeta[order], tol_f, tol_zeta, omega)
+
+
+def test_spare_pole_detection_and_bounded_start():
+    # spare.redundant_groups: the 3-mode sum with 1 % noise modelled by its three modes plus a
+    # pair at 700 Hz - removing that pair (numerators refitted) changes the objective by the
+    # little noise it fitted, removing a true mode multiplies it by far more than 2.
+    # spare.bounded_start pairs real poles into a section and brings poles beyond the limits
+    # inside, at distinct places.
+    from avc.identify import spare
+    from avc.identify.rational import SectionModel, fit_numerators, model_poles
     f, zeta, residue = (np.array(v) for v in CASES["3 modes"])
-    truth = modal_tf(f, zeta, residue)
     w = 2 * np.pi * _grid("log")
-    for frd, rel_f, rel_z in ((control.frd(truth, w), 1e-6, 1e-6),
-                              (noisy_frd(truth, w, 0.01, seed=1), 1e-3, 0.05)):
-        try:
-            res = tfest(frd, n_poles)
-        except ConvergenceError:
-            assert rel_f > 1e-6, "exact data must converge"
-            continue
-        est_f = np.array([m.f_hz for m in res.modes])
-        for fi, zi in zip(f, zeta):
-            mode = res.modes[int(np.argmin(np.abs(est_f - fi)))]
-            assert mode.f_hz == pytest.approx(fi, rel=rel_f)
-            assert mode.zeta == pytest.approx(zi, rel=rel_z)
-        assert np.all(res.poles.real < 0)
+    scale = w.max()
+    y = noisy_frd(modal_tf(f, zeta, residue), w, 0.01, seed=1).frdata[0]
+    s, weight = 1j * w / scale, np.ones(len(w))
+    wn = 2 * np.pi * np.r_[f, 700.0] / scale
+    model = fit_numerators(s, y, weight, np.r_[zeta, 0.01] * wn, wn, np.array([]), 6)
+    ratios = dict(spare.removal_ratios(model, s, y, weight))
+    assert 1.0 <= ratios[("pair", 3)] < 1.01
+    assert min(ratios[("pair", j)] for j in range(3)) > 100
+    assert spare.redundant_groups(model, s, y, weight) == [("pair", 3)]
+    limits = spare.Limits.of(w / scale)
+    far = SectionModel(model.sigma[:3], model.omega[:3], np.array([1e30, 1e20, 1e-12]),
+                       np.zeros((1, 9)), 7)
+    start = spare.bounded_start(far, s, y, weight, limits)
+    assert len(start.omega) == 4 and len(start.lam) == 1 and start.n_poles == 9
+    assert not spare.outside(start, limits)
+    poles = model_poles(start)
+    assert len(np.unique(np.round(poles, 12))) == len(poles)   # no two poles coincide
 
 
 def test_several_inputs_share_the_denominator():
@@ -246,6 +321,25 @@ def test_gauss_newton_derivatives_match_finite_differences(reference):
             assert fd == pytest.approx(gn[a, b], rel=1e-4, abs=1e-6 * np.abs(gn).max())
 
 
+def test_pair_limit_jacobian_matches_finite_differences():
+    # The damping and low-root rows of the bounded solve (OutputError.pair_limits), checked by
+    # central differences, and their values against the closed form ln(zeta), ln(wn^2/(2 sigma)).
+    from avc.identify.leastsq import OutputError
+    err = OutputError(3, 1, 1, 7, 10)
+    rng = np.random.default_rng(4)
+    z = rng.uniform(0.5, 1.5, err.n_x)
+    p = np.concatenate([rng.uniform(0.1, 1.0, err.n_x), rng.uniform(0.1, 1.0, err.n_p - err.n_x)])
+    g, jac = err.pair_limits(z, p)
+    sigma, omega = p[:3] * z[:3] ** 2, p[3:6] * z[3:6]
+    assert g == pytest.approx(np.r_[np.log(sigma / omega), np.log(omega ** 2 / (2 * sigma))],
+                              rel=1e-12)
+    for k in range(err.n_x):
+        dz = np.zeros(err.n_x)
+        dz[k] = 1e-6
+        fd = (err.pair_limits(z + dz, p)[0] - err.pair_limits(z - dz, p)[0]) / 2e-6
+        assert np.allclose(jac[:, k], fd, rtol=1e-6, atol=1e-9 * np.abs(jac).max())
+
+
 def test_markov_constraint_jacobian_matches_finite_differences():
     # The constraint Jacobian IPOPT is given (differentiated Markov recursion), checked by
     # central differences: two pairs and a real pole, two inputs, n_z = 1 (three Markov
@@ -308,9 +402,12 @@ def test_orders_checked():
 
 
 def test_non_convergence_is_reported(reference):
-    # One IPOPT iteration cannot reach the optimum of a noisy fit: ConvergenceError, no numbers.
-    with pytest.raises(ConvergenceError, match="did not converge.*Maximum_Iterations"):
-        tfest(noisy_frd(rom_tf(reference), ROM_GRID, 0.05, seed=1), 8, max_iter=1)
+    # One IPOPT iteration cannot reach the optimum of a noisy fit: ConvergenceError, no numbers,
+    # for the correct order and for an over-modelled one (its bounded solve cannot help either).
+    frd = noisy_frd(rom_tf(reference), ROM_GRID, 0.05, seed=1)
+    for n_poles in (8, 10):
+        with pytest.raises(ConvergenceError, match="did not converge.*Maximum_Iterations"):
+            tfest(frd, n_poles, max_iter=1)
 
 
 def test_undamped_data_is_refused_with_the_reason():

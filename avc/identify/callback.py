@@ -67,3 +67,73 @@ def upper_nonzeros(n):
     """
     rows, cols = np.tril_indices(n)
     return lambda matrix: matrix.T[rows, cols]
+
+
+class IterationMonitor(ca.Callback):
+    """IPOPT iteration callback: keeps the best feasible iterate and may stop the solve.
+
+    CasADi calls it after every iteration with the solver's outputs (``x``,
+    ``f``, ``g``, ...).  It keeps the lowest objective among the iterates
+    that satisfy the constraints (to ``1e-8``), with its history over those
+    feasible iterates, and asks IPOPT to stop (``User_Requested_Stop``) when
+    ``stop(monitor)`` returns True after a feasible iterate.
+
+    Parameters
+    ----------
+    n_x, n_g : int
+        Numbers of variables and constraints of the NLP.
+    """
+
+    def __init__(self, n_x, n_g):
+        ca.Callback.__init__(self)
+        self._n = {"x": n_x, "lam_x": n_x, "g": n_g, "lam_g": n_g, "f": 1}
+        self.construct("tfest_monitor", {})
+        self.reset()
+
+    def reset(self, lbg=None, ubg=None, stop=None):
+        """Forget the last solve; ``stop`` decides after each iteration."""
+        n_g = self._n["g"]
+        self._lbg = np.full(n_g, -np.inf) if lbg is None else np.asarray(lbg, float)
+        self._ubg = np.full(n_g, np.inf) if ubg is None else np.asarray(ubg, float)
+        self._stop = stop
+        self.best_f, self.best_x, self.history, self.stopped = np.inf, None, [], False
+
+    def decreased(self, window):
+        """Relative decrease of the best objective over the last ``window`` iterations."""
+        h = self.history
+        if len(h) <= window or not np.isfinite(h[-window - 1]):
+            return np.inf
+        return (h[-window - 1] - h[-1]) / max(abs(h[-1]), 1e-300)
+
+    def get_n_in(self):
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self):
+        return 1
+
+    def get_name_in(self, i):
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i):
+        return "ret"
+
+    def get_sparsity_in(self, i):
+        n = self._n.get(ca.nlpsol_out(i))
+        return ca.Sparsity(0, 0) if n is None else ca.Sparsity.dense(n, 1)
+
+    def has_eval_buffer(self):
+        return True
+
+    def eval_buffer(self, args, results):
+        """Record the iterate (``args``: x, f, g, ...); ``results[0]`` non-zero stops IPOPT."""
+        f = float(np.frombuffer(args[1], dtype=float)[0])
+        g = np.frombuffer(args[2], dtype=float) if self._lbg.size else self._lbg
+        tol = 1e-8 * np.maximum(1.0, np.abs(g))
+        stop = False
+        if np.isfinite(f) and np.all(g >= self._lbg - tol) and np.all(g <= self._ubg + tol):
+            if f < self.best_f:
+                self.best_f, self.best_x = f, np.frombuffer(args[0], dtype=float).copy()
+            self.history.append(self.best_f)
+            stop = self.stopped = bool(self._stop is not None and self._stop(self))
+        np.frombuffer(results[0], dtype=float)[:] = float(stop)
+        return 0

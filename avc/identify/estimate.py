@@ -25,9 +25,10 @@ import numpy as np
 from avc.errors import DataFileError, InvalidRequestError, NumericalError, UnstableError
 from avc.identify import metrics
 from avc.identify.modal import modal_table
-from avc.identify.rational import SectionModel, evaluate, fit_numerators, from_poles, \
+from avc.identify.rational import SectionModel, evaluate, fit_numerators, from_poles, model_poles, \
     to_polynomials
 from avc.identify.refine import refine
+from avc.identify.spare import group_poles
 from avc.identify.vectfit import vector_fit
 
 #: Largest relative pole change at which vector fitting hands over to IPOPT.
@@ -231,7 +232,11 @@ def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=300, vf_iter=30, 
     model, vf_its = _initial_model(s, y, w_user, n_poles, n_zeros, vf_iter)
     model, info = refine(model, wn, y, w_user, max_iter=max_iter, tol=tol)
     info["vf_iterations"] = vf_its
-    return _result(model, scale, omega, y, w_user, n_free, info)
+    redundant = info.pop("redundant", [])
+    if info["bounded"]:
+        info["redundant_poles"] = [p * scale for g in redundant for p in group_poles(model, g)]
+    return _result(model, scale, omega, y, w_user, n_free, info,
+                   [j for kind, j in redundant if kind == "pair"])
 
 
 def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
@@ -246,7 +251,7 @@ def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
     return fit_numerators(s, y, weight, sigma, omega, lam, n_zeros), its
 
 
-def _result(model: SectionModel, scale, omega, y, weight, n_free, info):
+def _result(model: SectionModel, scale, omega, y, weight, n_free, info, redundant_pairs=()):
     import control
     nums, den = to_polynomials(model, scale)
     tf = control.tf([[list(n) for n in nums]], [[list(den)] * len(nums)])
@@ -258,7 +263,7 @@ def _result(model: SectionModel, scale, omega, y, weight, n_free, info):
     err = weight * (y - y_model)
     return TfestResult(
         tf=tf, poles=poles, zeros=[np.roots(n) if len(n) > 1 else np.array([]) for n in nums],
-        gain=np.array([n[0] for n in nums]), modes=modal_table(model, scale),
+        gain=np.array([n[0] for n in nums]), modes=modal_table(model, scale, redundant_pairs),
         fit_percent=metrics.fit_percent(y, y_model), mse=metrics.mse(err),
         fpe=metrics.fpe(err, n_free), aic=metrics.aic(err, n_free),
         bic=metrics.bic(err, n_free), n_poles=model.n_poles, n_zeros=model.n_zeros,
@@ -267,9 +272,8 @@ def _result(model: SectionModel, scale, omega, y, weight, n_free, info):
 
 def _section_poles(model: SectionModel):
     """Poles from the sections themselves (exact; no polynomial root finding), by |p|."""
-    poles = [np.roots([1.0, 2 * sg, om * om]) for sg, om in zip(model.sigma, model.omega)]
-    poles = np.concatenate(poles + [-np.asarray(model.lam, float)]).astype(complex)
-    return poles[np.lexsort((-poles.imag, np.abs(poles)))]
+    p = model_poles(model)
+    return p[np.lexsort((-p.imag, np.abs(p)))]
 
 
 def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, progress=False,

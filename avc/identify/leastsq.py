@@ -129,6 +129,30 @@ class OutputError:
         d = d.reshape(self.n_u * self.n_f, self.n_x)
         return np.vstack([d.real, d.imag])
 
+    def pair_limits(self, z, p):
+        """Logarithmic damping and low-root limits of every pair, and their Jacobian by ``z``.
+
+        Rows ``ln(sigma_j / omega_j)`` (the damping ratio ``zeta_j``) and
+        ``ln(omega_j^2 / (2 sigma_j))``, a lower bound of the smaller root of an
+        overdamped section ``s^2 + 2 sigma s + omega^2`` (its roots multiply to
+        ``omega^2`` and the larger one is below ``2 sigma``).  The bounded
+        refinement of :mod:`avc.identify.refine` keeps the first above
+        ``ln zeta_min`` and the second above the lowest pole magnitude.  The
+        logarithms make the rows independent of the units; the variable bounds
+        of that refinement keep ``sigma`` positive (``omega`` enters as ``|omega|``).
+        """
+        n_pairs = self.n_pairs
+        q, z_om = z[:n_pairs], z[n_pairs:2 * n_pairs]
+        scale = p[:self.n_x]
+        log_sigma = np.log(scale[:n_pairs] * q * q)
+        log_omega = np.log(np.abs(scale[n_pairs:2 * n_pairs] * z_om))
+        rows = np.concatenate([log_sigma - log_omega, 2 * log_omega - log_sigma - np.log(2.0)])
+        jac = np.zeros((2 * n_pairs, self.n_x))
+        j = np.arange(n_pairs)
+        jac[j, j], jac[j, n_pairs + j] = 2 / q, -1 / z_om
+        jac[n_pairs + j, j], jac[n_pairs + j, n_pairs + j] = -2 / q, 2 / z_om
+        return rows, jac
+
     def constraints(self, z, p, n_zeros):
         """Markov-parameter equalities ``C(x) theta_i = 0`` and their Jacobian by ``z``.
 

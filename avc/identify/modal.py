@@ -31,12 +31,16 @@ class Mode:
         ``b / wn^2`` for each input (Table 13's ``r``).
     numerator : ndarray, shape (n_u, 2)
         ``(a, b)`` of ``(a s + b) / (s^2 + 2 zeta wn s + wn^2)`` for each input.
+    redundant : bool
+        The data do not need this pair: a spare pair of an over-modelled fit
+        (see :func:`avc.identify.spare.redundant_groups`).
     """
 
     wn_rad_s: float
     zeta: float
     residue: np.ndarray
     numerator: np.ndarray
+    redundant: bool = False
 
     @property
     def f_hz(self) -> float:
@@ -47,16 +51,22 @@ class Mode:
         num = [[float(a), float(b)] for a, b in self.numerator]
         return {"wn_rad_s": float(self.wn_rad_s), "f_hz": float(self.f_hz),
                 "zeta": float(self.zeta), "residue": res[0] if siso else res,
-                "numerator": num[0] if siso else num}
+                "numerator": num[0] if siso else num, "redundant": bool(self.redundant)}
 
 
-def modal_table(model, omega_scale):
-    """Rows for the pole pairs of ``model`` (scaled by ``omega_scale``), sorted by wn."""
+def modal_table(model, omega_scale, redundant=()):
+    """Rows for the complex pole pairs of ``model`` (scaled by ``omega_scale``), sorted by wn.
+
+    A section with ``sigma >= omega`` holds two real poles, not a mode, and has
+    no row.  ``redundant`` holds the indices of the pairs to flag as redundant.
+    """
     rows = []
     for j, (sg, om) in enumerate(zip(model.sigma, model.omega)):
+        if sg >= om:
+            continue
         a = model.theta[:, 2 * j] * omega_scale
         b = model.theta[:, 2 * j + 1] * omega_scale ** 2
         wn = om * omega_scale
         rows.append(Mode(wn_rad_s=float(wn), zeta=float(sg / om), residue=b / wn ** 2,
-                         numerator=np.column_stack([a, b])))
+                         numerator=np.column_stack([a, b]), redundant=j in redundant))
     return sorted(rows, key=lambda m: m.wn_rad_s)

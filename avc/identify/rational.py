@@ -154,6 +154,25 @@ def _null_space(con, n):
     return vt[rank:].T
 
 
+def model_poles(model: SectionModel):
+    """Every pole of the model from its sections and real factors (no polynomial roots).
+
+    A section ``s^2 + 2 sigma s + omega^2`` has the poles ``-sigma +- j sqrt(omega^2 - sigma^2)``
+    (``sigma < omega``), or the real ``-(sigma + sqrt(sigma^2 - omega^2))`` and
+    ``omega^2`` over it (the product of the roots, free of cancellation).
+    """
+    sigma, omega = np.asarray(model.sigma, float), np.abs(np.asarray(model.omega, float))
+    under = sigma < omega
+    with np.errstate(invalid="ignore", divide="ignore"):
+        im = np.sqrt(np.where(under, omega * omega - sigma * sigma, 0.0))
+        big = -(sigma + np.sqrt(np.where(under, 0.0, sigma * sigma - omega * omega)))
+        small = np.where(big != 0, omega * omega / big, 0.0)
+    first = np.where(under, -sigma + 1j * im, big)
+    second = np.where(under, -sigma - 1j * im, small)
+    return np.concatenate([np.column_stack([first, second]).ravel(),
+                           -np.asarray(model.lam, float)]).astype(complex)
+
+
 def from_poles(poles):
     """Split poles into section parameters: ``(sigma, omega, lam)``.
 
