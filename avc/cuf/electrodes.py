@@ -7,13 +7,15 @@ sparse transformation ``q_full = T q`` applied as ``T^T K T``; the summed
 equation of a tied DOF states that the electrode's net charge is zero unless a
 voltage is prescribed on it (a floating electrode).
 
-Three electrical conditions are offered (``--electrodes``):
+Four electrical conditions are offered (``--electrodes``; ``floating`` through the API only):
 
 ``open``
     sensor electrodes floating, actuator electrodes grounded unless a voltage
     drives them, ground electrodes at 0 V;
 ``short``
     every electrode at 0 V (unless driven);
+``floating``
+    every electrode floating except ground electrodes and driven ones (all patches open-circuited);
 ``thesis``
     no ties: every potential DOF is free except the grounded planes of the
     model's boundary conditions, a driven electrode prescribes the voltage on
@@ -30,7 +32,7 @@ import scipy.sparse as sp
 
 from avc.errors import InvalidRequestError, ModelFileError
 
-MODES = ("open", "short", "thesis")
+MODES = ("open", "short", "thesis", "floating")
 
 
 @dataclass
@@ -130,7 +132,7 @@ def electric_setup(structure, mode: str = "open", volts: dict | None = None) -> 
         electrode_dof[name] = readout[name] = k
         if name in volts:
             value = float(volts[name])
-        elif mode == "short" or el.role in ("ground", "actuator"):
+        elif mode == "short" or el.role == "ground" or (el.role == "actuator" and mode != "floating"):
             value = 0.0
         else:
             continue
