@@ -28,11 +28,14 @@ def run_diagnose(args) -> int:
     if names:
         manifest.prototype(args.prototype)
     candidates = args.candidates.split(",") if args.candidates else None
+    calibration = load_manifest(args.calibration) if args.calibration else None
+    tables = args.table.split(",") if args.table and "," in args.table else args.table
     progress = (lambda msg: print(f"avc diagnose: {msg}", file=sys.stderr, flush=True))
     diagnoses = diagnose_all(args.model, manifest, _holdout(args.holdout), names,
-                             overrides=split_overrides(args.overrides), modal_table=args.table,
+                             overrides=split_overrides(args.overrides), modal_table=tables,
                              use_zeta=not args.no_zeta, surrogate=args.surrogate, max_effects=args.max_effects,
-                             candidates=candidates, progress=progress)
+                             candidates=candidates, progress=progress, model_form=not args.no_model_form,
+                             calibration=calibration)
     data = write_report(diagnoses, args.out, plots=not args.no_plots)
     if args.json:
         json.dump(data, sys.stdout)
@@ -41,10 +44,10 @@ def run_diagnose(args) -> int:
     for d in data["prototypes"]:
         parts = [d["prototype"]]
         if d["modal"]:
-            top = d["modal"]["ranking"][0]
             m = d["modal"]["measures"]
-            parts.append(f"modes: {' + '.join(top['candidate'])} ranks first ({_values(top['values'])}); "
-                         f"held-out f error {_pct(m['nominal']['f_error_pct_hold'])} -> {_pct(m['top']['f_error_pct_hold'])}")
+            which = "selected" if d["modal"]["claimed"] else "nominal"
+            parts.append(f"modes: {d['modal']['summary']}; held-out f error "
+                         f"{_pct(m['nominal']['f_error_pct_hold'])} -> {_pct(m[which]['f_error_pct_hold'])}")
         if d["frf"]:
             f = d["frf"]
             parts.append(f"FRF: {f['nominal']['signature']['primary']} signature; gap "
@@ -53,10 +56,6 @@ def run_diagnose(args) -> int:
         print("; ".join(parts))
     print(f"report: {args.out}/report.md")
     return 0
-
-
-def _values(values):
-    return ", ".join(f"{p} = {v:.3g}" for pv in values.values() for p, v in pv.items())
 
 
 def _pct(x):
@@ -73,12 +72,18 @@ def register(sub, common):
     p.add_argument("--measured", required=True, metavar="MANIFEST", help="manifest of the measured data (TOML)")
     p.add_argument("--holdout", metavar="MODES", help="1-based modes held out of every fit, e.g. 3 or 2,3")
     p.add_argument("--prototype", metavar="NAME", help="diagnose this prototype only (default: all)")
-    p.add_argument("--table", metavar="NAME", help="modal table to use (default: each prototype's first)")
+    p.add_argument("--table", metavar="NAME[,NAME]", help="modal table(s) to use, stacked when several "
+                   "(default: each prototype's first)")
     p.add_argument("--candidates", metavar="A,B", help="structural/damping candidates to consider (default: all)")
     p.add_argument("--max-effects", type=int, default=3, help="largest combination in forward selection")
     p.add_argument("--no-zeta", action="store_true", help="fit frequencies only, not damping ratios")
     p.add_argument("--surrogate", action="store_true",
                    help="rank on Chebyshev surrogates of the FEM (faster; selected effects re-fitted on the FEM)")
+    p.add_argument("--calibration", metavar="MANIFEST", help="independent nominal of the structure (a manifest "
+                   "whose first prototype holds its modal tables): raises the model-form error where the model "
+                   "misses it")
+    p.add_argument("--no-model-form", action="store_true",
+                   help="residuals with the measurement uncertainty only (no model-form error)")
     p.add_argument("--no-plots", action="store_true", help="write the Markdown and JSON only")
     p.add_argument("--out", required=True, metavar="DIR", help="folder for report.md, report.json and plots")
     p.add_argument("--json", action="store_true", help="print the JSON report")

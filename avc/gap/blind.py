@@ -14,8 +14,10 @@ visible to large.  Each case has its own seed
 Scores (:func:`score`): a single-effect case is a hit when the hidden effect
 ranks first, and its held-out gap shrink is ``1 - e_hold(fit) / e_hold(nominal)``
 with the hidden effect fitted; a two-effect case is a hit when both hidden
-effects are among the first three of the diagnosis; a noise-only case is a
-hit when no effect is claimed significant.
+effects are among the first three of the diagnosis; a noise-only (or nominal)
+case is a hit when no effect is claimed significant.  Each score also says
+whether what is claimed is right (a subset of the hidden effects), wrong, or
+nothing.
 
 The uncertainty given to the diagnosis is
 ``sigma_f = max(floor, sqrt(noise^2 + model_form^2))``, where the model-form
@@ -63,8 +65,13 @@ class BlindCase:
     hidden: dict            # {effect: {param: value}}
     measured: Measured
     visibility: float       # mean |relative change| / noise
-    kind: str = "single"    # "single", "pair" or "noise"
+    kind: str = "single"    # "single", "pair", "noise" or "nominal"
     index: int = 0
+    name: str = ""
+    expected: list = field(default_factory=list)   # the candidates that represent the hidden effects
+
+    def __post_init__(self):
+        self.expected = self.expected or list(self.hidden)
 
 
 @dataclass
@@ -171,8 +178,8 @@ def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, 
 
 def score(case: BlindCase, diag: Diagnosis) -> dict:
     """Hit or miss for the case's kind, and the held-out shrink (see the module docstring)."""
-    hidden = list(case.hidden)
-    if case.kind == "noise":
+    hidden = case.expected
+    if case.kind in ("noise", "nominal"):
         hit = not diag.claimed
         shrink = None
     elif case.kind == "single":
@@ -182,18 +189,78 @@ def score(case: BlindCase, diag: Diagnosis) -> dict:
         hit = set(hidden) <= set(diag.ranking[:3])
         shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
         shrink = shrink if np.isfinite(shrink) else None           # no held-out modes
-    return {"hit": bool(hit), "shrink": None if shrink is None else float(shrink)}
+    claim = "none" if not diag.claimed else ("right" if set(diag.claimed) <= set(hidden) else "wrong")
+    return {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
 
 
 def summary(cases, scores) -> dict:
     """Hit rates per kind and the median held-out shrink of the single-effect cases."""
     out = {}
-    for kind in ("single", "pair", "noise"):
+    for kind in ("single", "pair", "noise", "nominal"):
         s = [sc for c, sc in zip(cases, scores) if c.kind == kind]
         if s:
             out[kind] = {"cases": len(s), "hits": sum(x["hit"] for x in s),
-                         "hit_rate": sum(x["hit"] for x in s) / len(s)}
+                         "hit_rate": sum(x["hit"] for x in s) / len(s),
+                         "claims": {k: sum(x.get("claim") == k for x in s) for k in ("right", "wrong", "none")}}
             shrinks = [x["shrink"] for x in s if x["shrink"] is not None]
             if shrinks:
                 out[kind]["median_shrink"] = float(np.median(shrinks))
     return out
+
+
+# -- the independent-truth suite: a piezoelectric 3D solid with physical effects ------------------------
+#: the candidate that represents each physical effect of the solid truth (tests/solid_truth.py)
+SOLID_CANDIDATE = {"substrate_thickness": "substrate_thickness", "patch_thickness": "patch_thickness",
+                   "patch_offset": "patch_position", "bond_layer": "bond_layer", "tip_mass": "tip_mass",
+                   "partial_clamp": "partial_clamp", "soft_root": "soft_root"}
+#: the measured modes (rows in the nominal's frequency order), the electrical condition of the
+#: measurement, the noise added and the uncertainty stated; single-effect cases hold out bending 3
+SOLID_MODES = ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3")
+SOLID_CONDITION = "as_wired"
+SOLID_NOISE, SOLID_SIGMA = 0.002, 0.005
+SOLID_HOLD = (4,)
+#: every candidate the suite ranks: the structural effects (the PZT constants included, which no
+#: case hides: a false attribution to them counts as a miss)
+SOLID_EFFECTS = ("clamp_compliance", "partial_clamp", "soft_root", "bond_layer", "tip_mass", "substrate_thickness",
+                 "patch_thickness", "patch_position", "pzt_stiffness", "pzt_coupling")
+
+
+def solid_cases(data: dict, sets=None, condition: str = SOLID_CONDITION, modes=SOLID_MODES,
+                noise: float = SOLID_NOISE, sigma: float = SOLID_SIGMA, n_noise: int = 2) -> list[BlindCase]:
+    """Blind cases from stored solid-truth data (``tests/data/solid_truth/cases.json``).
+
+    Each stored case gives its ``modes`` in ``condition`` with relative Gaussian noise seeded by the
+    case's name; each set's nominal also gives ``n_noise`` noise-only cases (other seeds).  ``sets``
+    selects the sets (``dev``, ``holdout``; default all).
+    """
+    out = []
+    for c in data["cases"]:
+        if sets is not None and c["set"] not in sets:
+            continue
+        entry = c["conditions"][condition]
+        count: dict = {}
+        by_label = {}
+        for f, k in zip(entry["f_hz"], entry["kinds"]):
+            count[k] = count.get(k, 0) + 1
+            by_label[f"{k} {count[k]}"] = f
+        missing = [m for m in modes if m not in by_label]
+        if missing:
+            raise ValueError(f"solid case {c['name']} shows no {', '.join(missing)} ({condition})")
+        f = np.array([by_label[m] for m in modes])
+        seeds = [c["name"]] + ([f"{c['name']}-noise{k}" for k in range(n_noise)] if c["kind"] == "nominal" else [])
+        for k, s in enumerate(seeds):
+            rng = np.random.default_rng(list(s.encode()))
+            meas = Measured(f * (1 + noise * rng.standard_normal(f.size)), sigma_f=sigma, labels=list(modes),
+                            electrodes=condition)
+            kind = c["kind"] if k == 0 else "noise"
+            out.append(BlindCase(c["effects"], meas, 0.0, kind, len(out), s,
+                                 [SOLID_CANDIDATE[e] for e in c["effects"]]))
+    return out
+
+
+def solid_splits(n_modes: int = len(SOLID_MODES), hold=SOLID_HOLD) -> dict:
+    """(fit, held-out) row indices per case kind: single, noise and nominal cases hold out ``hold``,
+    two-effect cases are fitted on every mode."""
+    fit = tuple(i for i in range(n_modes) if i not in hold)
+    return {"single": (fit, tuple(hold)), "noise": (fit, tuple(hold)), "nominal": (fit, tuple(hold)),
+            "pair": (tuple(range(n_modes)), ())}

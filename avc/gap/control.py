@@ -300,3 +300,132 @@ def markdown_table(limits, measured) -> str:
         f = f"{r.f_hz:.0f}" if np.isfinite(r.f_hz) else "-"
         lines.append(f"| {r.name} | {r.Kp:.3g} | {f} | {r.method} | {ratio} |")
     return "\n".join(lines)
+
+
+# -- the analog chain: what each candidate would need to reach the measured limits ----------------
+def capacitive_load(r_out: float, c_load: float, noise_gain: float = 3.0, gbw_hz: float = TL07X_GBW_HZ):
+    """An op-amp stage driving a capacitive load ``c_load`` through its open-loop output resistance ``r_out``.
+
+    Single-pole op-amp ``A = w_GBW / s``, feedback taken at the load, ``beta = 1 / noise_gain``: the loop
+    gain gains the pole ``1 / (r_out c_load)`` and the stage's closed-loop response is
+    ``beta w_GBW / (s (1 + s r_out c_load) + beta w_GBW)`` (relative to its ideal gain): a second-order
+    peak at ``sqrt(beta w_GBW / (r_out c_load))`` with damping ``1 / (2 sqrt(beta w_GBW r_out c_load))``.
+    """
+    bw = 2 * np.pi * gbw_hz / noise_gain
+    tau = r_out * c_load
+    return lambda s: bw / (s * (1 + s * tau) + bw)
+
+
+def crosstalk(c_x: float, c_p: float):
+    """Capacitive coupling ``c_x`` from the actuator lead to the (high-impedance) sensor lead: the
+    sensor sees ``c_x / (c_p + c_x)`` of the actuator voltage, in phase, beside the structural path
+    (the measured convention has a positive static gain, so the two add)."""
+    ratio = c_x / (c_p + c_x)
+    return lambda s: ratio * np.ones_like(s)
+
+
+def ground_return(r_g: float, c_p: float):
+    """The actuator's current ``s c_p V_act`` through a ground lead ``r_g`` shared with the sensor: the
+    substrate rises to ``s r_g c_p V_act`` above the controller's ground, and the sensor, read against
+    that ground, sees it beside the structural path (in the measured sign convention, static gain > 0)."""
+    return lambda s: s * r_g * c_p
+
+
+class _Parallel:
+    """``L(s) + f(s)``: a path beside the plant (cross-talk, shared ground) as a loop factor on a Loop."""
+
+    def __init__(self, loop: Loop, path, name):
+        self.loop, self.path, self.name = loop, path, name
+        self.factors = loop.factors
+
+    def poles(self):
+        return self.loop.poles()
+
+    def frequency_response(self, omega):
+        w = np.atleast_1d(np.asarray(omega, float))
+        h = self.loop._resp(w) + self.path(1j * w)
+        for f in self.factors:
+            h = h * f(1j * w)
+        return h
+
+    def with_factors(self, *factors, name=""):
+        out = _Parallel(self.loop, self.path, name or self.name)
+        out.factors = self.factors + factors
+        return out
+
+
+@dataclass
+class ChainCandidate:
+    """What one analog-chain candidate needs to bring the loop's P limit to the measured values."""
+
+    name: str
+    parameter: str
+    unit: str
+    nominal: float                   # the value of the prototypes' parts (or a typical one)
+    plausible: tuple                 # the range the parts make plausible
+    limit_at_nominal: float          # the P limit with the nominal value
+    needed: dict                     # measured limit -> value that gives it (inf: none in the range scanned)
+    plausible_verdict: str = ""
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _needed(make, target: float, lo: float, hi: float, rtol: float = 1e-3) -> float:
+    """The parameter in [lo, hi] (log bisection) at which ``p_limit(make(value))`` reaches ``target``,
+    assuming the limit falls as the parameter grows; inf if even ``hi`` does not get there."""
+    if p_limit(make(lo)).Kp <= target:
+        return lo
+    if p_limit(make(hi)).Kp > target:
+        return float("inf")
+    while hi / lo > 1 + rtol:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if p_limit(make(mid)).Kp > target else (lo, mid)
+    return float(hi)
+
+
+def chain_candidates(reference: dict, model=None, fem=None, targets=None) -> list[ChainCandidate]:
+    """Rank the analog-chain candidates of the control gap (Section 3.6.2.2) on the full model's loop.
+
+    The loop is the full FEM (60 modes and the static part of the rest) with the TL074 stages of the
+    measured circuit (Figure 73: U1 at the gain Kp, the adders U3 and U4); each candidate is added
+    alone, with a parameter swept until the P limit reaches each measured value (2.5 and 4,
+    ``[experiment].real_stability_limit_Kp``).  The nominal or typical value of the parts and the range
+    they make plausible are stated per candidate (module docstring of each factor).
+    """
+    fem = fem or FemPlant(model)
+    targets = sorted(set(targets or reference["experiment"]["real_stability_limit_Kp"]))
+    geo, pzt = reference["plate"]["geometry"], reference["materials"]["pzt5h"]
+    c_p = patch_capacitance(pzt["eps33_F_m"], geo["patch_length_mm"] * geo["width_mm"] * 1e-6,
+                            geo["patch_thickness_mm"] * 1e-3)
+    r_in = reference["circuits"]["pd_Rin_ohm"]
+    full = fem.statespace(static=True)
+    base = Loop(full, (opamp_poles([1 + 2.5, 3]),), name="full FEM + U1, U3")
+    analog = base.with_factors(opamp_poles([3]))
+
+    def lim(loop):
+        return p_limit(loop).Kp
+
+    rows = []
+
+    def add(name, parameter, unit, nominal, plausible, make, lo, hi):
+        needed = {t: _needed(make, t, lo, hi) for t in targets}
+        worst = max(needed.values())
+        inside = all(plausible[0] <= v <= plausible[1] for v in needed.values())
+        verdict = ("plausible" if inside else "not plausible" if np.isfinite(worst) else
+                   "cannot reach the measured limits")
+        rows.append(ChainCandidate(name, parameter, unit, nominal, plausible, lim(make(nominal)), needed, verdict))
+
+    # the op-amp stage U4 driving the actuator patch (C_p) through its open-loop output resistance
+    add("U4 driving the actuator's capacitance", "open-loop output resistance R_o", "Ohm", 100.0, (30.0, 300.0),
+        lambda r: base.with_factors(capacitive_load(r, c_p)), 1.0, 1e5)
+    # sensor loading: the controller's input resistance (a high-pass with C_p) and a capacitive load
+    add("sensor loaded by the controller input", "input resistance R_in", "Ohm", r_in, (1e3, 1e6),
+        lambda r: analog.with_factors(sensing_highpass(c_p, r)), 10.0, 1e8)
+    # actuator -> sensor cross-talk: capacitance between the leads; a shared ground return
+    add("cross-talk between actuator and sensor leads", "coupling capacitance C_x", "F", 50e-12, (1e-12, 200e-12),
+        lambda c: _Parallel(analog, crosstalk(c, c_p), "cross-talk"), 1e-13, 1e-6)
+    add("actuator current through a shared ground lead", "ground-lead resistance R_g", "Ohm", 0.86, (0.1, 5.0),
+        lambda r: _Parallel(analog, ground_return(r, c_p), "ground"), 1e-3, 1e4)
+    # modes above the model's: the limit with more modes (and the static part of the rest)
+    return rows

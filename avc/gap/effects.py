@@ -143,6 +143,81 @@ def _clamp_compliance(raw, v):
         bc.update({"type": "spring", "stiffness": v["stiffness"], "where": {"y": y if not isinstance(y, list) else y[0]}})
 
 
+#: bolt lines of a partial clamp, as fractions of the plate width: the lines the thesis's adjusted model
+#: holds (x = 0, 15, 30, 45, 60 mm of the 60 mm plate, Section 3.3.1)
+BOLT_FRACTIONS = (0.0, 0.25, 0.5, 0.75, 1.0)
+#: length of the soft-root zone (m): short against every wavelength, so that only its compliance
+#: ``length (1 / scale - 1)`` matters and one scale parameter represents a soft root of any length
+ROOT_LENGTH = 2e-3
+
+
+def _partial_clamp(raw, v):
+    """Held only on the bolt lines of the clamp plane, elastic (``stiffness``) on the rest of it."""
+    bcs = _clamp_bcs(raw)
+    if not bcs:
+        raise InvalidRequestError("no clamp (a fixed plane y = ...) to make partial", key="bc")
+    geo = raw.get("geometry", {})
+    width, x0 = _mm(geo, "width"), _mm(geo, "x0") or 0.0
+    if not width:
+        raise InvalidRequestError("a partial clamp needs geometry.width", key="geometry.width")
+    sec = raw.get("section", {})
+    order = {"L3": 2, "L4": 1, "L6": 2, "L9": 2, "L16": 3}.get(sec.get("element", "L9"), 2)
+    la = raw["layers"][substrate_layer(raw)]
+    spacing = width / (order * la.get("nx", sec.get("nx", 1)))       # section node spacing across the width
+    # the section nodes nearest to the bolt lines (the section mesh is uniform across each layer)
+    held = sorted({x0 + round(f * width / spacing) * spacing for f in BOLT_FRACTIONS})
+    for bc in bcs:
+        y = _mm(bc["where"], "y")
+        y = y if not isinstance(y, list) else y[0]
+        bc.clear()
+        bc.update({"type": "spring", "stiffness": v["stiffness"], "where": {"y": y}})
+        raw["bc"].append({"where": {"y": y, "x": held}})
+
+
+def _soft_root(raw, v):
+    """The first :data:`ROOT_LENGTH` of the substrate at ``scale`` times its elastic constants."""
+    sub = substrate_layer(raw)
+    la = raw["layers"][sub]
+    mats = raw["materials"]
+    soft = {k: (val * v["scale"] if unit_base(k) in _MODULI else val) for k, val in mats[la["material"]].items()}
+    mats["soft_root"] = soft
+    br = _mm(raw["beam"], "breaks")
+    if br is None:
+        n, length = raw["beam"]["elements"], _mm(raw["beam"], "length")
+        br = [length * i / n for i in range(n + 1)]
+    y_root = br[0] + ROOT_LENGTH
+    if len(br) < 2 or br[1] < y_root + 1e-9:
+        raise InvalidRequestError(f"the first beam element must be longer than the {ROOT_LENGTH * 1e3:g} mm root zone",
+                                  key="beam.breaks")
+    _set_length(raw["beam"], "breaks", sorted(br + [y_root]))
+    for k in ("length", "elements"):
+        raw["beam"].pop(k, None)
+    z = _layer_z(raw, sub)
+    span = _mm(la, "y") or [br[0], br[-1]]
+    _set_length(la, "y", [y_root, span[1]])
+    geo = raw.get("geometry", {})
+    x = _mm(la, "x") or [_mm(geo, "x0") or 0.0, (_mm(geo, "x0") or 0.0) + _mm(geo, "width")]
+    region = {"name": "soft_root", "material": "soft_root", "x": x, "z": z, "y": [br[0], y_root],
+              "nx": la.get("nx", raw.get("section", {}).get("nx", 1)), "nz": la.get("nz", 1)}
+    raw.setdefault("section", {}).setdefault("regions", []).append(region)
+
+
+_MODULI = {"E", "E1", "E2", "E3", "G12", "G13", "G23"}
+
+
+def _layer_z(raw, i) -> list:
+    """z extent of layer ``i`` (m), as :func:`avc.cuf.structure.section_regions` stacks the layers."""
+    t = [_mm(la, "thickness") for la in raw["layers"]]
+    z = [sum(t[:k]) for k in range(len(t) + 1)]
+    datum = raw.get("geometry", {}).get("datum")
+    names = [la["name"] for la in raw["layers"]]
+    if datum in names:
+        k = names.index(datum)
+        mid = (z[k] + z[k + 1]) / 2
+        z = [zz - mid for zz in z]
+    return [z[i], z[i + 1]]
+
+
 def _bond_layer(raw, v):
     """An epoxy layer of thickness t and modulus E between each patch and the substrate."""
     raw.setdefault("materials", {})["bond_epoxy"] = {"type": "isotropic", "E": v["E"], "nu": 0.35, "rho": 1150.0}
@@ -240,7 +315,13 @@ def _rayleigh(_raw, _v):
 register(Effect("clamp_compliance", (Param("stiffness", 1e11, 1e17, 1e17, log=True, unit="N/m^3"),),
                 _clamp_compliance, "elastic clamp: distributed springs on the clamped plane (translation and, "
                 "through u_y, rotation)"))
-register(Effect("bond_layer", (Param("thickness", 0.03e-3, 0.15e-3, 0.07e-3, unit="m"),
+register(Effect("partial_clamp", (Param("stiffness", 1e10, 1e17, 1e17, log=True, unit="N/m^3"),),
+                _partial_clamp, "clamp holding the bolt lines (x at 0, 1/4, 1/2, 3/4, 1 of the width) and, elastically, "
+                "the rest of the clamped plane (stiffness to 0: the thesis's adjusted model)"))
+register(Effect("soft_root", (Param("scale", 0.01, 1.0, 1.0, log=True),), _soft_root,
+                "soft root: the first 2 mm of the substrate at a fraction of its moduli (a damaged, annealed or "
+                "shimmed root; a zone of length l at scale s is about a 2 mm zone at 2 / (2 + l (1/s - 1)))"))
+register(Effect("bond_layer", (Param("thickness", 0.01e-3, 0.2e-3, 0.07e-3, unit="m"),
                                Param("E", 0.5e9, 10e9, 3e9, log=True, unit="Pa")),
                 _bond_layer, "epoxy bond between each patch and the substrate (Table 5: 0.06-0.08 mm)"))
 register(Effect("tip_mass", (Param("mass", 1e-5, 5e-3, 1e-5, log=True, unit="kg"),), _tip_mass,

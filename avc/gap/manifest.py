@@ -10,6 +10,8 @@ Layout (paths are relative to the manifest)::
 
     [[prototype.modal]]            # a modal table: inline arrays or a CSV file
     name = "harmonic"
+    electrodes = "as_wired"        # short, open or as_wired (actuator on its source, sensor floating)
+    modes = ["bending 1", "bending 2", "bending 3"]   # each row's kind and rank (default bending 1..n)
     f_hz = [85.4, 516.5, 1374.3]
     zeta = [14.47e-3, 5.98e-3, 7.83e-3]      # optional
     sigma = [0.005, 0.005, 0.005]            # optional relative uncertainty of f
@@ -19,6 +21,7 @@ Layout (paths are relative to the manifest)::
     [[prototype.frf]]              # an FRF: CSV freq_hz,re,im or UFF 58 (avc.io.frf)
     name = "act_sen"
     kind = "voltage"               # voltage (actuator -> sensor), displacement or velocity (base -> tip)
+    electrodes = "as_wired"        # base -> tip FRFs: the patches' condition (a voltage FRF is as wired)
     input = "actuator"             # an actuator electrode, or base_<x|y|z> for base motion
     output = "sensor"              # a sensor electrode, or <probe>_u<axis> / <probe>_v<axis>
     file = "prot3_act_sen.csv"
@@ -27,6 +30,13 @@ Layout (paths are relative to the manifest)::
     name = "decay"
     file = "prot3_decay.csv"
     channels = ["sensor"]
+
+Mode labels (``modes``) are ``"<kind> <rank>"`` or a bare ``"<kind>"`` (the next rank of that kind),
+with kinds ``bending``, ``torsion``, ``lateral``, ``axial`` and ``other`` (the FEM's classification,
+:mod:`avc.cuf.modes`); a missing mode is simply not listed (``["bending 1", "bending 3"]``).  The
+frequencies of one kind must increase with its rank; across kinds any order is accepted.  Without
+``modes`` the rows are taken as bending 1..n and the report says so; without ``electrodes`` the
+condition is taken as ``as_wired`` and the report says so.
 
 A shapes file holds one measured displacement component (``dir`` x, y or z)
 at a point (mm, model coordinates) per row and one column per mode of the
@@ -52,15 +62,17 @@ from pathlib import Path
 import numpy as np
 
 from avc.errors import DataFileError
+from avc.errors import InvalidRequestError
 from avc.gap.attribution import Measured
+from avc.gap.predict import CONDITIONS, DEFAULT_CONDITION, Mode, label, parse_modes
 
 FRF_KINDS = ("voltage", "displacement", "velocity")
 SHAPE_DIRS = ("x", "y", "z")
 _KEYS = {
     "manifest": {"description", "model"},
     "prototype": {"name", "description", "modal", "frf", "time"},
-    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source", "shapes"},
-    "frf": {"name", "kind", "input", "output", "file", "source"},
+    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source", "shapes", "electrodes"},
+    "frf": {"name", "kind", "input", "output", "file", "source", "electrodes"},
     "time": {"name", "file", "channels", "source"},
 }
 
@@ -85,11 +97,19 @@ class ModalData:
     sigma: np.ndarray | None
     source: str = ""
     shapes: ShapeData | None = None
+    modes: list = field(default_factory=list)       # (kind, rank) of each row
+    electrodes: str = DEFAULT_CONDITION
+    stated: tuple = ()                              # which of "modes", "electrodes" the manifest stated
+
+    @property
+    def labels(self) -> list:
+        return [label(m) for m in self.modes]
 
     def measured(self, sigma_f: float = 0.005, sigma_zeta: float = 0.25, use_zeta: bool = True) -> Measured:
         """The table as an :class:`~avc.gap.attribution.Measured` (per-mode sigma when given)."""
         return Measured(self.f_hz, self.zeta if use_zeta else None,
-                        self.sigma if self.sigma is not None else sigma_f, sigma_zeta)
+                        self.sigma if self.sigma is not None else sigma_f, sigma_zeta,
+                        labels=self.labels, electrodes=self.electrodes)
 
 
 @dataclass
@@ -102,6 +122,7 @@ class FrfData:
     H: np.ndarray
     file: Path
     source: str = ""
+    electrodes: str = DEFAULT_CONDITION
 
 
 @dataclass
@@ -221,13 +242,45 @@ def _modal(entry, path, where) -> ModalData:
         f = _vector(entry["f_hz"], path, f"{where}.f_hz")
         zeta = _vector(entry["zeta"], path, f"{where}.zeta", f.size) if "zeta" in entry else None
         sigma = _vector(entry["sigma"], path, f"{where}.sigma", f.size) if "sigma" in entry else None
-    if np.any(f <= 0) or np.any(np.diff(f) <= 0):
-        raise DataFileError("frequencies must be positive and increasing", file=path, key=f"{where}.f_hz")
-    for label, v in (("zeta", zeta), ("sigma", sigma)):
+    modes = _mode_labels(entry, path, where, f.size)
+    if np.any(f <= 0):
+        raise DataFileError("frequencies must be positive", file=path, key=f"{where}.f_hz")
+    for kind in {k for k, _ in modes}:
+        rows = sorted((r, fi) for (k, r), fi in zip(modes, f) if k == kind)
+        if any(b[1] <= a[1] for a, b in zip(rows, rows[1:])):
+            raise DataFileError(f"the {kind} frequencies must increase with the mode's rank", file=path,
+                                key=f"{where}.f_hz")
+    for label_, v in (("zeta", zeta), ("sigma", sigma)):
         if v is not None and (np.any(v <= 0) or np.any(v >= 1)):
-            raise DataFileError(f"{label} must lie in (0, 1)", file=path, key=f"{where}.{label}")
+            raise DataFileError(f"{label_} must lie in (0, 1)", file=path, key=f"{where}.{label_}")
     shapes = _shapes(entry, path, where, f.size) if "shapes" in entry else None
-    return ModalData(name, f, zeta, sigma, entry.get("source", ""), shapes)
+    stated = tuple(k for k in ("modes", "electrodes") if k in entry)
+    return ModalData(name, f, zeta, sigma, entry.get("source", ""), shapes, modes,
+                     _condition(entry, path, where), stated)
+
+
+def _condition(entry, path, where) -> str:
+    value = entry.get("electrodes", DEFAULT_CONDITION)
+    if value not in CONDITIONS:
+        raise DataFileError(f"electrodes {value!r}: expected one of {', '.join(CONDITIONS)} (short: every patch "
+                            "shorted; open: every patch open; as_wired: actuators held by their source, sensors "
+                            "floating)", file=path, key=f"{where}.electrodes")
+    return value
+
+
+def _mode_labels(entry, path, where, n) -> list:
+    """(kind, rank) of each row: the ``modes`` labels, or bending 1..n."""
+    if "modes" not in entry:
+        return [Mode("bending", i + 1) for i in range(n)]
+    labels = entry["modes"]
+    if not isinstance(labels, list) or len(labels) != n:
+        raise DataFileError(f"expected {n} mode labels (one per frequency), got "
+                            f"{len(labels) if isinstance(labels, list) else type(labels).__name__}", file=path,
+                            key=f"{where}.modes")
+    try:
+        return parse_modes(labels, key=f"{where}.modes")
+    except InvalidRequestError as exc:
+        raise DataFileError(exc.message, file=path, key=exc.key) from None
 
 
 def _shapes(entry, path, where, n_modes) -> ShapeData:
@@ -327,11 +380,14 @@ def _frf(entry, path, where) -> FrfData:
     if not isinstance(out, str):
         raise DataFileError("expected output = '<probe>_u<axis>' for a base -> tip FRF", file=path,
                             key=f"{where}.output")
+    if kind == "voltage" and entry.get("electrodes", "as_wired") != "as_wired":
+        raise DataFileError("an actuator -> sensor FRF is measured as wired (the actuator driven, the sensor "
+                            "read): electrodes must be 'as_wired'", file=path, key=f"{where}.electrodes")
     freq, H = frd_arrays(read_frf(_data_file(entry, path, where)))
     if freq.size < 8:
         raise DataFileError(f"an FRF needs at least 8 frequencies, got {freq.size}", file=path, key=f"{where}.file")
     return FrfData(entry.get("name", where), kind, inp, out, freq, H, path.parent / entry["file"],
-                   entry.get("source", ""))
+                   entry.get("source", ""), _condition(entry, path, where))
 
 
 def _time(entry, path, where) -> TimeData:

@@ -31,6 +31,11 @@ def write_report(diagnoses, out_dir, plots: bool = True) -> dict:
     return data
 
 
+def _escape(text: str) -> str:
+    """Markdown-safe text: table and emphasis characters escaped."""
+    return "".join("\\" + c if c in "|*_`[]<>" else c for c in str(text))
+
+
 def _fmt(x, spec=".3g"):
     if x is None:
         return "-"
@@ -44,16 +49,17 @@ def _values(values: dict) -> str:
 
 
 def _ranking(rows, gap_name, scale=1.0) -> list:
-    head = ["candidate", "fitted values", "1-sigma ranges", "k", "chi2 fit", "AIC", "BIC", "significant",
-            f"{gap_name} fit", f"{gap_name} held out", "fitted on", "flags"]
+    head = ["candidate", "fitted values", "1-sigma ranges", "k", "chi2 fit", "chi2 held out", "AIC", "BIC",
+            "significant", f"{gap_name} fit", f"{gap_name} held out", "fitted on", "flags", "not claimed because"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         ranges = "; ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in r["uncertainty"].items()) or "-"
         out.append("| " + " | ".join([" + ".join(r["candidate"]) or "nominal", _values(r["values"]), ranges,
-                                      str(r["k"]), _fmt(r["chi2_fit"]), _fmt(r["aic"]), _fmt(r["bic"]),
-                                      _fmt(r["significant"]), _fmt(_times(r["gap_fit"], scale), ".3f"),
+                                      str(r["k"]), _fmt(r["chi2_fit"]), _fmt(r["chi2_hold"]), _fmt(r["aic"]),
+                                      _fmt(r["bic"]), _fmt(r["significant"]), _fmt(_times(r["gap_fit"], scale), ".3f"),
                                       _fmt(_times(r["gap_hold"], scale), ".3f"), r.get("fitted_on", "FEM"),
-                                      "; ".join(r["implausible"]) or "-"]) + " |")
+                                      "; ".join(r["implausible"]) or "-", "; ".join(r.get("verdict", [])) or "-"])
+                   + " |")
     return out
 
 
@@ -79,6 +85,36 @@ def _measures(m) -> list:
     return out
 
 
+def _model_form(forms) -> list:
+    out = ["Model-form error per mode (relative; `avc.gap.modelform`): the change of each refinement, the "
+           "discretisation estimate, the calibration against an independent nominal when given, and the sigma "
+           "added to the measurement's in every residual:", "",
+           "| mode | condition | beam x2 | section x2 | other rule | discretisation | calibration | sigma used |",
+           "|---|---|---|---|---|---|---|---|"]
+    for m in forms:
+        cal = m.get("calibration", {}).get("error")
+        for i, lab in enumerate(m["labels"]):
+            p = m["parts"]
+            out.append(f"| {lab} | {m['electrodes']} | {100 * p['beam'][i]:+.3f} % | {100 * p['section'][i]:+.3f} % "
+                       f"| {100 * p['rule'][i]:+.3f} % | {100 * m['sigma_disc'][i]:.3f} % | "
+                       f"{'-' if cal is None else f'{100 * cal[i]:+.3f} %'} | {100 * m['sigma'][i]:.3f} % |")
+    return out + [""]
+
+
+def _confounded(conf) -> list:
+    out = []
+    for c in conf:
+        a, b = " + ".join(c["a"]), " + ".join(c["b"])
+        line = f"- **{a}** and **{b}** explain these data equally well (BIC {c['bic'][0]:.3g} and {c['bic'][1]:.3g}) " \
+               "and predict the same modes within their uncertainty: the data cannot separate them."
+        if c["separating"]:
+            seps = "; ".join(f"{s['mode']} ({s['electrodes']}): {s['f_a_hz']:.1f} Hz against {s['f_b_hz']:.1f} Hz "
+                             f"({100 * s['difference']:+.2f} %, {s['z']:.1f} sigma)" for s in c["separating"])
+            line += f" Measurements that would: {seps}."
+        out.append(line)
+    return out + ([""] if out else [])
+
+
 def _mac_table(sh) -> list:
     out = [(f"Mode pairing by frequency and MAC ({sh['points']} measured points, `{sh['file']}`; "
             f"pairs with MAC below {sh['min_mac']} flagged):"), "",
@@ -94,12 +130,21 @@ def _mac_table(sh) -> list:
 
 
 def _modal(d, j, out, plots) -> list:
-    lines = [f"### Modal table `{j['table']}` ({j['source']})", "", *_modes_table(j), "",
+    conds = sorted(set(j["electrodes"]))
+    lines = [f"### Modal table{'s' if len(j['tables']) > 1 else ''} `{'`, `'.join(j['tables'])}` "
+             f"({j['source'] or 'no source given'}; electrical condition {', '.join(conds)})", "",
+             f"**Summary: {_escape(j['summary'])}.**", "", *_modes_table(j), "",
+             *(_model_form(j["model_form"]) if j.get("model_form") else
+               ["Model-form error not estimated: the residuals carry the measurement uncertainty only.", ""]),
+             (f"Nominal chi2 {j['nominal_chi2']:.3g} over {j['n_fit']} fitted residuals: "
+              + ("beyond" if j["gap_beyond_uncertainty"] else "within") + " the total uncertainty."), "",
              *(_mac_table(j["shapes"]) if "shapes" in j else []),
              "Gap measures (fit and held-out modes):", "", *_measures(j["measures"]), "",
              "Ranking (best BIC first; mean abs frequency error in %):", "",
              *_ranking(j["ranking"], "f error %", 100), "",
-             "Forward selection: " + " -> ".join(" + ".join(r["candidate"]) or "nominal" for r in j["path"]), ""]
+             "Forward selection: " + " -> ".join(" + ".join(r["candidate"]) or "nominal" for r in j["path"])
+             + (f" (stopped: {_escape(j['stopped'])})" if j.get("stopped") else ""), "",
+             *_confounded(j.get("confounded", []))]
     if "surrogate_accuracy" in j:
         worst = max(j["surrogate_accuracy"].values())
         lines += [(f"Ranked on surrogates (largest interpolation error {100 * worst:.2f} %); the rows "
@@ -174,5 +219,5 @@ def _prototype(d, j, out, plots) -> list:
         lines += _modal(d, j["modal"], out, plots)
     if j["frf"]:
         lines += _frf(d, j["frf"], out, plots)
-    lines += [f"Note: {n}" for n in d.notes]
+    lines += [f"Note: {_escape(n)}" for n in d.notes]
     return lines + [""]

@@ -64,7 +64,8 @@ class BlindRun:
     def to_dict(self) -> dict:
         rows = []
         for c, d, s in zip(self.cases, self.diagnoses, self.scores):
-            rows.append({"index": c.index, "kind": c.kind, "truth": c.hidden, "visibility": c.visibility,
+            rows.append({"index": c.index, "name": c.name, "kind": c.kind, "truth": c.hidden, "expected": c.expected,
+                         "visibility": c.visibility,
                          "measured_hz": c.measured.f_hz.tolist(), "sigma_f": c.measured.sigma_f,
                          "diagnosis": d.to_dict(), "score": s})
         return {"summary": self.summary, "cases": rows}
@@ -78,6 +79,21 @@ def _draw(task):
 def _diagnose(task):
     predictor, case, fit_idx, hold_idx, candidates = task
     return diagnose(predictor, case.measured, fit_idx, hold_idx, candidates)
+
+
+def run_cases(predictor, cases, splits, candidates, sigma_model=None, scheduler=None, n_workers=None,
+              progress=True) -> BlindRun:
+    """Diagnose given blind ``cases`` (e.g. :func:`avc.gap.blind.solid_cases`) on ``predictor`` as one sweep.
+
+    ``splits`` maps a case kind to its ``(fit_idx, hold_idx)``; ``sigma_model`` (relative, per mode) is
+    the diagnosis model's form error, set on every case's measurement.
+    """
+    for c in cases:
+        c.measured.sigma_model = None if sigma_model is None else np.asarray(sigma_model, float)
+    opts = {"scheduler": scheduler, "n_workers": n_workers, "progress": progress}
+    diags = sweep(_diagnose, [(predictor, c, *splits[c.kind], candidates) for c in cases], desc="diagnoses", **opts)
+    scores = [score(c, d) for c, d in zip(cases, diags)]
+    return BlindRun(cases, diags, scores, summary(cases, scores))
 
 
 def run_blind(predictor, truth, specs, fit_idx, hold_idx, candidates=None, noise: float = 0.002,
