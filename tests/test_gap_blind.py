@@ -139,8 +139,10 @@ def test_noise_only_on_the_fem_claims_nothing(coarse, truth):
 def test_summary_counts():
     cases = [BlindCase({"a": {}}, None, 1.0, "single"), BlindCase({"a": {}}, None, 1.0, "single"),
              BlindCase({}, None, 0.0, "noise")]
-    s = summary(cases, [{"hit": True, "shrink": 0.9}, {"hit": False, "shrink": 0.0}, {"hit": True, "shrink": None}])
-    assert s["single"] == {"cases": 2, "hits": 1, "hit_rate": 0.5, "median_shrink": pytest.approx(0.45)}
+    s = summary(cases, [{"hit": True, "shrink": 0.9, "claim": "right"}, {"hit": False, "shrink": 0.0, "claim": "none"},
+                        {"hit": True, "shrink": None, "claim": "none"}])
+    assert s["single"] == {"cases": 2, "hits": 1, "hit_rate": 0.5, "median_shrink": pytest.approx(0.45),
+                           "claims": {"right": 1, "wrong": 0, "none": 1}}
     assert s["noise"]["hits"] == 1
 
 
@@ -180,4 +182,4 @@ def test_blind_report_lists_every_case():
                          "score": {"hit": True, "shrink": 0.9}}]}
     text = report(result)
     assert "| single | 1 | 1 | 100% | 0.90 |" in text
-    assert "| 0 | single | tip_mass (mass = 0.001) | 12.0 | tip_mass, bond_layer | tip_mass | yes | 0.90 |" in text
+    assert "| 0 | single | tip_mass (mass = 0.001) | - | tip_mass, bond_layer | tip_mass | yes | 0.90 |" in text

@@ -75,14 +75,16 @@ def test_frequency_alone_mispairs_mac_recovers(shapes):
 
 def test_diagnose_pairs_by_mac_and_reports(tmp_path, shapes):
     """The whole diagnosis with shapes: the model's 12 modes sampled at the points, paired by MAC,
-    MAC > 0.99 for the right pairs; the report lists them and notes the torsion mode."""
+    MAC > 0.99 for the right pairs; the table states no kinds, so its rows are labelled by their MAC
+    partners (the third row is torsion 1, not bending 3) and the report says so."""
     d = diagnose(PLATE, _write(tmp_path, shapes), overrides=COARSE, use_zeta=False, candidates=["tip_mass"],
                  max_effects=1, progress=None)
     sh = d.modal["shapes"]
     assert [p["model_mode"] for p in sh["pairs"]] == ["bending 1", "bending 2", "torsion 1"]
     assert [p["by_frequency"] for p in sh["pairs"]] == ["bending 1", "torsion 1", "bending 2"]
     assert min(p["mac"] for p in sh["pairs"]) > 0.99 and sh["points"] == 12
-    assert any("torsion 1" in n and "ranking compares" in n for n in d.notes)
+    assert d.modal["labels"] == ["bending 1", "bending 2", "torsion 1"]
+    assert any("labelled by their MAC partners" in n for n in d.notes)
     data = write_report(d, tmp_path / "out", plots=False)
     assert json.loads((tmp_path / "out" / "report.json").read_text()) == data
     assert data["prototypes"][0]["modal"]["shapes"]["pairs"][2]["mac"] > 0.99

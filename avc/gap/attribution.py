@@ -11,8 +11,12 @@ quadrature, so that chi^2 is meaningful even with a few modes; then
 
     AIC = chi^2 + 2 k,   BIC = chi^2 + k ln n,
 
-with k parameters and n residuals.  A candidate is *significant* (claimed as a
-cause) only when all of these hold (:func:`judge`):
+with k parameters and n residuals.  Candidates are ranked by ``BIC + chi^2_hold``
+(:attr:`FitResult.score`): the held-out modes, which no parameter was fitted to,
+count as evidence at full weight (with two to four fitted modes the BIC's
+``k ln n`` alone would prefer a one-parameter candidate that the held-out modes
+reject).  A candidate is *significant* (claimed as a cause) only when all of
+these hold (:func:`judge`):
 
 1. the nominal model misses the fit data beyond the total uncertainty: its chi^2
    exceeds the chi^2_n quantile at ``1 - alpha`` (a gap the model-form error
@@ -91,8 +95,16 @@ class FitResult:
     verdict: list = field(default_factory=list)     # why it is not claimed (empty when significant)
     adequate: bool = False                          # leaves no gap beyond the uncertainty (fit and held out)
 
+    @property
+    def score(self) -> float:
+        """The ranking criterion: BIC on the fit modes plus the chi^2 on the held-out modes (which no
+        parameter was fitted to: -2 log-likelihood of all data at the fitted values, penalised for k)."""
+        return self.bic + self.chi2_hold
+
     def to_dict(self) -> dict:
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+        out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+        out["score"] = self.score
+        return out
 
 
 def _residuals(pred, meas: Measured, idx):
@@ -115,7 +127,9 @@ def _ferr(pred, meas, idx):
 
 
 def _n_residuals(meas, idx) -> int:
-    return len(idx) * (2 if getattr(meas, "zeta", None) is not None and not hasattr(meas, "residuals") else 1)
+    if hasattr(meas, "n_residuals"):
+        return meas.n_residuals(idx)
+    return len(idx) * (2 if getattr(meas, "zeta", None) is not None else 1)
 
 
 def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int = 5) -> FitResult:
@@ -186,7 +200,8 @@ def nominal(predictor, meas: Measured, fit_idx, hold_idx) -> FitResult:
 
 
 def rank(predictor, meas: Measured, candidates=None, fit_idx=None, hold_idx=(), alpha: float = 0.01, scan: int = 5):
-    """Nominal result and the candidates' fits, best (lowest BIC) first, with significance flags.
+    """Nominal result and the candidates' fits, best (lowest :attr:`FitResult.score`) first, with significance
+    flags.
 
     ``scan``: starting points of each fit's coarse scan (see :func:`fit_candidate`).
     """
@@ -228,11 +243,11 @@ def judge(reference: FitResult, r: FitResult, alpha: float = 0.01, gap: bool = T
 
 
 def flag_and_sort(base: FitResult, results, alpha: float = 0.01) -> list:
-    """Judge each fit against ``base`` (:func:`judge`); sort by BIC."""
+    """Judge each fit against ``base`` (:func:`judge`); sort by :attr:`FitResult.score`."""
     gap = gap_beyond_uncertainty(base, alpha)
     for r in results:
         judge(base, r, alpha, gap)
-    return sorted(results, key=lambda r: r.bic)
+    return sorted(results, key=lambda r: r.score)
 
 
 class Path(list):
@@ -273,7 +288,7 @@ def forward_selection(predictor, meas: Measured, fit_idx=None, hold_idx=(), cand
             break
         trials = [fit_candidate(predictor, current.candidate + (name,), meas, fit_idx, hold_idx, scan)
                   for name in room]
-        best = min(trials, key=lambda r: r.bic)
+        best = min(trials, key=lambda r: r.score)
         judge(current, best, alpha, gap)
         if not best.significant:
             path.stopped = f"adding {best.candidate[-1]}: " + "; ".join(best.verdict)

@@ -171,7 +171,7 @@ def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, 
     if claimed:     # the others in the order of what each would add to the claimed effects
         trials = [fit_candidate(predictor, tuple(claimed) + (name,), measured, fit_idx, hold_idx, scan)
                   for name in rest]
-        rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.bic)]
+        rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.score)]
     return Diagnosis(claimed + rest, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
                      {r.candidate[0]: r.f_error_hold for r in singles})
 

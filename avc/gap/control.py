@@ -199,13 +199,10 @@ class FemPlant:
     """
 
     def __init__(self, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), overrides=(), effects=()):
-        from avc.cuf.structure import build_structure
-        from avc.gap.effects import apply_effects
-        from avc.gap.predict import Predictor
-        from avc.io.model import validate_model
+        from avc.gap.effects import build
+        from avc.gap.predict import read_raw
         from avc.systems.plant import PiezoPlant
-        raw = Predictor(model, overrides).raw               # the parsed file with its overrides
-        structure = build_structure(validate_model(apply_effects(raw, effects), file=model))
+        structure = build(read_raw(model, overrides), effects, model)
         plant = PiezoPlant(structure, rayleigh=rayleigh)
         if len(plant.part.inputs) != 1 or len(plant.sensors) != 1:
             raise InvalidRequestError(f"the control gap needs one actuator and one sensor electrode; {model} has "
@@ -371,16 +368,24 @@ class ChainCandidate:
         return dict(self.__dict__)
 
 
+def _kp(loop) -> float:
+    """The P limit, or inf when the loop neither crosses the negative real axis nor has a 3-deg gain."""
+    try:
+        return p_limit(loop).Kp
+    except InvalidRequestError:
+        return float("inf")
+
+
 def _needed(make, target: float, lo: float, hi: float, rtol: float = 1e-3) -> float:
-    """The parameter in [lo, hi] (log bisection) at which ``p_limit(make(value))`` reaches ``target``,
+    """The parameter in [lo, hi] (log bisection) at which the P limit of ``make(value)`` reaches ``target``,
     assuming the limit falls as the parameter grows; inf if even ``hi`` does not get there."""
-    if p_limit(make(lo)).Kp <= target:
+    if _kp(make(lo)) <= target:
         return lo
-    if p_limit(make(hi)).Kp > target:
+    if _kp(make(hi)) > target:
         return float("inf")
     while hi / lo > 1 + rtol:
         mid = np.sqrt(lo * hi)
-        lo, hi = (mid, hi) if p_limit(make(mid)).Kp > target else (lo, mid)
+        lo, hi = (mid, hi) if _kp(make(mid)) > target else (lo, mid)
     return float(hi)
 
 
@@ -403,9 +408,6 @@ def chain_candidates(reference: dict, model=None, fem=None, targets=None) -> lis
     base = Loop(full, (opamp_poles([1 + 2.5, 3]),), name="full FEM + U1, U3")
     analog = base.with_factors(opamp_poles([3]))
 
-    def lim(loop):
-        return p_limit(loop).Kp
-
     rows = []
 
     def add(name, parameter, unit, nominal, plausible, make, lo, hi):
@@ -414,7 +416,7 @@ def chain_candidates(reference: dict, model=None, fem=None, targets=None) -> lis
         inside = all(plausible[0] <= v <= plausible[1] for v in needed.values())
         verdict = ("plausible" if inside else "not plausible" if np.isfinite(worst) else
                    "cannot reach the measured limits")
-        rows.append(ChainCandidate(name, parameter, unit, nominal, plausible, lim(make(nominal)), needed, verdict))
+        rows.append(ChainCandidate(name, parameter, unit, nominal, plausible, _kp(make(nominal)), needed, verdict))
 
     # the op-amp stage U4 driving the actuator patch (C_p) through its open-loop output resistance
     add("U4 driving the actuator's capacitance", "open-loop output resistance R_o", "Ohm", 100.0, (30.0, 300.0),

@@ -56,6 +56,8 @@ from avc.gap import attribution, modelform, separate
 from avc.gap.attribution import Measured, forward_selection, rank
 from avc.gap.effects import REGISTRY
 from avc.gap.frf import (
+    FeatureMeasured,
+    FrfFeaturePredictor,
     FrfMeasured,
     FrfPredictor,
     band_indices,
@@ -190,8 +192,8 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
     if proto.frf:
         frf = proto.frf[0]
         say(f"{proto.name}: FRF {frf.name!r} ({frf.kind}, {frf.freq_hz.size} points)")
-        diag.frf = _frf_part(model, overrides, frf, holdout, frf_sigma, max_effects, say, names, surrogate,
-                             cache, model_form, refit)
+        diag.frf = _frf_part(model, overrides, frf, holdout, frf_sigma, max_effects, say, names, cache, model_form,
+                             refit)
         diag.notes += diag.frf.pop("_notes")
         if len(proto.frf) > 1:
             diag.notes.append(f"only the first FRF ({frf.name}) is diagnosed; "
@@ -411,7 +413,7 @@ def _modal_part(fem, predictor, meas, holdout, max_effects, say, names, refit) -
     # identifiability: candidates the data cannot separate, and what would
     conf = []
     for a, b in separate.confounded(fem, meas, np.concatenate([fit, hold]), [r for r in ranked if r.candidate in on_fem]):
-        if isinstance(fem, Stacked):
+        if not hasattr(fem, "with_"):
             seps = []
         else:
             say(f"{a.candidate[0]} and {b.candidate[0]} are not separated by the data: searching a measurement that would")
@@ -547,8 +549,7 @@ def grid_resolution(freq_hz, feat) -> list[dict]:
     return out
 
 
-def _frf_part(model, overrides, frf, holdout, sigma, max_effects, say, names, surrogate, cache, model_form,
-              refit) -> dict:
+def _frf_part(model, overrides, frf, holdout, sigma, max_effects, say, names, cache, model_form, refit) -> dict:
     from avc.gap.manifest import ModalData
     f = frf.freq_hz
     notes = []
@@ -573,12 +574,15 @@ def _frf_part(model, overrides, frf, holdout, sigma, max_effects, say, names, su
         zeta = None
     peaks = ModalData("frf peaks", feat_meas.f_r, zeta, None, modes=[Mode("bending", i + 1) for i in range(n_peaks)],
                       electrodes=frf.electrodes)
-    meas_peaks = peaks.measured(sigma_zeta=PEAK_SIGMA_ZETA)
-    say(f"correcting the poles on the FRF's {n_peaks} resonances")
-    fem, ranking = _predictors(model, overrides, [peaks], surrogate, cache, say)
-    mf = _model_form(fem, [peaks], model_form, None, cache, say)
-    meas_peaks.sigma_model = None if mf is None else mf[0].sigma
-    poles = _modal_part(fem, ranking, meas_peaks, peak_hold, max_effects, say, names, refit)
+    say(f"correcting the poles and zeros on the FRF's {n_peaks} resonances and "
+        f"{int(np.isfinite(feat_meas.f_a).sum())} antiresonances")
+    modal_fem, _ranking = _predictors(model, overrides, [peaks], False, cache, say)
+    mf = _model_form(modal_fem, [peaks], model_form, None, cache, say)
+    meas_peaks = FeatureMeasured(feat_meas.f_r, feat_meas.f_a, zeta, sigma_zeta=PEAK_SIGMA_ZETA,
+                                 sigma_model=None if mf is None else mf[0].sigma,
+                                 labels=[f"peak {i + 1}" for i in range(n_peaks)], electrodes=frf.electrodes)
+    features = FrfFeaturePredictor(FrfPredictor(model, f, overrides, frf.kind, frf.input, frf.output), n_peaks)
+    poles = _modal_part(features, features, meas_peaks, peak_hold, max_effects, say, names, refit)
     structural = _effects(poles["_path"][-1])
     notes += poles.pop("_notes")
     out["poles"] = {k: v for k, v in poles.items() if not k.startswith("_")}

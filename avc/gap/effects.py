@@ -91,6 +91,14 @@ def apply_effects(raw: dict, effects) -> dict:
     return out
 
 
+def build(raw: dict, effects, file=None):
+    """The assembled structure of ``raw`` with the structural ``effects`` applied."""
+    from avc.cuf.structure import build_structure
+    from avc.io.model import validate_model
+    return build_structure(validate_model(apply_effects(raw, [(e, v) for e, v in effects if e.kind == "structure"]),
+                                          file=file))
+
+
 # -- helpers on raw model dicts -------------------------------------------------------------------
 def _mm(d: dict, key: str) -> float | list | None:
     """A length from a raw table in metres, whichever unit spelling it uses."""

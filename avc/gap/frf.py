@@ -2,7 +2,7 @@
 
 :class:`FrfPredictor` gives the model's actuator -> sensor voltage FRF (or the
 base -> tip transmissibility) with candidate effects applied.  Structural effects
-re-assemble the FEM (:func:`avc.gap.effects.apply_effects`) and re-solve the
+re-assemble the FEM (:func:`avc.gap.effects.build`) and re-solve the
 lowest modes of the undamped :class:`~avc.systems.plant.PiezoPlant`; the FRF is
 then the modal sum with the static and first mass residual terms of the
 truncated modes (:mod:`avc.systems.modal` with D = 0)
@@ -60,11 +60,9 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse.linalg as spl
 
-from avc.cuf.structure import build_structure
 from avc.errors import InvalidRequestError
-from avc.gap.effects import Effect, Param, apply_effects, register
+from avc.gap.effects import Effect, Param, build, register
 from avc.gap.predict import read_raw
-from avc.io.model import validate_model
 from avc.systems.plant import PiezoPlant
 
 
@@ -124,7 +122,7 @@ class FrfPredictor:
     def _modal(self, structural):
         key = tuple((e.name, tuple(sorted(v.items()))) for e, v in structural)
         if key not in self._cache:
-            structure = build_structure(validate_model(apply_effects(self.raw, structural), file=self.path))
+            structure = build(self.raw, structural, self.path)
             if self.kind == "voltage":
                 plant = PiezoPlant(structure, inputs=[self.input])
                 sys_ = plant.select([self.input], [self.output])
@@ -191,6 +189,9 @@ class FrfMeasured:
     def residuals(self, pred, idx) -> np.ndarray:
         d = self.log_ratio(pred, idx)
         return np.concatenate([d.real / self.sigma_mag, d.imag / self.sigma_phase])
+
+    def n_residuals(self, idx) -> int:
+        return 2 * len(idx)
 
     def gap(self, pred, idx) -> float:
         """Log-spectral distance over ``idx`` (nepers/radians; x 8.69 for dB)."""
@@ -259,3 +260,77 @@ register(Effect("sensing_chain", (Param("R", 1e3, 1e9, 1e9, log=True, unit="Ohm"
 register(Effect("dielectric_loss", (Param("tan_delta", 1e-4, 0.1, 1e-4, log=True),), _dielectric,
                 "dielectric loss of the sensor patch, eps (1 - j tan delta) (eq. 3.2)", kind="chain",
                 meta={"sensor": True}))
+
+
+# -- FRF features as data: resonances, antiresonances and half-power damping -------------------------
+@dataclass
+class FeatureTable:
+    """Features of a predicted FRF (the :class:`~avc.gap.predict.ModalTable` interface on its peaks)."""
+
+    f_hz: np.ndarray       # resonances
+    fa_hz: np.ndarray      # antiresonance above each (NaN where none)
+    zeta: np.ndarray       # Rayleigh damping ratio of the mode behind each peak
+    labels: list
+
+
+class FrfFeaturePredictor:
+    """The peaks and zeros of a :class:`FrfPredictor`'s FRF: ``n_peaks`` resonances and antiresonances,
+    picked as on the measurement (:func:`avc.gap.localise.frf_features`), so that structural candidates
+    are fitted to the zeros (the coupling, k_eff^2 = (f_a^2 - f_r^2) / f_a^2) as well as the poles."""
+
+    def __init__(self, frf_predictor: FrfPredictor, n_peaks: int):
+        self.base = frf_predictor
+        self.n = n_peaks
+        self.labels = [f"peak {i + 1}" for i in range(n_peaks)]
+        self.damping = frf_predictor.damping
+
+    @property
+    def evaluations(self):
+        return self.base.evaluations
+
+    def predict(self, effects=()) -> FeatureTable:
+        from avc.gap.localise import frf_features
+        from avc.gap.predict import MissingModeError
+        t = self.base.predict(effects)
+        ft = frf_features(t.freq_hz, t.H)
+        if ft.f_r.size < self.n:
+            raise MissingModeError(f"the model's FRF shows {ft.f_r.size} resonances, the measured {self.n}")
+        fr = ft.f_r[:self.n]
+        # the damping ratio of the modal pole nearest each peak (Rayleigh, as the FRF itself)
+        near = np.argmin(np.abs(np.log(t.f_hz[None, :] / fr[:, None])), axis=1)
+        return FeatureTable(fr, ft.f_a[:self.n], t.zeta[near], self.labels)
+
+
+@dataclass
+class FeatureMeasured:
+    """Measured FRF features as data for :func:`avc.gap.attribution.rank`: each row a peak with its
+    resonance, antiresonance (when found) and half-power damping ratio (when resolved); relative
+    uncertainties ``sigma_f`` (both frequencies, the model's form error added per peak) and ``sigma_zeta``."""
+
+    f_hz: np.ndarray
+    fa_hz: np.ndarray
+    zeta: np.ndarray | None
+    sigma_f: float = 0.005
+    sigma_zeta: float = 0.15
+    sigma_model: np.ndarray | None = None
+    labels: list | None = None
+    electrodes: str = "as_wired"
+
+    def sigma(self) -> np.ndarray:
+        s = np.full(self.f_hz.shape, float(self.sigma_f))
+        return s if self.sigma_model is None else np.hypot(s, self.sigma_model)
+
+    def n_residuals(self, idx) -> int:
+        idx = np.asarray(idx, int)
+        return len(idx) * (2 if self.zeta is not None else 1) + int(np.isfinite(self.fa_hz[idx]).sum())
+
+    def residuals(self, pred, idx) -> np.ndarray:
+        idx = np.asarray(idx, int)
+        s = self.sigma()[idx]
+        r = [(pred.f_hz[idx] - self.f_hz[idx]) / (s * self.f_hz[idx])]
+        both = idx[np.isfinite(self.fa_hz[idx])]
+        fa = np.where(np.isfinite(pred.fa_hz[both]), pred.fa_hz[both], 2 * self.fa_hz[both])   # a lost zero: far off
+        r.append((fa - self.fa_hz[both]) / (self.sigma()[both] * self.fa_hz[both]))
+        if self.zeta is not None:
+            r.append((pred.zeta[idx] - self.zeta[idx]) / (self.sigma_zeta * self.zeta[idx]))
+        return np.concatenate(r)

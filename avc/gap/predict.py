@@ -26,10 +26,9 @@ from typing import NamedTuple
 import numpy as np
 
 from avc.cuf.modes import KINDS
-from avc.cuf.structure import build_structure
 from avc.errors import InvalidRequestError, ModelFileError, NumericalError
-from avc.gap.effects import apply_effects
-from avc.io.model import _apply_override, validate_model
+from avc.gap.effects import build
+from avc.io.model import _apply_override
 
 #: Electrical conditions a measurement states, and the FEM's electrode mode for each
 #: (:mod:`avc.cuf.electrodes`): every patch short-circuited, every patch open-circuited, or as
@@ -184,8 +183,7 @@ class Predictor:
     def predict(self, effects=()) -> ModalTable:
         key = self.structural_key(effects)
         if key not in self._cache:
-            raw = apply_effects(self.raw, [(e, v) for e, v in effects if e.kind == "structure"])
-            structure = build_structure(validate_model(raw, file=self.path))
+            structure = build(self.raw, effects, self.path)
             self._cache[key] = self._solve(structure)
             self.evaluations += 1
         f, shapes = self._cache[key]

@@ -46,7 +46,7 @@ def _effects(r):
 
 def confounded(predictor, meas, idx, ranked, top: int = 4) -> list[tuple]:
     """Pairs (A, B) among the ``top`` ranked fits (A the better) that the data cannot separate."""
-    fits = [r for r in ranked[:top] if np.isfinite(r.bic)]
+    fits = [r for r in ranked[:top] if np.isfinite(r.score)]
     sigma = meas.sigma()[idx]
     preds = {}
     for r in fits:
@@ -57,7 +57,7 @@ def confounded(predictor, meas, idx, ranked, top: int = 4) -> list[tuple]:
     out = []
     for i, a in enumerate(fits):
         for b in fits[i + 1:]:
-            if a.candidate not in preds or b.candidate not in preds or b.bic - a.bic >= BIC_MARGIN:
+            if a.candidate not in preds or b.candidate not in preds or b.score - a.score >= BIC_MARGIN:
                 continue
             d = (preds[a.candidate] - preds[b.candidate]) / (sigma * meas.f_hz[idx])
             if np.sqrt(np.mean(d ** 2)) < 1.0:

@@ -22,8 +22,9 @@ import itertools
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
 
+from avc.errors import NumericalError
 from avc.gap.effects import REGISTRY
-from avc.gap.predict import ModalTable
+from avc.gap.predict import MissingModeError, ModalTable
 
 
 class SurrogatePredictor:
@@ -46,11 +47,17 @@ class SurrogatePredictor:
         tasks = [(name, (g + 1) / 2) for name, _q, grid in plan for g in grid]
         solved = iter((mapper or _serial)(functools.partial(_solve, base), tasks))
         self.models = {}
+        self.dropped = {}
         for name, q, grid in plan:
             ratios = np.array([next(solved) / self.f_base for _ in grid])
-            V = self._vander(grid, q, grid.shape[1])
-            coef, *_ = np.linalg.lstsq(V, np.log(ratios), rcond=None)
+            ok = np.all(np.isfinite(ratios), axis=1)          # nodes where the model lost a mode: left out
+            if ok.sum() < 0.75 * len(grid):
+                raise NumericalError(f"surrogate of {name}: the model loses a requested mode at {np.sum(~ok)} of "
+                                     f"{len(grid)} nodes of the candidate's box; diagnose on the FEM instead")
+            V = self._vander(grid[ok], q, grid.shape[1])
+            coef, *_ = np.linalg.lstsq(V, np.log(ratios[ok]), rcond=None)
             self.models[name] = (q, coef)
+            self.dropped[name] = int(np.sum(~ok))
 
     def _true(self, e, u):
         return _solve(self.base, (e.name, u))
@@ -88,7 +95,7 @@ class SurrogatePredictor:
                 u = rng.uniform(0, 1, len(e.params))
                 values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
                 errs.append(np.max(np.abs(self.ratio(e, values) * self.f_base / self._true(e, u) - 1)))
-            out[name] = float(max(errs))
+            out[name] = float(np.nanmax(errs)) if np.any(np.isfinite(errs)) else float("nan")
         return out
 
 
@@ -97,8 +104,12 @@ def _serial(fn, items):
 
 
 def _solve(base, task):
-    """The FEM frequencies with effect ``name`` at unit-box point ``u`` (picklable for parallel sweeps)."""
+    """The FEM frequencies with effect ``name`` at unit-box point ``u`` (picklable for parallel sweeps);
+    NaN where the model loses a requested mode."""
     name, u = task
     e = REGISTRY[name]
     values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
-    return base.predict([(e, values)]).f_hz
+    try:
+        return base.predict([(e, values)]).f_hz
+    except MissingModeError:
+        return np.full(len(base.labels), np.nan)
