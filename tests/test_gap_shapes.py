@@ -147,3 +147,16 @@ def test_cli_bad_shapes_exit_2(tmp_path, capsys, shapes, case, text):
     err = capsys.readouterr().err
     assert code == 2 and text in err.strip().splitlines()[-1] and "Traceback" not in err
     assert "shapes.csv:" in err.strip().splitlines()[-1] and not (out / "report.json").exists()
+
+
+def test_shapes_enter_the_ranking(tmp_path, shapes):
+    """With measured shapes the likelihood has one shape residual per fitted mode beside its frequency
+    (the relative shape error after the best scale, over sigma_shape = 3 %): n doubles.  The coarse
+    plate's own shapes (1 % noise) cost the nominal model less than 1 per mode."""
+    d = diagnose(PLATE, _write(tmp_path, shapes), overrides=COARSE, use_zeta=False, candidates=["tip_mass"],
+                 max_effects=1, progress=None, model_form=False)
+    row = d.modal["ranking"][0]
+    assert row["n"] == 2 * 3
+    from avc.gap.attribution import shape_error
+    errs = [shape_error(shapes[:, j], shapes[:, j] * 1.5) for j in range(3)]
+    assert max(errs) < 1e-12                   # a scale (and sign) is not a shape error

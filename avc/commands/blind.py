@@ -28,6 +28,8 @@ def register(subparsers, common):
     p.add_argument("--sets", metavar="A,B", help="with --truth: the case sets to run (default: all)")
     p.add_argument("--condition", default="as_wired", choices=("short", "open", "as_wired"),
                    help="with --truth: the electrical condition of the measured modes (default: %(default)s)")
+    p.add_argument("--cache", metavar="DIR", help="with --truth: keep the surrogates and the model-form estimate "
+                   "in DIR (rebuilt when the model, modes, condition or candidates change)")
     p.add_argument("--noise", type=float, default=0.002, help="relative noise of the synthetic frequencies")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder: report.md, results.json")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler (default: a local cluster)")
@@ -111,8 +113,8 @@ def _run_truth(args, overrides) -> int:
     """The stored independent-truth suite: surrogates of the model itself, its model-form error."""
     from avc.errors import DataFileError
     from avc.gap import blind, modelform
+    from avc.gap import surrogate as surrogates
     from avc.gap.predict import Predictor
-    from avc.gap.surrogate import SurrogatePredictor
     from avc.gap.sweep import mapper, run_cases
     from avc.io.files import atomic_write
     try:
@@ -125,8 +127,15 @@ def _run_truth(args, overrides) -> int:
         raise InvalidRequestError(f"no case in the sets {args.sets}", key="--sets")
     opts = {"scheduler": args.scheduler, "n_workers": args.workers}
     fem = Predictor(args.model, overrides, modes=blind.SOLID_MODES, electrodes=args.condition)
-    form = modelform.estimate(fem)
-    surrogate = SurrogatePredictor(fem, list(blind.SOLID_EFFECTS), mapper=mapper(desc="surrogates", **opts))
+    names = list(blind.SOLID_EFFECTS)
+    if args.cache:
+        cache = Path(args.cache)
+        form = modelform.cached(fem, cache / f"model_form_{args.condition}.json")
+        surrogate = surrogates.cached(fem, names, cache / f"surrogates_{args.condition}.npz",
+                                      mapper=mapper(desc="surrogates", **opts))
+    else:
+        form = modelform.estimate(fem)
+        surrogate = surrogates.SurrogatePredictor(fem, names, mapper=mapper(desc="surrogates", **opts))
     try:
         run = run_cases(surrogate, cases, blind.solid_splits(), [(n,) for n in blind.SOLID_EFFECTS], form.sigma,
                         **opts)

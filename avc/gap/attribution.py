@@ -67,6 +67,9 @@ class Measured:
     labels: list | None = None
     electrodes: str = "as_wired"
     sigma_model: np.ndarray | None = None
+    shapes: np.ndarray | None = None          # measured components at points (n_points, n_modes)
+    sigma_shape: float = 0.03                 # relative RMS uncertainty of a measured shape
+    sigma_shape_model: np.ndarray | None = None
 
     def sigma(self) -> np.ndarray:
         """Total relative uncertainty of each frequency."""
@@ -114,7 +117,24 @@ def _residuals(pred, meas: Measured, idx):
     r = (pred.f_hz[idx] - meas.f_hz[idx]) / (sigma * meas.f_hz[idx])
     if meas.zeta is not None:
         r = np.concatenate([r, (pred.zeta[idx] - meas.zeta[idx]) / (meas.sigma_zeta * meas.zeta[idx])])
+    if meas.shapes is not None and getattr(pred, "shapes", None) is not None:
+        r = np.concatenate([r, shape_residuals(pred.shapes, meas, idx)])
     return r
+
+
+def shape_error(p: np.ndarray, m: np.ndarray) -> float:
+    """Relative RMS difference ``||a p - m|| / ||m||`` after the best scale ``a`` (any sign, any normalisation)."""
+    a = float(p @ m) / max(float(p @ p), 1e-300)
+    return float(np.linalg.norm(a * p - m) / max(np.linalg.norm(m), 1e-300))
+
+
+def shape_residuals(pred_shapes, meas, idx) -> np.ndarray:
+    """One residual per mode with a measured shape: its relative shape error over the shape uncertainty
+    (measurement and model form in quadrature)."""
+    s = np.full(len(meas.f_hz), meas.sigma_shape)
+    if meas.sigma_shape_model is not None:
+        s = np.hypot(s, meas.sigma_shape_model)
+    return np.array([shape_error(pred_shapes[:, j], meas.shapes[:, j]) / s[j] for j in idx])
 
 
 def _ferr(pred, meas, idx):
@@ -129,7 +149,8 @@ def _ferr(pred, meas, idx):
 def _n_residuals(meas, idx) -> int:
     if hasattr(meas, "n_residuals"):
         return meas.n_residuals(idx)
-    return len(idx) * (2 if getattr(meas, "zeta", None) is not None else 1)
+    per = 1 + (getattr(meas, "zeta", None) is not None) + (getattr(meas, "shapes", None) is not None)
+    return len(idx) * per
 
 
 def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int = 5) -> FitResult:

@@ -14,7 +14,9 @@ visible to large.  Each case has its own seed
 Scores (:func:`score`): a single-effect case is a hit when the hidden effect
 ranks first, and its held-out gap shrink is ``1 - e_hold(fit) / e_hold(nominal)``
 with the hidden effect fitted; a two-effect case is a hit when both hidden
-effects are among the first three of the diagnosis; a noise-only (or nominal)
+effects are among the first three of the diagnosis (a single-effect case also
+records whether the hidden effect is first or confounded with the first: the data
+cannot separate them, :mod:`avc.gap.separate`); a noise-only (or nominal)
 case is a hit when no effect is claimed significant.  Each score also says
 whether what is claimed is right (a subset of the hidden effects), wrong, or
 nothing.
@@ -39,6 +41,7 @@ from avc.gap.attribution import (
     rank,
 )
 from avc.gap.effects import REGISTRY
+from avc.gap.separate import confounded
 
 #: The thesis plate's blind setting: truth on the 1701-DOF mesh of Table 24 (six B3 elements, three L9 per
 #: layer), diagnosis on a 1215-DOF mesh (four B4 elements, two L9 per layer), bending 1-3 and torsion 1-3;
@@ -84,6 +87,7 @@ class Diagnosis:
     hold_nominal: float           # mean |relative error| on the held-out modes, nominal model
     hold_claimed: float           # ... with the claimed effects
     hold_by_effect: dict = field(default_factory=dict)   # ... with each single effect fitted
+    confounded: list = field(default_factory=list)       # pairs of single effects the data cannot separate
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -172,8 +176,10 @@ def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, 
         trials = [fit_candidate(predictor, tuple(claimed) + (name,), measured, fit_idx, hold_idx, scan)
                   for name in rest]
         rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.score)]
+    idx = np.concatenate([fit_idx, hold_idx])
+    conf = [[a.candidate[0], b.candidate[0]] for a, b in confounded(predictor, measured, idx, singles)]
     return Diagnosis(claimed + rest, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
-                     {r.candidate[0]: r.f_error_hold for r in singles})
+                     {r.candidate[0]: r.f_error_hold for r in singles}, conf)
 
 
 def score(case: BlindCase, diag: Diagnosis) -> dict:
@@ -185,12 +191,17 @@ def score(case: BlindCase, diag: Diagnosis) -> dict:
     elif case.kind == "single":
         hit = diag.ranking[0] == hidden[0]
         shrink = 1 - diag.hold_by_effect[hidden[0]] / diag.hold_nominal if hit else 0.0
+        tied = {b for a, b in diag.confounded if a == diag.ranking[0]} | {diag.ranking[0]}
+        out_tie = hidden[0] in tied
     else:
         hit = set(hidden) <= set(diag.ranking[:3])
         shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
         shrink = shrink if np.isfinite(shrink) else None           # no held-out modes
     claim = "none" if not diag.claimed else ("right" if set(diag.claimed) <= set(hidden) else "wrong")
-    return {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
+    out = {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
+    if case.kind == "single":
+        out["first_or_confounded"] = bool(out_tie)
+    return out
 
 
 def summary(cases, scores) -> dict:
@@ -202,6 +213,8 @@ def summary(cases, scores) -> dict:
             out[kind] = {"cases": len(s), "hits": sum(x["hit"] for x in s),
                          "hit_rate": sum(x["hit"] for x in s) / len(s),
                          "claims": {k: sum(x.get("claim") == k for x in s) for k in ("right", "wrong", "none")}}
+            if kind == "single":
+                out[kind]["first_or_confounded"] = sum(x.get("first_or_confounded", x["hit"]) for x in s)
             shrinks = [x["shrink"] for x in s if x["shrink"] is not None]
             if shrinks:
                 out[kind]["median_shrink"] = float(np.median(shrinks))

@@ -431,3 +431,14 @@ def chain_candidates(reference: dict, model=None, fem=None, targets=None) -> lis
         lambda r: _Parallel(analog, ground_return(r, c_p), "ground"), 1e-3, 1e4)
     # modes above the model's: the limit with more modes (and the static part of the rest)
     return rows
+
+
+def mode_convergence(model, counts=(30, 60, 100, 150), rayleigh=(4.5, 2.25e-6)) -> list[PLimit]:
+    """The full model's analog-loop P limit (the TL074 stages of the measured circuit) with ``counts`` modes
+    and the static part of the rest: modes above the model's 60 as a candidate."""
+    out = []
+    for n in counts:
+        fem = FemPlant(model, n, rayleigh)
+        loop = Loop(fem.statespace(static=True), (opamp_poles([1 + 2.5, 3, 3]),), name=f"full FEM, {n} modes")
+        out.append(p_limit(loop))
+    return out

@@ -73,7 +73,7 @@ from avc.gap.localise import (
     shape_pairs,
 )
 from avc.gap.manifest import check_channels, load_manifest
-from avc.gap.predict import CONDITIONS, MissingModeError, Mode, Predictor, read_raw
+from avc.gap.predict import CONDITIONS, MissingModeError, Mode, Points, Predictor, read_raw
 from avc.io.model import validate_model
 
 #: With surrogates, the leading candidates re-fitted (and re-ranked) on the FEM itself.
@@ -179,6 +179,8 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
         fem, ranking = _predictors(model, overrides, tables, surrogate, cache, say)
         mf = _model_form(fem, tables, model_form, cal, cache, say)
         meas.sigma_model = None if mf is None else np.concatenate([m.sigma for m in mf])
+        if meas.shapes is not None and mf is not None:
+            meas.sigma_shape_model = mf[0].shape_sigma
         diag.modal = {"tables": [t.name for t in tables], "table": tables[0].name,
                       "source": "; ".join(t.source for t in tables if t.source),
                       "labels": meas.labels, "electrodes": [t.electrodes for t in tables for _ in t.f_hz],
@@ -236,9 +238,11 @@ class Stacked:
 
 def _predictors(model, overrides, tables, surrogate, cache, say):
     """(FEM predictor, ranking predictor) of the tables' modes and conditions, cached."""
-    key = ("predictors", tuple((tuple(t.labels), t.electrodes) for t in tables))
+    shaped = len(tables) == 1 and tables[0].shapes is not None
+    key = ("predictors", tuple((tuple(t.labels), t.electrodes) for t in tables), shaped and str(tables[0].shapes.file))
     if key not in cache:
-        parts = [Predictor(model, overrides, modes=t.modes, electrodes=t.electrodes) for t in tables]
+        points = Points(tables[0].shapes.points_m, tables[0].shapes.dirs) if shaped else None
+        parts = [Predictor(model, overrides, modes=t.modes, electrodes=t.electrodes, points=points) for t in tables]
         fem = parts[0] if len(parts) == 1 else Stacked(parts)
         ranking = fem
         if surrogate:
@@ -256,7 +260,8 @@ def _model_form(fem, tables, enabled, cal, cache, say):
     parts = fem.parts if isinstance(fem, Stacked) else [fem]
     out = []
     for p, t in zip(parts, tables):
-        key = ("model_form", tuple(p.labels), p.electrodes, None if cal is None else str(cal.path))
+        key = ("model_form", tuple(p.labels), p.electrodes, None if cal is None else str(cal.path),
+               None if p.points is None else str(t.shapes.file))
         if key not in cache:
             cache[key] = modelform.estimate(p, _calibration(cal, t), progress=say)
         out.append(cache[key])

@@ -17,6 +17,7 @@ Layout (paths are relative to the manifest)::
     sigma = [0.005, 0.005, 0.005]            # optional relative uncertainty of f
     # or: file = "prot3_modes.csv"           # columns f_hz,zeta[,sigma]
     shapes = "prot3_shapes.csv"              # optional measured shapes: x_mm,y_mm,z_mm,dir,<one per mode>
+    sigma_shape = 0.03                       # their relative RMS uncertainty (default 0.03)
 
     [[prototype.frf]]              # an FRF: CSV freq_hz,re,im or UFF 58 (avc.io.frf)
     name = "act_sen"
@@ -71,7 +72,7 @@ SHAPE_DIRS = ("x", "y", "z")
 _KEYS = {
     "manifest": {"description", "model"},
     "prototype": {"name", "description", "modal", "frf", "time"},
-    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source", "shapes", "electrodes"},
+    "modal": {"name", "f_hz", "zeta", "sigma", "file", "modes", "source", "shapes", "electrodes", "sigma_shape"},
     "frf": {"name", "kind", "input", "output", "file", "source", "electrodes"},
     "time": {"name", "file", "channels", "source"},
 }
@@ -100,6 +101,7 @@ class ModalData:
     modes: list = field(default_factory=list)       # (kind, rank) of each row
     electrodes: str = DEFAULT_CONDITION
     stated: tuple = ()                              # which of "modes", "electrodes" the manifest stated
+    sigma_shape: float = 0.03                       # relative RMS uncertainty of the measured shapes
 
     @property
     def labels(self) -> list:
@@ -109,7 +111,8 @@ class ModalData:
         """The table as an :class:`~avc.gap.attribution.Measured` (per-mode sigma when given)."""
         return Measured(self.f_hz, self.zeta if use_zeta else None,
                         self.sigma if self.sigma is not None else sigma_f, sigma_zeta,
-                        labels=self.labels, electrodes=self.electrodes)
+                        labels=self.labels, electrodes=self.electrodes,
+                        shapes=None if self.shapes is None else self.shapes.values, sigma_shape=self.sigma_shape)
 
 
 @dataclass
@@ -255,8 +258,11 @@ def _modal(entry, path, where) -> ModalData:
             raise DataFileError(f"{label_} must lie in (0, 1)", file=path, key=f"{where}.{label_}")
     shapes = _shapes(entry, path, where, f.size) if "shapes" in entry else None
     stated = tuple(k for k in ("modes", "electrodes") if k in entry)
+    sigma_shape = entry.get("sigma_shape", 0.03)
+    if not isinstance(sigma_shape, (int, float)) or not 0 < sigma_shape < 1:
+        raise DataFileError("sigma_shape must be a number in (0, 1)", file=path, key=f"{where}.sigma_shape")
     return ModalData(name, f, zeta, sigma, entry.get("source", ""), shapes, modes,
-                     _condition(entry, path, where), stated)
+                     _condition(entry, path, where), stated, float(sigma_shape))
 
 
 def _condition(entry, path, where) -> str:

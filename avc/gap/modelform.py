@@ -11,7 +11,9 @@ model file alone:
 ``rule``     the other Gauss rule along the beam (``full`` <-> ``reduced``) on
              the split beam mesh.
 
-Each part is the relative frequency change ``f_variant / f_model - 1``.  The
+Each part is the relative frequency change ``f_variant / f_model - 1`` (and, when
+shapes are measured, the relative change of each shape at the measured points,
+:func:`avc.gap.attribution.shape_error`, combined the same way).  The
 discretisation error of the model is taken as
 
     sigma_disc = sqrt((4/3 d_beam)^2 + (4/3 d_section)^2 + (d_rule / 2)^2):
@@ -70,11 +72,14 @@ class ModelForm:
     sigma: np.ndarray              # what the likelihood uses
     floor: float = FLOOR
     calibration: dict = field(default_factory=dict)   # {"source", "f_hz", "error"} when given
+    shape_sigma: np.ndarray | None = None             # form error of the shapes at the measured points
 
     def to_dict(self) -> dict:
         out = {"labels": self.labels, "electrodes": self.electrodes, "floor": self.floor,
                "parts": {k: np.asarray(v).tolist() for k, v in self.parts.items()},
                "sigma_disc": self.sigma_disc.tolist(), "sigma": self.sigma.tolist()}
+        if self.shape_sigma is not None:
+            out["shape_sigma"] = self.shape_sigma.tolist()
         if self.calibration:
             out["calibration"] = {k: (np.asarray(v).tolist() if not isinstance(v, str) else v)
                                   for k, v in self.calibration.items()}
@@ -126,13 +131,17 @@ def estimate(predictor: Predictor, calibration=None, floor: float = FLOOR, progr
     ``calibration``: the independent nominal's frequencies, a dict ``{"f_hz": [...], "source": str}``
     in the predictor's mode order, or None.
     """
+    from avc.gap.attribution import shape_error
     say = progress or (lambda _m: None)
-    f0 = predictor.predict([]).f_hz
-    parts = {}
+    t0 = predictor.predict([])
+    f0 = t0.f_hz
+    parts, shape_parts = {}, {}
     for name, raw in variants(predictor.raw).items():
         say(f"model-form error: {name} refinement")
-        f = _RawPredictor(predictor, raw).predict([]).f_hz
-        parts[name] = f / f0 - 1
+        t = _RawPredictor(predictor, raw).predict([])
+        parts[name] = t.f_hz / f0 - 1
+        if t0.shapes is not None:
+            shape_parts[name] = np.array([shape_error(t.shapes[:, j], t0.shapes[:, j]) for j in range(f0.size)])
     if "rule" in parts:                     # the rule's change is measured on the split beam
         parts["rule"] = (1 + parts["rule"]) / (1 + parts["beam"]) - 1
     disc = np.sqrt((4 / 3 * parts["beam"]) ** 2 + (4 / 3 * parts["section"]) ** 2 + (parts["rule"] / 2) ** 2)
@@ -146,4 +155,32 @@ def estimate(predictor: Predictor, calibration=None, floor: float = FLOOR, progr
         err = f0 / fc - 1
         sigma = np.maximum(sigma, np.abs(err))
         cal = {"source": calibration.get("source", ""), "f_hz": fc, "error": err}
-    return ModelForm(predictor.labels, predictor.electrodes, parts, disc, sigma, floor, cal)
+    shape_sigma = None
+    if shape_parts:
+        shape_sigma = np.sqrt((4 / 3 * shape_parts["beam"]) ** 2 + (4 / 3 * shape_parts["section"]) ** 2
+                              + (shape_parts["rule"] / 2) ** 2)
+    return ModelForm(predictor.labels, predictor.electrodes, parts, disc, sigma, floor, cal, shape_sigma)
+
+
+def cached(predictor: Predictor, path, floor: float = FLOOR, progress=None) -> ModelForm:
+    """:func:`estimate` (no calibration) from ``path`` when it was made for this model, modes and
+    condition; else estimated and written there."""
+    import hashlib
+    import json
+    from pathlib import Path
+
+    from avc.io.files import atomic_write
+    path = Path(path)
+    key = {"raw": predictor.raw, "labels": predictor.labels, "electrodes": predictor.electrodes,
+           "n_modes": predictor.n_modes, "version": 1}
+    fp = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
+    if path.is_file():
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data.get("fingerprint") == fp:
+            parts = {k: np.array(v) for k, v in data["parts"].items()}
+            disc = np.array(data["sigma_disc"])
+            return ModelForm(data["labels"], data["electrodes"], parts, disc, np.maximum(disc, floor), floor)
+    mf = estimate(predictor, floor=floor, progress=progress)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, json.dumps({"fingerprint": fp, **mf.to_dict()}, indent=1) + "\n")
+    return mf

@@ -11,7 +11,10 @@ their cost shows up as model-form error, which the blind tests include).
 With ``reference`` (a finer model) the ratios multiply that model's nominal
 table instead of the base's: the coarse mesh supplies only the relative changes.
 :meth:`SurrogatePredictor.accuracy` measures the interpolation error against
-the FEM at random points.
+the FEM at random points.  :func:`cached` stores the interpolants in a file
+keyed by a fingerprint of everything they depend on (the model file with its
+overrides, the modes, the electrical condition, each candidate's box, the
+orders) and rebuilds them when any of it changes.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ from avc.gap.predict import MissingModeError, ModalTable
 class SurrogatePredictor:
     """The :class:`~avc.gap.predict.Predictor` interface, on interpolants of ``base``."""
 
-    def __init__(self, base, effects=None, order: int = 11, order_2d: int = 7, mapper=None, reference=None):
+    def __init__(self, base, effects=None, order: int = 11, order_2d: int = 7, mapper=None, reference=None,
+                 _models=None):
         self.base = base
         self.labels = base.labels
         self.damping = base.damping
@@ -38,6 +42,10 @@ class SurrogatePredictor:
         # the nominal table the ratios multiply: the base's, or a finer model's (bias-corrected surrogate)
         self.f0 = self.f_base if reference is None else reference.predict([]).f_hz
         names = effects or [n for n, e in REGISTRY.items() if e.kind == "structure"]
+        self.names = list(names)
+        if _models is not None:           # restored by :func:`cached`
+            self.models, self.dropped = _models, {}
+            return
         plan = []
         for name in names:
             e = REGISTRY[name]
@@ -113,3 +121,39 @@ def _solve(base, task):
         return base.predict([(e, values)]).f_hz
     except MissingModeError:
         return np.full(len(base.labels), np.nan)
+
+
+def fingerprint(base, names, order: int = 11, order_2d: int = 7) -> str:
+    """A hash of everything a surrogate of ``base`` over ``names`` depends on."""
+    import hashlib
+    import json
+    boxes = {n: [[p.name, p.lo, p.hi, p.log] for p in REGISTRY[n].params] for n in names}
+    key = {"raw": base.raw, "labels": base.labels, "electrodes": getattr(base, "electrodes", ""),
+           "n_modes": getattr(base, "n_modes", None), "boxes": boxes, "order": [order, order_2d], "version": 1}
+    return hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def cached(base, names, path, order: int = 11, order_2d: int = 7, mapper=None, progress=None) -> SurrogatePredictor:
+    """The surrogate of ``base`` over ``names`` from ``path`` when its fingerprint matches, else built
+    (``mapper`` as for :class:`SurrogatePredictor`) and written there."""
+    from pathlib import Path
+
+    from avc.io.files import atomic_path
+    path = Path(path)
+    fp = fingerprint(base, names, order, order_2d)
+    if path.is_file():
+        with np.load(path, allow_pickle=False) as data:
+            if str(data["fingerprint"]) == fp:
+                models = {n: (int(data[f"{n}.q"]), data[f"{n}.coef"]) for n in names}
+                return SurrogatePredictor(base, names, order, order_2d, _models=models)
+    if progress:
+        progress(f"building surrogates of {len(names)} candidates ({path.name} absent or stale)")
+    s = SurrogatePredictor(base, names, order, order_2d, mapper=mapper)
+    arrays = {"fingerprint": np.array(fp)}
+    for n, (q, coef) in s.models.items():
+        arrays[f"{n}.q"], arrays[f"{n}.coef"] = np.array(q), coef
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+    return s
