@@ -12,7 +12,8 @@ takes a few lines::
                     "reflective tape near the tip"))
 
 Parameters are bounded; a value outside its bounds is an
-:class:`~avc.errors.InvalidRequestError`.
+:class:`~avc.errors.InvalidRequestError`; a parameter left out of a values dict
+takes its nominal value (``{"mass": 1e-3}`` for a tip mass at the end).
 """
 
 from __future__ import annotations
@@ -63,6 +64,14 @@ class Effect:
     kind: str = "structure"        # "structure" (re-assembled FEM), "damping" (modal damping only), "chain"
     meta: dict = field(default_factory=dict)
 
+    def complete(self, values: dict) -> dict:
+        """``values`` with every parameter left out at its nominal value (unknown names refused)."""
+        unknown = set(values) - {p.name for p in self.params}
+        if unknown:
+            raise InvalidRequestError(f"unknown parameter {sorted(unknown)[0]!r}; expected "
+                                      f"{', '.join(p.name for p in self.params)}", key=self.name)
+        return {p.name: values.get(p.name, p.nominal) for p in self.params}
+
     def check(self, values: dict) -> None:
         for p in self.params:
             if p.name not in values:
@@ -85,6 +94,7 @@ def apply_effects(raw: dict, effects) -> dict:
     """A copy of ``raw`` with every (effect, values) of ``effects`` applied, in order."""
     out = copy.deepcopy(raw)
     for effect, values in effects:
+        values = effect.complete(values)
         effect.check(values)
         if effect.kind == "structure":
             effect.apply(out, values)
@@ -260,10 +270,12 @@ def _bond_like(layer, t, name):
 
 
 def _tip_mass(raw, v):
+    """A point mass on the centre line, ``inset`` from the free end (a body's centroid is never at the edge)."""
     length = _beam_end(raw)
     width = _mm(raw.get("geometry", {}), "width") or 0.0
     x0 = _mm(raw.get("geometry", {}), "x0") or 0.0
-    raw.setdefault("masses", []).append({"at": [x0 + width / 2, length, 0.0], "mass": v["mass"]})
+    raw.setdefault("masses", []).append({"at": [x0 + width / 2, length - v.get("inset", 0.0), 0.0],
+                                          "mass": v["mass"]})
 
 
 def _beam_end(raw) -> float:
@@ -332,8 +344,10 @@ register(Effect("soft_root", (Param("scale", 0.01, 1.0, 1.0, log=True),), _soft_
 register(Effect("bond_layer", (Param("thickness", 0.01e-3, 0.2e-3, 0.07e-3, unit="m"),
                                Param("E", 0.5e9, 10e9, 3e9, log=True, unit="Pa")),
                 _bond_layer, "epoxy bond between each patch and the substrate (Table 5: 0.06-0.08 mm)"))
-register(Effect("tip_mass", (Param("mass", 1e-5, 5e-3, 1e-5, log=True, unit="kg"),), _tip_mass,
-                "point mass at the free end (wires, reflective tape)"))
+register(Effect("tip_mass", (Param("mass", 1e-5, 5e-3, 1e-5, log=True, unit="kg"),
+                             Param("inset", 0.0, 10e-3, 0.0, unit="m")), _tip_mass,
+                "point mass near the free end (wires, reflective tape, a sensor), on the centre line, inset from "
+                "the end by up to 10 mm"))
 register(Effect("substrate_thickness", (Param("thickness", 0.9e-3, 1.15e-3, 1.0e-3, unit="m"),),
                 _layer_thickness("substrate"), "substrate thickness deviation (Table 5: 1.03-1.04 mm)"))
 register(Effect("patch_thickness", (Param("thickness", 0.4e-3, 0.6e-3, 0.5e-3, unit="m"),),

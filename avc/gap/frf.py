@@ -141,7 +141,8 @@ class FrfPredictor:
 
     def predict(self, effects=()) -> FrfTable:
         names = {e.name for e, _ in effects}
-        effects = [(e, v) for e, v in self.base_effects if e.name not in names] + list(effects)
+        effects = [(e, e.complete(v)) for e, v in [(e, v) for e, v in self.base_effects if e.name not in names]
+                   + list(effects)]
         for e, v in effects:
             e.check(v)
         ctx = self._modal([(e, v) for e, v in effects if e.kind == "structure"])

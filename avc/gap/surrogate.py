@@ -78,6 +78,7 @@ class SurrogatePredictor:
 
     def ratio(self, e, values) -> np.ndarray:
         q, coef = self.models[e.name]
+        values = e.complete(values)
         u = np.array([[p.to_unit(values[p.name]) * 2 - 1 for p in e.params]])
         return np.exp(self._vander(u, q, len(e.params)) @ coef)[0]
 
