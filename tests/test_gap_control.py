@@ -131,3 +131,35 @@ def test_the_fitted_clamps_do_not_explain_the_control_gap(fem60):
         clamped = FemPlant(PLATE, 60, effects=[(REGISTRY["clamp_compliance"], {"stiffness": k})])
         assert clamped.f_hz[0] == pytest.approx(f1, abs=0.1)
         assert ideal < p_limit(Loop(clamped.statespace(static=True))).Kp < 1.15 * ideal
+
+
+@pytest.mark.slow
+def test_analog_chain_candidates_need_implausible_values(reference, fem60):
+    """Each analog-chain candidate (issue 15, part 8) swept until the analog loop's P limit (full FEM with the
+    static part, TL074 stages of Figure 73) reaches the measured 2.5 and 4 ([experiment]):
+
+    * U4 driving the actuator's 93.6 nF through its open-loop output resistance: 3.6-4.7 kOhm needed (the
+      behavioural TL07x of avc.circuits assumes 100 Ohm; docs/circuits.md) -- not plausible;
+    * a shared ground lead carrying the actuator's current: 23-81 Ohm needed against 0.86 Ohm (1 m of the
+      34 AWG wire of Section 2.5.2) -- not plausible;
+    * the sensor's loading by the controller's input resistance and the in-phase capacitive cross-talk of
+      the leads only raise the limit: no value reaches the measured ones.
+    At the parts' values the limit stays within 2 % of the analog loop's 9.3 (checked to 3 %)."""
+    from avc.gap.control import chain_candidates
+    rows = {r.parameter.split()[-1]: r for r in chain_candidates(reference, fem=fem60)}
+    assert set(rows) == {"R_o", "R_in", "C_x", "R_g"}
+    for r in rows.values():
+        assert r.limit_at_nominal == pytest.approx(9.3, rel=0.03)
+        assert r.plausible_verdict != "plausible"
+    assert all(1e3 < v < 1e4 for v in rows["R_o"].needed.values())
+    assert all(10 < v < 200 for v in rows["R_g"].needed.values())
+    assert all(np.isinf(v) for v in rows["R_in"].needed.values()) and all(np.isinf(v) for v in rows["C_x"].needed.values())
+
+
+@pytest.mark.slow
+def test_modes_above_the_model_converge_far_from_the_measured_limit():
+    """More modes (with the static part of the rest): 8.41 / 9.24 / 8.89 / 8.89 with 30 / 60 / 100 / 150 modes;
+    converged within 0.1 % from 100 to 150 modes, a factor 2.2-3.6 above the measured 2.5-4."""
+    from avc.gap.control import mode_convergence
+    limits = [r.Kp for r in mode_convergence(PLATE, (100, 150))]
+    assert abs(limits[0] / limits[1] - 1) < 1e-3 and 8.5 < limits[1] < 9.3
