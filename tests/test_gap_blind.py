@@ -142,7 +142,7 @@ def test_summary_counts():
     s = summary(cases, [{"hit": True, "shrink": 0.9, "claim": "right"}, {"hit": False, "shrink": 0.0, "claim": "none"},
                         {"hit": True, "shrink": None, "claim": "none"}])
     assert s["single"] == {"cases": 2, "hits": 1, "hit_rate": 0.5, "median_shrink": pytest.approx(0.45),
-                           "claims": {"right": 1, "wrong": 0, "none": 1}}
+                           "claims": {"right": 1, "confounded": 0, "wrong": 0, "none": 1}, "first_or_confounded": 1}
     assert s["noise"]["hits"] == 1
 
 

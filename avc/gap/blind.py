@@ -18,8 +18,8 @@ effects are among the first three of the diagnosis (a single-effect case also
 records whether the hidden effect is first or confounded with the first: the data
 cannot separate them, :mod:`avc.gap.separate`); a noise-only (or nominal)
 case is a hit when no effect is claimed significant.  Each score also says
-whether what is claimed is right (a subset of the hidden effects), wrong, or
-nothing.
+whether what is claimed is right (a subset of the hidden effects), confounded
+(wrong, but reported as inseparable from a hidden effect), wrong, or nothing.
 
 The uncertainty given to the diagnosis is
 ``sigma_f = max(floor, sqrt(noise^2 + model_form^2))``, where the model-form
@@ -197,7 +197,13 @@ def score(case: BlindCase, diag: Diagnosis) -> dict:
         hit = set(hidden) <= set(diag.ranking[:3])
         shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
         shrink = shrink if np.isfinite(shrink) else None           # no held-out modes
-    claim = "none" if not diag.claimed else ("right" if set(diag.claimed) <= set(hidden) else "wrong")
+    partners = {b for a, b in diag.confounded if a in diag.claimed} | {a for a, b in diag.confounded if b in diag.claimed}
+    if not diag.claimed:
+        claim = "none"
+    elif set(diag.claimed) <= set(hidden):
+        claim = "right"
+    else:               # a wrong claim the data cannot separate from a hidden effect is reported as such
+        claim = "confounded" if set(hidden) & partners else "wrong"
     out = {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
     if case.kind == "single":
         out["first_or_confounded"] = bool(out_tie)
@@ -212,7 +218,8 @@ def summary(cases, scores) -> dict:
         if s:
             out[kind] = {"cases": len(s), "hits": sum(x["hit"] for x in s),
                          "hit_rate": sum(x["hit"] for x in s) / len(s),
-                         "claims": {k: sum(x.get("claim") == k for x in s) for k in ("right", "wrong", "none")}}
+                         "claims": {k: sum(x.get("claim") == k for x in s)
+                                    for k in ("right", "confounded", "wrong", "none")}}
             if kind == "single":
                 out[kind]["first_or_confounded"] = sum(x.get("first_or_confounded", x["hit"]) for x in s)
             shrinks = [x["shrink"] for x in s if x["shrink"] is not None]

@@ -122,19 +122,6 @@ class ModeError:
     k2_model: float | None = None
 
 
-def modal_errors(model, meas_f, meas_zeta=None, labels=None) -> list[ModeError]:
-    """Per-mode frequency and damping errors between a model table (f_hz, zeta) and measurements."""
-    out = []
-    for i, j in pair_modes(model.f_hz, meas_f):
-        e = ModeError(labels[i] if labels else f"mode {j + 1}", float(meas_f[j]), float(model.f_hz[i]),
-                      float(model.f_hz[i] / meas_f[j] - 1))
-        if meas_zeta is not None:
-            e.zeta_meas, e.zeta_model = float(meas_zeta[j]), float(model.zeta[i])
-            e.dzeta = e.zeta_model / e.zeta_meas - 1
-        out.append(e)
-    return sorted(out, key=lambda e: e.f_meas)
-
-
 # -- FRF features ---------------------------------------------------------------------------------
 @dataclass
 class FrfFeatures:
