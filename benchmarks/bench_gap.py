@@ -73,6 +73,41 @@ def reference_scaling() -> tuple[float, float]:
     return tuple(times)
 
 
+def solid_suite() -> str:
+    """The independent-truth suite (issue 15): its diagnoses on cached surrogates against one case on the FEM."""
+    import json
+
+    from avc.gap import blind, modelform
+    from avc.gap import surrogate as surrogates
+    from avc.gap.sweep import run_cases
+    data_dir = ROOT / "tests" / "data" / "solid_truth"
+    data = json.loads((data_dir / "cases.json").read_text())
+    cond = blind.SOLID_CONDITION
+    fem = Predictor(PLATE, modes=blind.SOLID_MODES, electrodes=cond)
+    t0 = time.perf_counter()
+    form = modelform.cached(fem, data_dir / f"model_form_{cond}.json")
+    sur = surrogates.cached(fem, list(blind.SOLID_EFFECTS), data_dir / f"surrogates_{cond}.npz")
+    t_load = time.perf_counter() - t0
+    cases = blind.solid_cases(data)
+    names = [(n,) for n in blind.SOLID_EFFECTS]
+    t0 = time.perf_counter()
+    run = run_cases(sur, cases, blind.solid_splits(), names, form.sigma, n_workers=0, progress=False)
+    t_suite = time.perf_counter() - t0
+    one = next(c for c in cases if c.kind == "single")
+    fit, hold = blind.solid_splits()["single"]
+    t0 = time.perf_counter()
+    fem_diag = blind.diagnose(fem, one.measured, fit, hold, names)
+    t_fem = time.perf_counter() - t0
+    sur_diag = run.diagnoses[cases.index(one)]
+    per_case = t_suite / len(cases)
+    return ("Independent-truth suite (tests/data/solid_truth, both sets): "
+            f"{len(cases)} cases diagnosed on the cached surrogates of `thesis_plate` in {t_suite:.1f} s "
+            f"({per_case:.2f} s per case; cache load {t_load:.1f} s). Baseline in the same run: case "
+            f"{one.name} diagnosed on the FEM itself in {t_fem:.1f} s ({fem.evaluations} FEM solves): the "
+            f"surrogates are {t_fem / per_case:.0f} x faster per case; same first candidate on both: "
+            f"{'yes' if fem_diag.ranking[0] == sur_diag.ranking[0] else 'NO'} ({fem_diag.ranking[0]}).")
+
+
 def main():
     load0 = os.getloadavg()[0]
     reference = tomllib.loads((ROOT / "tests" / "data" / "thesis_reference.toml").read_text())
@@ -111,7 +146,8 @@ def main():
         f"fit error {base.f_error_fit * 100:.2f} %, held-out (bending 3) error {base.f_error_hold * 100:.2f} %.\n\n"
         + table(["candidate", "BIC", "significant", "fit error (%)", "held-out error (%)", "fitted values"], rows)
         + "\n\nAccuracy of the 1215-DOF mesh against the 5733-DOF `thesis_plate` (coarse / fine, bending 1-3):\n\n"
-        + table(["quantity", "bending 1", "bending 2", "bending 3"], accuracy(coarse, fine)))
+        + table(["quantity", "bending 1", "bending 2", "bending 3"], accuracy(coarse, fine))
+        + "\n\n" + solid_suite())
     write_section("bench_gap", "Gap diagnosis: one prototype against every candidate", body)
     print(body)
 

@@ -417,13 +417,14 @@ def _modal_part(fem, predictor, meas, holdout, max_effects, say, names, refit) -
         out["surrogate_accuracy"] = predictor.accuracy()
     # identifiability: candidates the data cannot separate, and what would
     conf = []
+    first = set(path[-1].candidate) | set(ranked[0].candidate)
     for a, b in separate.confounded(fem, meas, np.concatenate([fit, hold]), [r for r in ranked if r.candidate in on_fem]):
-        if not hasattr(fem, "with_"):
-            seps = []
+        if not hasattr(fem, "with_") or not first & (set(a.candidate) | set(b.candidate)):
+            seps = []           # the separating measurement is searched for pairs with the leading candidate
         else:
             say(f"{a.candidate[0]} and {b.candidate[0]} are not separated by the data: searching a measurement that would")
             seps = separate.separating_measurements(fem, a, b, meas, meas.sigma_model)
-        conf.append({"a": list(a.candidate), "b": list(b.candidate), "bic": [a.bic, b.bic], "separating": seps})
+        conf.append({"a": list(a.candidate), "b": list(b.candidate), "bic": [a.score, b.score], "separating": seps})
     out["confounded"] = conf
     tables = {"nominal": fem.predict([]), "top": _safe(fem, ranked[0]), "selected": fem.predict(_effects(path[-1]))}
     for name, t in tables.items():

@@ -105,7 +105,7 @@ def _confounded(conf) -> list:
     out = []
     for c in conf:
         a, b = " + ".join(c["a"]), " + ".join(c["b"])
-        line = f"- **{a}** and **{b}** explain these data equally well (BIC {c['bic'][0]:.3g} and {c['bic'][1]:.3g}) " \
+        line = f"- **{a}** and **{b}** explain these data equally well (scores {c['bic'][0]:.3g} and {c['bic'][1]:.3g}) " \
                "and predict the same modes within their uncertainty: the data cannot separate them."
         if c["separating"]:
             seps = "; ".join(f"{s['mode']} ({s['electrodes']}): {s['f_a_hz']:.1f} Hz against {s['f_b_hz']:.1f} Hz "
