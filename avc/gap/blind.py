@@ -14,9 +14,12 @@ visible to large.  Each case has its own seed
 Scores (:func:`score`): a single-effect case is a hit when the hidden effect
 ranks first, and its held-out gap shrink is ``1 - e_hold(fit) / e_hold(nominal)``
 with the hidden effect fitted; a two-effect case is a hit when both hidden
-effects are among the first three of the diagnosis (a single-effect case also
-records whether the hidden effect is first or confounded with the first: the data
-cannot separate them, :mod:`avc.gap.separate`); a noise-only (or nominal)
+effects are among the first three of the diagnosis.  The diagnosis also groups the
+causes the data cannot tell apart (:mod:`avc.gap.separate`: each claimed effect
+with the candidates that could replace it, or the first candidate with those
+confounded with it), and a single-effect case records whether the hidden effect
+is in the first group, a two-effect case whether both are in the first three
+groups; a noise-only (or nominal)
 case is a hit when no effect is claimed significant.  Each score also says
 whether what is claimed is right (a subset of the hidden effects), confounded
 (wrong, but reported as inseparable from a hidden effect), wrong, or nothing.
@@ -41,7 +44,7 @@ from avc.gap.attribution import (
     rank,
 )
 from avc.gap.effects import REGISTRY
-from avc.gap.separate import confounded
+from avc.gap.separate import alternatives, confounded
 
 #: The thesis plate's blind setting: truth on the 1701-DOF mesh of Table 24 (six B3 elements, three L9 per
 #: layer), diagnosis on a 1215-DOF mesh (four B4 elements, two L9 per layer), bending 1-3 and torsion 1-3;
@@ -88,6 +91,7 @@ class Diagnosis:
     hold_claimed: float           # ... with the claimed effects
     hold_by_effect: dict = field(default_factory=dict)   # ... with each single effect fitted
     confounded: list = field(default_factory=list)       # pairs of single effects the data cannot separate
+    groups: list = field(default_factory=list)           # the ranking by causes the data can tell apart
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -172,14 +176,29 @@ def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, 
                              scan=scan)
     claimed = list(path[-1].candidate)
     rest = [r.candidate[0] for r in singles if r.candidate[0] not in claimed]
+    alt = {}
     if claimed:     # the others in the order of what each would add to the claimed effects
         trials = [fit_candidate(predictor, tuple(claimed) + (name,), measured, fit_idx, hold_idx, scan)
                   for name in rest]
         rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.score)]
+        # what could replace each claimed effect: the claim cannot exclude it
+        alt = alternatives(predictor, measured, fit_idx, hold_idx, path[-1], rest, scan)
+    ranking = claimed + rest
+    # causes the data cannot tell apart form one group: each claimed effect with its alternatives, then the
+    # remaining candidates one by one (without a claim, the first single with those confounded with it)
     idx = np.concatenate([fit_idx, hold_idx])
-    conf = [[a.candidate[0], b.candidate[0]] for a, b in confounded(predictor, measured, idx, singles)]
-    return Diagnosis(claimed + rest, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
-                     {r.candidate[0]: r.f_error_hold for r in singles}, conf)
+    pairs = [[a.candidate[0], b.candidate[0]] for a, b in confounded(predictor, measured, idx, singles)]
+    if claimed:
+        groups = [[e] + [a for a, _ in alt[e]] for e in claimed]
+        conf = [[e, a] for e in claimed for a, _ in alt[e]]
+    else:
+        groups = [[ranking[0]] + [b for a, b in pairs if a == ranking[0]]] if ranking else []
+        conf = []
+    conf += [p for p in pairs if p not in conf]
+    grouped = {x for g in groups for x in g}
+    groups += [[x] for x in ranking if x not in grouped]
+    return Diagnosis(ranking, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
+                     {r.candidate[0]: r.f_error_hold for r in singles}, conf, groups)
 
 
 def score(case: BlindCase, diag: Diagnosis) -> dict:
@@ -191,8 +210,7 @@ def score(case: BlindCase, diag: Diagnosis) -> dict:
     elif case.kind == "single":
         hit = diag.ranking[0] == hidden[0]
         shrink = 1 - diag.hold_by_effect[hidden[0]] / diag.hold_nominal if hit else 0.0
-        tied = {b for a, b in diag.confounded if a == diag.ranking[0]} | {diag.ranking[0]}
-        out_tie = hidden[0] in tied
+        out_tie = bool(diag.groups) and hidden[0] in diag.groups[0]
     else:
         hit = set(hidden) <= set(diag.ranking[:3])
         shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
@@ -207,6 +225,8 @@ def score(case: BlindCase, diag: Diagnosis) -> dict:
     out = {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
     if case.kind == "single":
         out["first_or_confounded"] = bool(out_tie)
+    elif case.kind == "pair":
+        out["top3_groups"] = bool(set(hidden) <= {x for g in diag.groups[:3] for x in g})
     return out
 
 
@@ -222,6 +242,8 @@ def summary(cases, scores) -> dict:
                                     for k in ("right", "confounded", "wrong", "none")}}
             if kind == "single":
                 out[kind]["first_or_confounded"] = sum(x.get("first_or_confounded", x["hit"]) for x in s)
+            if kind == "pair":
+                out[kind]["top3_groups"] = sum(x.get("top3_groups", x["hit"]) for x in s)
             shrinks = [x["shrink"] for x in s if x["shrink"] is not None]
             if shrinks:
                 out[kind]["median_shrink"] = float(np.median(shrinks))

@@ -104,3 +104,22 @@ def separating_measurements(fem, a, b, meas, sigma_model, n_best: int = 3) -> li
                          "difference": rel, "z": abs(rel) / sigma})
     rows.sort(key=lambda r: -r["z"])
     return rows[:n_best]
+
+
+def alternatives(predictor, meas, fit_idx, hold_idx, claimed, pool, scan: int = 5) -> dict:
+    """For each effect E of the ``claimed`` fit, the candidates X of ``pool`` that explain the data as well
+    in its place: the combination with X instead of E scores within :data:`BIC_MARGIN` of the claimed one.
+    Returns ``{E: [(X, score), ...]}`` (best first): what the claim cannot exclude."""
+    from avc.gap.attribution import fit_candidate
+    out = {}
+    names = list(claimed.candidate)
+    for i, e in enumerate(names):
+        rows = []
+        for x in pool:
+            if x in names:
+                continue
+            r = fit_candidate(predictor, tuple(names[:i] + [x] + names[i + 1:]), meas, fit_idx, hold_idx, scan)
+            if r.score - claimed.score < BIC_MARGIN:
+                rows.append((x, float(r.score)))
+        out[e] = sorted(rows, key=lambda t: t[1])
+    return out
