@@ -4,7 +4,10 @@ Real data: the three prototypes of the thesis (Table 8 frequencies, [prototypes]
 fitted on bending modes 1-2 and checked on mode 3, on the coarse 1100-DOF plate (4 B4 beam
 elements, 2 L9 per layer; its nominal bending frequencies 95.8 / 510.9 / 1360.8 Hz are within
 1.5 % of the 5278-DOF thesis_plate's 97.3 / 517.0 / 1357.7 Hz), ranked on
-surrogates (interpolation error <= 0.11 %) with the leading candidate re-fitted on the FEM.
+surrogates (interpolation error <= 0.11 %) with the leading candidate re-fitted on the FEM, the
+coarse mesh's own form error in every residual (avc.gap.modelform), among five candidates (the
+clamp, a tip mass, the substrate thickness, the patch position, Rayleigh damping: the full set is
+run in docs/gap.md).
 """
 
 import json
@@ -29,7 +32,9 @@ COARSE_SET = ["--set", "beam.breaks_mm=[0, 8, 38, 68, 108]", "--set", "section.n
 @pytest.fixture(scope="module")
 def real():
     return diagnose_all(PLATE, THESIS, holdout=[3], overrides=COARSE, use_zeta=False, surrogate=True,
-                        max_effects=2, refit=1, progress=None)
+                        max_effects=2, refit=1, progress=None,
+                        candidates=["clamp_compliance", "tip_mass", "substrate_thickness", "patch_position",
+                                    "rayleigh_damping"])
 
 
 @pytest.mark.slow
@@ -44,51 +49,58 @@ def test_nominal_model_misses_mode_1_by_13_to_31_percent(reference):
 
 @pytest.mark.slow
 def test_real_prototypes_clamp_compliance_ranks_first(real):
-    """Session-1 result (brief G1): clamp_compliance ranks first for all three prototypes, with a
-    physical stiffness (1e12 to 1e14 N/m^3; session 1: 8.1e12 / 2.2e13 / 3.2e13) that orders as the
-    manufacturing quality (prototype 1 the softest clamp), and cuts the fitted modes' mean error by
-    more than 70 % (coarse FEM: 22.7 -> 0.6 %, 9.1 -> 2.1 %, 6.6 -> 1.9 %)."""
+    """Prototypes 1 and 2: clamp_compliance ranks first and is claimed, with a physical stiffness that
+    orders as the manufacturing quality (prototype 1 the softer; session 1: 8.1e12 / 2.2e13), and cuts
+    the fitted modes' mean error by more than 70 % (coarse FEM: 22.7 -> 0.7 %, 9.1 -> 2.4 %).  Prototype 1's
+    clamp explains part of its gap only (mode 3 stays 7 % off), and the summary says so.  Prototype 3:
+    the clamp that fits modes 1-2 makes mode 3 worse (0.98 -> 4.7 %): it is not claimed, nothing is, and
+    the reason is given."""
     k = []
-    for d in real:
+    for d in real[:2]:
         top = d.modal["_top"]
         assert top.candidate == ("clamp_compliance",) and top.significant, d.prototype
+        assert d.modal["claimed"] == ["clamp_compliance"]
         m = d.modal["measures"]
         assert m["top"]["f_error_pct_fit"] < 0.3 * m["nominal"]["f_error_pct_fit"]
         k.append(top.values["clamp_compliance"]["stiffness"])
-    assert all(1e12 < x < 1e14 for x in k) and k[0] < k[1] < k[2], k
+    assert all(1e12 < x < 1e14 for x in k) and k[0] < k[1], k
+    assert "explains part of the gap only" in real[0].modal["summary"]
+    p3 = real[2].modal
+    assert p3["claimed"] == [] and p3["summary"].startswith("nothing claimed")
+    clamp = next(r for r in p3["ranking"] if r["candidate"] == ["clamp_compliance"])
+    assert not clamp["significant"] and any("held-out modes worse" in v for v in clamp["verdict"])
 
 
 @pytest.mark.slow
 def test_real_prototypes_held_out_mode_3(real):
-    """Held-out mode 3 (Table 8): the clamp correction shrinks the error for prototypes 1 and 2 by more
-    than half (session 1: 17.3 -> 7.3 %, 4.4 -> 0.84 %); for prototype 3, whose nominal mode 3 is
-    already close, it does not (session 1: 0.6 -> 4.4 %): mode 3 of prototype 3 wants a stiffer
-    clamp than modes 1-2 do."""
+    """Held-out mode 3 (Table 8) under what is claimed: prototypes 1 and 2 shrink by more than half
+    (16.9 -> 7.0 %, 4.08 -> 0.96 %); prototype 3 gets no correction, so its mode 3 does not get worse
+    (0.98 %: the claimed-nothing model is the nominal)."""
     before = [d.modal["measures"]["nominal"]["f_error_pct_hold"] for d in real]
-    after = [d.modal["measures"]["top"]["f_error_pct_hold"] for d in real]
+    after = [d.modal["measures"]["selected"]["f_error_pct_hold"] for d in real]
     assert after[0] < 0.5 * before[0] and after[1] < 0.5 * before[1], (before, after)
-    assert after[2] > before[2], (before, after)
+    assert after[2] == pytest.approx(before[2]), (before, after)
 
 
 @pytest.mark.slow
 def test_real_frf_of_prototype_3_localises(real):
     """Prototype 3's FRF (eq. 3.4): the nominal model's departure is a pole shift (mode 1 of the model
-    18 % above the FRF's 80.6 Hz peak), the FRF has the opposite sign to the model, the pole
-    correction is the clamp compliance (k ~ 2e13 N/m^3: the FRF's 80.6 Hz, not Table 8's 85.4 Hz)
-    and then Rayleigh damping, and the log-spectral distance falls on fit and held-out data by more
-    than 40 % with them (docs/gap.md: 0.94 -> 0.38 and 1.22 -> 0.43) and does not rise on the fit
-    band as chain effects are added."""
+    18 % above the FRF's 80.6 Hz peak), the FRF has the opposite sign to the model, the pole and zero
+    correction is the clamp compliance (k ~ 2e13 N/m^3: the FRF's 80.6 Hz, not Table 8's 85.4 Hz), and the
+    log-spectral distance falls on fit and held-out data by more than 40 % with it (docs/gap.md: 0.94 ->
+    0.46 and 1.22 -> 0.43) and does not rise on the fit band afterwards; the chain candidates are judged
+    against the corrected model's misfit (Birge ratio above 1), and the report says so."""
     frf = real[2].frf
     assert frf["nominal"]["signature"].primary == "pole"
     assert frf["polarity"] == -1
     assert frf["poles"]["path"][1]["candidate"] == ["clamp_compliance"]
-    assert frf["poles"]["path"][-1]["candidate"] == ["clamp_compliance", "rayleigh_damping"]
     assert 1e13 < frf["poles"]["path"][1]["values"]["clamp_compliance"]["stiffness"] < 3e13
     first = frf["nominal"]["errors"][0]
     assert first.f_meas == pytest.approx(80.6, abs=0.5) and first.df > 0.15
     curve = frf["curve"]
     assert curve[1]["lsd_fit"] < 0.6 * curve[0]["lsd_fit"] and curve[1]["lsd_hold"] < 0.6 * curve[0]["lsd_hold"]
     assert curve[-1]["lsd_fit"] <= curve[1]["lsd_fit"]
+    assert frf["sigma_scale"] > 1 and any("misses the FRF by" in n for n in real[2].notes)
 
 
 @pytest.mark.slow

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
-from avc.gap.effects import REGISTRY
+from avc.gap.effects import REGISTRY, compatible
 from avc.gap.predict import MissingModeError
 
 #: residual given to every datum of an infeasible parameter set (a lost mode)
@@ -159,6 +159,10 @@ def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int
     params = [(e, p) for e in effects for p in e.params]
     k = len(params)
     n_fit = _n_residuals(meas, fit_idx)
+    if not compatible(names):
+        r = _infeasible(names, params, np.full(k, 0.5), n_fit, len(hold_idx))
+        r.verdict = ["effects that replace the same part of the model"]
+        return r
 
     def table(u):
         values = {e.name: {} for e in effects}
@@ -245,7 +249,8 @@ def gap_beyond_uncertainty(base: FitResult, alpha: float = 0.01) -> bool:
 def judge(reference: FitResult, r: FitResult, alpha: float = 0.01, gap: bool = True) -> FitResult:
     """Set ``r.significant`` and ``r.verdict`` against ``reference`` (the nominal, or the previous
     step of forward selection); ``gap``: whether the nominal's miss is beyond the uncertainty."""
-    verdict = [v for v in r.verdict if v == "the model loses a measured mode"]
+    verdict = [v for v in r.verdict if v in ("the model loses a measured mode",
+                                            "effects that replace the same part of the model")]
     dk = r.k - reference.k
     drop = reference.chi2_fit - r.chi2_fit
     if not gap:

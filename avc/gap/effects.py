@@ -90,6 +90,14 @@ def register(effect: Effect) -> Effect:
     return effect
 
 
+def compatible(names) -> bool:
+    """False when two of the effects ``names`` replace the same part of the model (``meta["replaces"]``:
+    a uniform and a partial clamp both replace the clamp)."""
+    seen = [REGISTRY[n].meta.get("replaces") for n in names]
+    seen = [x for x in seen if x]
+    return len(seen) == len(set(seen))
+
+
 def apply_effects(raw: dict, effects) -> dict:
     """A copy of ``raw`` with every (effect, values) of ``effects`` applied, in order."""
     out = copy.deepcopy(raw)
@@ -334,10 +342,10 @@ def _rayleigh(_raw, _v):
 
 register(Effect("clamp_compliance", (Param("stiffness", 1e11, 1e17, 1e17, log=True, unit="N/m^3"),),
                 _clamp_compliance, "elastic clamp: distributed springs on the clamped plane (translation and, "
-                "through u_y, rotation)"))
+                "through u_y, rotation)", meta={"replaces": "clamp"}))
 register(Effect("partial_clamp", (Param("stiffness", 1e10, 1e17, 1e17, log=True, unit="N/m^3"),),
                 _partial_clamp, "clamp holding the bolt lines (x at 0, 1/4, 1/2, 3/4, 1 of the width) and, elastically, "
-                "the rest of the clamped plane (stiffness to 0: the thesis's adjusted model)"))
+                "the rest of the clamped plane (stiffness to 0: the thesis's adjusted model)", meta={"replaces": "clamp"}))
 register(Effect("soft_root", (Param("scale", 0.01, 1.0, 1.0, log=True),), _soft_root,
                 "soft root: the first 2 mm of the substrate at a fraction of its moduli (a damaged, annealed or "
                 "shimmed root; a zone of length l at scale s is about a 2 mm zone at 2 / (2 + l (1/s - 1)))"))
