@@ -14,8 +14,15 @@ visible to large.  Each case has its own seed
 Scores (:func:`score`): a single-effect case is a hit when the hidden effect
 ranks first, and its held-out gap shrink is ``1 - e_hold(fit) / e_hold(nominal)``
 with the hidden effect fitted; a two-effect case is a hit when both hidden
-effects are among the first three of the diagnosis; a noise-only case is a
-hit when no effect is claimed significant.
+effects are among the first three of the diagnosis.  The diagnosis also groups the
+causes the data cannot tell apart (:mod:`avc.gap.separate`: each claimed effect
+with the candidates that could replace it, or the first candidate with those
+confounded with it), and a single-effect case records whether the hidden effect
+is in the first group, a two-effect case whether both are in the first three
+groups; a noise-only (or nominal)
+case is a hit when no effect is claimed significant.  Each score also says
+whether what is claimed is right (a subset of the hidden effects), confounded
+(wrong, but reported as inseparable from a hidden effect), wrong, or nothing.
 
 The uncertainty given to the diagnosis is
 ``sigma_f = max(floor, sqrt(noise^2 + model_form^2))``, where the model-form
@@ -37,6 +44,7 @@ from avc.gap.attribution import (
     rank,
 )
 from avc.gap.effects import REGISTRY
+from avc.gap.separate import alternatives, confounded
 
 #: The thesis plate's blind setting: truth on the 1701-DOF mesh of Table 24 (six B3 elements, three L9 per
 #: layer), diagnosis on a 1215-DOF mesh (four B4 elements, two L9 per layer), bending 1-3 and torsion 1-3;
@@ -63,8 +71,13 @@ class BlindCase:
     hidden: dict            # {effect: {param: value}}
     measured: Measured
     visibility: float       # mean |relative change| / noise
-    kind: str = "single"    # "single", "pair" or "noise"
+    kind: str = "single"    # "single", "pair", "noise" or "nominal"
     index: int = 0
+    name: str = ""
+    expected: list = field(default_factory=list)   # the candidates that represent the hidden effects
+
+    def __post_init__(self):
+        self.expected = self.expected or list(self.hidden)
 
 
 @dataclass
@@ -77,6 +90,8 @@ class Diagnosis:
     hold_nominal: float           # mean |relative error| on the held-out modes, nominal model
     hold_claimed: float           # ... with the claimed effects
     hold_by_effect: dict = field(default_factory=dict)   # ... with each single effect fitted
+    confounded: list = field(default_factory=list)       # pairs of single effects the data cannot separate
+    groups: list = field(default_factory=list)           # the ranking by causes the data can tell apart
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -161,39 +176,133 @@ def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, 
                              scan=scan)
     claimed = list(path[-1].candidate)
     rest = [r.candidate[0] for r in singles if r.candidate[0] not in claimed]
+    alt = {}
     if claimed:     # the others in the order of what each would add to the claimed effects
         trials = [fit_candidate(predictor, tuple(claimed) + (name,), measured, fit_idx, hold_idx, scan)
                   for name in rest]
-        rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.bic)]
-    return Diagnosis(claimed + rest, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
-                     {r.candidate[0]: r.f_error_hold for r in singles})
+        rest = [t.candidate[-1] for t in sorted(trials, key=lambda t: t.score)]
+        # what could replace each claimed effect: the claim cannot exclude it
+        alt = alternatives(predictor, measured, fit_idx, hold_idx, path[-1], rest, scan)
+    ranking = claimed + rest
+    # causes the data cannot tell apart form one group: each claimed effect with its alternatives, then the
+    # remaining candidates one by one (without a claim, the first single with those confounded with it)
+    idx = np.concatenate([fit_idx, hold_idx])
+    pairs = [[a.candidate[0], b.candidate[0]] for a, b in confounded(predictor, measured, idx, singles)]
+    if claimed:
+        groups = [[e] + [a for a, _ in alt[e]] for e in claimed]
+        conf = [[e, a] for e in claimed for a, _ in alt[e]]
+    else:
+        groups = [[ranking[0]] + [b for a, b in pairs if a == ranking[0]]] if ranking else []
+        conf = []
+    conf += [p for p in pairs if p not in conf]
+    grouped = {x for g in groups for x in g}
+    groups += [[x] for x in ranking if x not in grouped]
+    return Diagnosis(ranking, claimed, path[-1].values, base.f_error_hold, path[-1].f_error_hold,
+                     {r.candidate[0]: r.f_error_hold for r in singles}, conf, groups)
 
 
 def score(case: BlindCase, diag: Diagnosis) -> dict:
     """Hit or miss for the case's kind, and the held-out shrink (see the module docstring)."""
-    hidden = list(case.hidden)
-    if case.kind == "noise":
+    hidden = case.expected
+    if case.kind in ("noise", "nominal"):
         hit = not diag.claimed
         shrink = None
     elif case.kind == "single":
         hit = diag.ranking[0] == hidden[0]
         shrink = 1 - diag.hold_by_effect[hidden[0]] / diag.hold_nominal if hit else 0.0
+        out_tie = bool(diag.groups) and hidden[0] in diag.groups[0]
     else:
         hit = set(hidden) <= set(diag.ranking[:3])
         shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
         shrink = shrink if np.isfinite(shrink) else None           # no held-out modes
-    return {"hit": bool(hit), "shrink": None if shrink is None else float(shrink)}
+    partners = {b for a, b in diag.confounded if a in diag.claimed} | {a for a, b in diag.confounded if b in diag.claimed}
+    if not diag.claimed:
+        claim = "none"
+    elif set(diag.claimed) <= set(hidden):
+        claim = "right"
+    else:               # a wrong claim the data cannot separate from a hidden effect is reported as such
+        claim = "confounded" if set(hidden) & partners else "wrong"
+    out = {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
+    if case.kind == "single":
+        out["first_or_confounded"] = bool(out_tie)
+    elif case.kind == "pair":
+        out["top3_groups"] = bool(set(hidden) <= {x for g in diag.groups[:3] for x in g})
+    return out
 
 
 def summary(cases, scores) -> dict:
     """Hit rates per kind and the median held-out shrink of the single-effect cases."""
     out = {}
-    for kind in ("single", "pair", "noise"):
+    for kind in ("single", "pair", "noise", "nominal"):
         s = [sc for c, sc in zip(cases, scores) if c.kind == kind]
         if s:
             out[kind] = {"cases": len(s), "hits": sum(x["hit"] for x in s),
-                         "hit_rate": sum(x["hit"] for x in s) / len(s)}
+                         "hit_rate": sum(x["hit"] for x in s) / len(s),
+                         "claims": {k: sum(x.get("claim") == k for x in s)
+                                    for k in ("right", "confounded", "wrong", "none")}}
+            if kind == "single":
+                out[kind]["first_or_confounded"] = sum(x.get("first_or_confounded", x["hit"]) for x in s)
+            if kind == "pair":
+                out[kind]["top3_groups"] = sum(x.get("top3_groups", x["hit"]) for x in s)
             shrinks = [x["shrink"] for x in s if x["shrink"] is not None]
             if shrinks:
                 out[kind]["median_shrink"] = float(np.median(shrinks))
     return out
+
+
+# -- the independent-truth suite: a piezoelectric 3D solid with physical effects ------------------------
+#: the candidate that represents each physical effect of the solid truth (tests/solid_truth.py)
+SOLID_CANDIDATE = {"substrate_thickness": "substrate_thickness", "patch_thickness": "patch_thickness",
+                   "patch_offset": "patch_position", "bond_layer": "bond_layer", "tip_mass": "tip_mass",
+                   "partial_clamp": "partial_clamp", "soft_root": "soft_root"}
+#: the measured modes (rows in the nominal's frequency order), the electrical condition of the
+#: measurement, the noise added and the uncertainty stated; single-effect cases hold out bending 3
+SOLID_MODES = ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3")
+SOLID_CONDITION = "as_wired"
+SOLID_NOISE, SOLID_SIGMA = 0.002, 0.005
+SOLID_HOLD = (4,)
+#: every candidate the suite ranks: the structural effects (the PZT constants included, which no
+#: case hides: a false attribution to them counts as a miss)
+SOLID_EFFECTS = ("clamp_compliance", "partial_clamp", "soft_root", "bond_layer", "tip_mass", "substrate_thickness",
+                 "patch_thickness", "patch_position", "pzt_stiffness", "pzt_coupling")
+
+
+def solid_cases(data: dict, sets=None, condition: str = SOLID_CONDITION, modes=SOLID_MODES,
+                noise: float = SOLID_NOISE, sigma: float = SOLID_SIGMA, n_noise: int = 2) -> list[BlindCase]:
+    """Blind cases from stored solid-truth data (``tests/data/solid_truth/cases.json``).
+
+    Each stored case gives its ``modes`` in ``condition`` with relative Gaussian noise seeded by the
+    case's name; each set's nominal also gives ``n_noise`` noise-only cases (other seeds).  ``sets``
+    selects the sets (``dev``, ``holdout``; default all).
+    """
+    out = []
+    for c in data["cases"]:
+        if sets is not None and c["set"] not in sets:
+            continue
+        entry = c["conditions"][condition]
+        count: dict = {}
+        by_label = {}
+        for f, k in zip(entry["f_hz"], entry["kinds"]):
+            count[k] = count.get(k, 0) + 1
+            by_label[f"{k} {count[k]}"] = f
+        missing = [m for m in modes if m not in by_label]
+        if missing:
+            raise ValueError(f"solid case {c['name']} shows no {', '.join(missing)} ({condition})")
+        f = np.array([by_label[m] for m in modes])
+        seeds = [c["name"]] + ([f"{c['name']}-noise{k}" for k in range(n_noise)] if c["kind"] == "nominal" else [])
+        for k, s in enumerate(seeds):
+            rng = np.random.default_rng(list(s.encode()))
+            meas = Measured(f * (1 + noise * rng.standard_normal(f.size)), sigma_f=sigma, labels=list(modes),
+                            electrodes=condition)
+            kind = c["kind"] if k == 0 else "noise"
+            out.append(BlindCase(c["effects"], meas, 0.0, kind, len(out), s,
+                                 [SOLID_CANDIDATE[e] for e in c["effects"]]))
+    return out
+
+
+def solid_splits(n_modes: int = len(SOLID_MODES), hold=SOLID_HOLD) -> dict:
+    """(fit, held-out) row indices per case kind: single, noise and nominal cases hold out ``hold``,
+    two-effect cases are fitted on every mode."""
+    fit = tuple(i for i in range(n_modes) if i not in hold)
+    return {"single": (fit, tuple(hold)), "noise": (fit, tuple(hold)), "nominal": (fit, tuple(hold)),
+            "pair": (tuple(range(n_modes)), ())}

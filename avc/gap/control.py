@@ -199,13 +199,10 @@ class FemPlant:
     """
 
     def __init__(self, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), overrides=(), effects=()):
-        from avc.cuf.structure import build_structure
-        from avc.gap.effects import apply_effects
-        from avc.gap.predict import Predictor
-        from avc.io.model import validate_model
+        from avc.gap.effects import build
+        from avc.gap.predict import read_raw
         from avc.systems.plant import PiezoPlant
-        raw = Predictor(model, overrides).raw               # the parsed file with its overrides
-        structure = build_structure(validate_model(apply_effects(raw, effects), file=model))
+        structure = build(read_raw(model, overrides), effects, model)
         plant = PiezoPlant(structure, rayleigh=rayleigh)
         if len(plant.part.inputs) != 1 or len(plant.sensors) != 1:
             raise InvalidRequestError(f"the control gap needs one actuator and one sensor electrode; {model} has "
@@ -300,3 +297,148 @@ def markdown_table(limits, measured) -> str:
         f = f"{r.f_hz:.0f}" if np.isfinite(r.f_hz) else "-"
         lines.append(f"| {r.name} | {r.Kp:.3g} | {f} | {r.method} | {ratio} |")
     return "\n".join(lines)
+
+
+# -- the analog chain: what each candidate would need to reach the measured limits ----------------
+def capacitive_load(r_out: float, c_load: float, noise_gain: float = 3.0, gbw_hz: float = TL07X_GBW_HZ):
+    """An op-amp stage driving a capacitive load ``c_load`` through its open-loop output resistance ``r_out``.
+
+    Single-pole op-amp ``A = w_GBW / s``, feedback taken at the load, ``beta = 1 / noise_gain``: the loop
+    gain gains the pole ``1 / (r_out c_load)`` and the stage's closed-loop response is
+    ``beta w_GBW / (s (1 + s r_out c_load) + beta w_GBW)`` (relative to its ideal gain): a second-order
+    peak at ``sqrt(beta w_GBW / (r_out c_load))`` with damping ``1 / (2 sqrt(beta w_GBW r_out c_load))``.
+    """
+    bw = 2 * np.pi * gbw_hz / noise_gain
+    tau = r_out * c_load
+    return lambda s: bw / (s * (1 + s * tau) + bw)
+
+
+def crosstalk(c_x: float, c_p: float):
+    """Capacitive coupling ``c_x`` from the actuator lead to the (high-impedance) sensor lead: the
+    sensor sees ``c_x / (c_p + c_x)`` of the actuator voltage, in phase, beside the structural path
+    (the measured convention has a positive static gain, so the two add)."""
+    ratio = c_x / (c_p + c_x)
+    return lambda s: ratio * np.ones_like(s)
+
+
+def ground_return(r_g: float, c_p: float):
+    """The actuator's current ``s c_p V_act`` through a ground lead ``r_g`` shared with the sensor: the
+    substrate rises to ``s r_g c_p V_act`` above the controller's ground, and the sensor, read against
+    that ground, sees it beside the structural path (in the measured sign convention, static gain > 0)."""
+    return lambda s: s * r_g * c_p
+
+
+class _Parallel:
+    """``L(s) + f(s)``: a path beside the plant (cross-talk, shared ground) as a loop factor on a Loop."""
+
+    def __init__(self, loop: Loop, path, name):
+        self.loop, self.path, self.name = loop, path, name
+        self.factors = loop.factors
+
+    def poles(self):
+        return self.loop.poles()
+
+    def frequency_response(self, omega):
+        w = np.atleast_1d(np.asarray(omega, float))
+        h = self.loop._resp(w) + self.path(1j * w)
+        for f in self.factors:
+            h = h * f(1j * w)
+        return h
+
+    def with_factors(self, *factors, name=""):
+        out = _Parallel(self.loop, self.path, name or self.name)
+        out.factors = self.factors + factors
+        return out
+
+
+@dataclass
+class ChainCandidate:
+    """What one analog-chain candidate needs to bring the loop's P limit to the measured values."""
+
+    name: str
+    parameter: str
+    unit: str
+    nominal: float                   # the value of the prototypes' parts (or a typical one)
+    plausible: tuple                 # the range the parts make plausible
+    limit_at_nominal: float          # the P limit with the nominal value
+    needed: dict                     # measured limit -> value that gives it (inf: none in the range scanned)
+    plausible_verdict: str = ""
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def _kp(loop) -> float:
+    """The P limit, or inf when the loop neither crosses the negative real axis nor has a 3-deg gain."""
+    try:
+        return p_limit(loop).Kp
+    except InvalidRequestError:
+        return float("inf")
+
+
+def _needed(make, target: float, lo: float, hi: float, rtol: float = 1e-3) -> float:
+    """The parameter in [lo, hi] (log bisection) at which the P limit of ``make(value)`` reaches ``target``,
+    assuming the limit falls as the parameter grows; inf if even ``hi`` does not get there."""
+    if _kp(make(lo)) <= target:
+        return lo
+    if _kp(make(hi)) > target:
+        return float("inf")
+    while hi / lo > 1 + rtol:
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if _kp(make(mid)) > target else (lo, mid)
+    return float(hi)
+
+
+def chain_candidates(reference: dict, model=None, fem=None, targets=None) -> list[ChainCandidate]:
+    """Rank the analog-chain candidates of the control gap (Section 3.6.2.2) on the full model's loop.
+
+    The loop is the full FEM (60 modes and the static part of the rest) with the TL074 stages of the
+    measured circuit (Figure 73: U1 at the gain Kp, the adders U3 and U4); each candidate is added
+    alone, with a parameter swept until the P limit reaches each measured value (2.5 and 4,
+    ``[experiment].real_stability_limit_Kp``).  The nominal or typical value of the parts and the range
+    they make plausible are stated per candidate (module docstring of each factor).
+    """
+    fem = fem or FemPlant(model)
+    targets = sorted(set(targets or reference["experiment"]["real_stability_limit_Kp"]))
+    geo, pzt = reference["plate"]["geometry"], reference["materials"]["pzt5h"]
+    c_p = patch_capacitance(pzt["eps33_F_m"], geo["patch_length_mm"] * geo["width_mm"] * 1e-6,
+                            geo["patch_thickness_mm"] * 1e-3)
+    r_in = reference["circuits"]["pd_Rin_ohm"]
+    full = fem.statespace(static=True)
+    base = Loop(full, (opamp_poles([1 + 2.5, 3]),), name="full FEM + U1, U3")
+    analog = base.with_factors(opamp_poles([3]))
+
+    rows = []
+
+    def add(name, parameter, unit, nominal, plausible, make, lo, hi):
+        needed = {t: _needed(make, t, lo, hi) for t in targets}
+        worst = max(needed.values())
+        inside = all(plausible[0] <= v <= plausible[1] for v in needed.values())
+        verdict = ("plausible" if inside else "not plausible" if np.isfinite(worst) else
+                   "cannot reach the measured limits")
+        rows.append(ChainCandidate(name, parameter, unit, nominal, plausible, _kp(make(nominal)), needed, verdict))
+
+    # the op-amp stage U4 driving the actuator patch (C_p) through its open-loop output resistance
+    add("U4 driving the actuator's capacitance", "open-loop output resistance R_o", "Ohm", 100.0, (30.0, 300.0),
+        lambda r: base.with_factors(capacitive_load(r, c_p)), 1.0, 1e5)
+    # sensor loading: the controller's input resistance (a high-pass with C_p) and a capacitive load
+    add("sensor loaded by the controller input", "input resistance R_in", "Ohm", r_in, (1e3, 1e6),
+        lambda r: analog.with_factors(sensing_highpass(c_p, r)), 10.0, 1e8)
+    # actuator -> sensor cross-talk: capacitance between the leads; a shared ground return
+    add("cross-talk between actuator and sensor leads", "coupling capacitance C_x", "F", 50e-12, (1e-12, 200e-12),
+        lambda c: _Parallel(analog, crosstalk(c, c_p), "cross-talk"), 1e-13, 1e-6)
+    add("actuator current through a shared ground lead", "ground-lead resistance R_g", "Ohm", 0.86, (0.1, 5.0),
+        lambda r: _Parallel(analog, ground_return(r, c_p), "ground"), 1e-3, 1e4)
+    # modes above the model's: the limit with more modes (and the static part of the rest)
+    return rows
+
+
+def mode_convergence(model, counts=(30, 60, 100, 150), rayleigh=(4.5, 2.25e-6)) -> list[PLimit]:
+    """The full model's analog-loop P limit (the TL074 stages of the measured circuit) with ``counts`` modes
+    and the static part of the rest: modes above the model's 60 as a candidate."""
+    out = []
+    for n in counts:
+        fem = FemPlant(model, n, rayleigh)
+        loop = Loop(fem.statespace(static=True), (opamp_poles([1 + 2.5, 3, 3]),), name=f"full FEM, {n} modes")
+        out.append(p_limit(loop))
+    return out
