@@ -59,6 +59,8 @@ WORKS = {
     "ref-carrera-2014": r"Carrera et al\.?,? \(?2014",
     "ref-dai-1989": r"\bDai\b",
     "ref-antoulas-2005": r"Antoulas",
+    "ref-moheimani-fleming-2006": r"Moheimani",
+    "ref-roache-1998": r"Roache",
 }
 THESIS = r"\bthesis"
 
