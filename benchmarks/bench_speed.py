@@ -33,6 +33,9 @@ from benchmarks._report import table, write_section
 ROOT = Path(__file__).resolve().parent.parent
 MODEL = ROOT / "models" / "thesis_plate.toml"
 THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "AVC_THREADS")
+#: The ``avc`` command of this environment (its console script), as a user types it.
+AVC = [str(Path(sys.executable).with_name("avc"))] if Path(sys.executable).with_name("avc").exists() \
+    else [sys.executable, "-m", "avc"]
 FRF_ARGS = ["frf", str(MODEL), "--rayleigh", "4.5,2.25e-6", "-n", "2000", "--method", "fast"]
 
 
@@ -53,7 +56,7 @@ class Load:
 def _cli(args, timeout=600):
     env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS}
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "avc", *args], env=env, capture_output=True, text=True,
+    r = subprocess.run([*AVC, *args], env=env, capture_output=True, text=True,
                        timeout=timeout)
     if r.returncode:
         raise RuntimeError(r.stderr)
