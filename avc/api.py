@@ -113,8 +113,9 @@ def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, met
     input = input or (plant.part.inputs[0] if plant.part.inputs else None)
     output = output or (plant.sensors[0] if plant.sensors else None)
     if input is None or output is None:
-        raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name "
-                                  "--input/--output)", file=model.path)
+        raise InvalidRequestError("the model has no electrode with role = 'actuator' and one with role = "
+                                  "'sensor' (docs/model-files.md, [[electrodes]]): there is no "
+                                  "actuator -> sensor plant to control", file=model.path)
     system = plant.select([input], [output])
     frd = system.frequency_response(2 * np.pi * f_hz, method)
     return Frf(frd, f_hz, np.asarray(frd.frdata)[0, 0], input, output, tuple(rayleigh), method,

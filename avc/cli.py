@@ -49,10 +49,37 @@ def _common_parser() -> argparse.ArgumentParser:
              "environment variable AVC_THREADS; 'default' for the libraries' own choice)")
     common.add_argument(
         "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-        help="override a key of the model file (dotted, e.g. section.expansion=TE8); "
-             "for commands without a model file, an option of the command (e.g. poles=8). "
-             "Repeatable.")
+        help=_SET_HELP["model"])
     return common
+
+
+#: ``--set`` help by what the command reads (its positional argument); see :func:`_set_help`.
+_SET_HELP = {
+    "model": "override a key of the model file (dotted, e.g. section.expansion=TE8). Repeatable.",
+    "system": "a model file as SYSTEM: override one of its keys (dotted, e.g. section.expansion=TE8); "
+              "a fit or FRF file: set an option of this command instead (e.g. gain=-1). Repeatable.",
+    "options": "set an option of this command by its name (e.g. {example}), as the option itself "
+               "would. Repeatable.",
+}
+_SET_EXAMPLE = {"fit": "poles=8", "spice": "node=out", "blind": "cases=10"}
+
+
+def _set_help(parser, name: str) -> None:
+    """Give a subcommand its own ``--set`` help: the shared action of the common parser is
+    replaced by a copy whose help fits what the command reads."""
+    import copy
+    for i, action in enumerate(parser._actions):
+        if action.dest != "overrides":
+            continue
+        pos = {a.dest for a in parser._actions if not a.option_strings}
+        kind = "model" if "model" in pos else "system" if "system" in pos else "options"
+        own = copy.copy(action)
+        own.help = _SET_HELP[kind].format(example=_SET_EXAMPLE.get(name.split()[0], "kp=1.5"))
+        parser._actions[i] = own
+        for opt in own.option_strings:
+            parser._option_string_actions[opt] = own
+        for group in parser._action_groups:
+            group._group_actions[:] = [own if a is action else a for a in group._group_actions]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -86,8 +113,9 @@ def _remember_parsers(parser):
     checks ``value`` as that parser's option ``--name`` would (:func:`apply_option_overrides`)."""
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
-            for sub in action.choices.values():
+            for name, sub in action.choices.items():
                 sub.set_defaults(_parser=sub)
+                _set_help(sub, name)
                 _remember_parsers(sub)
 
 

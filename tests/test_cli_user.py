@@ -157,6 +157,8 @@ def test_help_lists_every_option(command, capsys):
     text = capsys.readouterr().out
     assert text.startswith(f"usage: avc {command}")
     for action in COMMANDS[command]._actions:
+        if action.help == argparse.SUPPRESS:
+            continue                    # a deprecated spelling (tests/test_cli_vocabulary.py)
         if action.option_strings:
             missing = [o for o in action.option_strings if o not in text]
             assert not missing, f"avc {command} --help does not list {missing}"

@@ -73,6 +73,11 @@ class PDValues:
         return 0.0 if self.r_d is None else self.d_sign * self.r_d * self.c_d
 
     @property
+    def tau(self):
+        """Derivative filter time constant ``R_d C_f`` (s; 0 without C_f), as ``avc tune`` gives it."""
+        return 0.0 if self.r_d is None or self.c_f is None else self.r_d * self.c_f
+
+    @property
     def filter_hz(self):
         """Derivative filter corner 1 / (2 pi R_d C_f) in Hz (inf without C_f)."""
         if self.r_d is None or self.c_f is None:

@@ -86,3 +86,24 @@ def workers(text) -> int:
     """Local worker processes: 0 (in this process) to four per core."""
     import os
     return integer(0, 4 * (os.cpu_count() or 1))(text)
+
+
+class _Deprecated(argparse.Action):
+    """An old spelling of an option: stores like the new one and warns on stderr."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kwargs):
+        self.new = new
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        import sys
+        print(f"avc: warning: {option_string} is deprecated and will be removed in the next release; "
+              f"use {self.new}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
+def deprecated(parser, old: str, new: str, dest: str, **kwargs):
+    """Accept ``old`` as a deprecated alias of the option ``new`` (same ``dest``), hidden from
+    ``--help``; using it prints a warning naming the new spelling."""
+    parser.add_argument(old, dest=dest, action=_Deprecated, new=new, help=argparse.SUPPRESS,
+                        default=argparse.SUPPRESS, **kwargs)

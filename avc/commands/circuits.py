@@ -6,7 +6,8 @@ import json
 import math
 from pathlib import Path
 
-from avc.commands import nonnegative, number, positive, within
+from avc.circuits.pd import FILTER_HZ
+from avc.commands import deprecated, nonnegative, number, positive, within
 from avc.errors import InvalidRequestError, excerpt
 
 #: files ``avc netlist -o`` writes (a SPICE deck); its bill of materials is DECK.bom.csv
@@ -44,10 +45,21 @@ def _opamp(args):
 
 
 def _pd_values(args):
+    """The PD's parts: the derivative filter given as ``--tau`` (s, as ``avc tune`` and the API
+    give it), ``--cf`` (the part itself) or the deprecated ``--filter-hz`` corner."""
     from avc.circuits.pd import pd_values
-    filter_hz = None if args.filter_hz == 0 else args.filter_hz
-    return pd_values(args.kp, args.kd, r_in=args.rin, c_d=args.cd, c_f=args.cf,
-                     filter_hz=filter_hz)
+    given = [name for name, v in (("--tau", args.tau), ("--cf", args.cf), ("--filter-hz", args.filter_hz))
+             if v is not None]
+    if len(given) > 1:
+        raise InvalidRequestError(f"give one of {', '.join(given)}: each sets the derivative filter",
+                                  key=given[0])
+    if args.tau is not None:
+        if not args.kd:
+            raise InvalidRequestError("--tau filters the derivative path, which --kd 0 drops", key="--tau")
+        return pd_values(args.kp, args.kd, r_in=args.rin, c_d=args.cd,
+                         c_f=args.tau / (abs(args.kd) / args.cd))       # tau = R_d C_f
+    filter_hz = FILTER_HZ if args.filter_hz is None else (None if args.filter_hz == 0 else args.filter_hz)
+    return pd_values(args.kp, args.kd, r_in=args.rin, c_d=args.cd, c_f=args.cf, filter_hz=filter_hz)
 
 
 def _rlc_design(args):
@@ -72,6 +84,8 @@ def _outputs(args, inputs=()):
     replaced only if it is one avc wrote."""
     from avc.io.files import Outputs
     outputs = Outputs(inputs=[*inputs, args.vendor_model])
+    if args.output is None:
+        raise InvalidRequestError("name the deck to write", key="-o/--out")
     deck = outputs.file(args.output, "-o", DECK_SUFFIXES)
     outputs.file(deck.with_suffix(".bom.csv"), "-o",
                  replace_if=_not_a_bom)
@@ -143,7 +157,7 @@ def run_pd(args):
         values, choices = std.design, std.parts
         extra = {f"{k}_error": f"{v:+.3%}" for k, v in std.errors.items()}
         extra.update(kp_ideal=ideal.kp, kd_ideal=ideal.kd)
-    extra.update(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz)
+    extra.update(kp=values.kp, kd=values.kd, tau_s=values.tau, filter_hz=values.filter_hz)
     return _write(args, pd_netlist(values, _opamp(args)), choices, extra)
 
 
@@ -192,7 +206,7 @@ def run_loop(args):
     net = loop_netlist(design, values, opamp, source=source)
     choices = part_changes(loop_netlist(ideal, ideal_pd, opamp, source=source), net,
                            args.series) if args.series else ()
-    extra = dict(kp=values.kp, kd=values.kd, filter_hz=values.filter_hz, **report,
+    extra = dict(kp=values.kp, kd=values.kd, tau_s=values.tau, filter_hz=values.filter_hz, **report,
                  **{f"{k}_error": f"{v:+.3%}" for k, v in errors.items()})
     return _write(args, net, choices, extra)
 
@@ -341,7 +355,8 @@ def _opamp_options(p):
     p.add_argument("--vendor-subckt", metavar="NAME", help="subcircuit name in that file")
     p.add_argument("--vendor-pins", default="inp,inn,vcc,vee,out",
                    help="pin order of the vendor subcircuit")
-    p.add_argument("-o", "--output", required=True, help="deck to write (.cir)")
+    p.add_argument("-o", "--out", dest="output", metavar="DECK.cir", help="deck to write (.cir; required)")
+    deprecated(p, "--output", "-o/--out", "output")
     p.add_argument("--schematic", metavar="PNG", help="also draw the circuit's schematic")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
 
@@ -353,10 +368,13 @@ def _pd_options(p):
                    help="derivative gain K_D (s); 0 drops U2, < 0 adds the inverter U2b")
     p.add_argument("--rin", type=positive, default=10e3, help="R_in of U1 (ohm)")
     p.add_argument("--cd", type=positive, default=3.3e-9, help="C_d of U2 (F)")
+    p.add_argument("--tau", type=within(1e-12, 1.0, "a time constant (s)"), default=None,
+                   help="derivative filter time constant (s), as avc tune prints it: C_f = tau / R_d "
+                        f"(default: a corner of {FILTER_HZ:g} Hz)")
     p.add_argument("--cf", type=positive, default=None,
-                   help="C_f of U2 (F); the thesis used C_f = C_d = 3.3e-9")
-    p.add_argument("--filter-hz", type=nonnegative, default=20e3,
-                   help="derivative filter corner when --cf is not given (0: no C_f)")
+                   help="C_f of U2 (F) instead of --tau; the thesis used C_f = C_d = 3.3e-9")
+    deprecated(p, "--filter-hz", "--tau (s), tau = 1 / (2 pi f)", "filter_hz", type=nonnegative)
+    p.set_defaults(filter_hz=None)
 
 
 def _fit_options(p):
@@ -390,7 +408,7 @@ def register(subparsers, common):
         "netlist", parents=[common],
         help="write SPICE decks of the PD, the RLC plant, the loop, PPF, IRC or any C(s)",
         description="Write a SPICE deck and a bill of materials (DECK.bom.csv).")
-    kinds = net.add_subparsers(dest="kind", metavar="KIND")
+    kinds = net.add_subparsers(dest="kind", metavar="KIND", help="pd, rlc, loop, ppf, irc or tf (avc netlist KIND --help)")
     kinds.required = True
     pd = kinds.add_parser("pd", parents=[common], help="op-amp PD controller (Figure 73)")
     _pd_options(pd)
@@ -428,12 +446,14 @@ def register(subparsers, common):
         "spice", parents=[common], help="run a deck in ngspice (batch mode)",
         description="Run DECK in ngspice -b -n; refuse .control blocks; fail on any "
                     "error or warning in ngspice's log.")
-    sp.add_argument("deck")
+    sp.add_argument("deck", metavar="DECK", help="SPICE deck (.cir/.sp/.net) to run; only the allowed cards "
+                    "and analyses are accepted (docs/limits.md), includes inlined")
     sp.add_argument("--tran", metavar="STEP,STOP", help="transient analysis")
     sp.add_argument("--ac", metavar="FSTART,FSTOP", help="AC analysis, 100 points per decade")
     sp.add_argument("--node", help="node to report (default: the deck's '* output:' line)")
     sp.add_argument("--ascii", action="store_true", help="ASCII raw file")
-    sp.add_argument("-o", "--output", help="CSV of the transient on a uniform STEP grid")
+    sp.add_argument("-o", "--out", dest="output", metavar="CSV", help="CSV of the transient on a uniform STEP grid")
+    deprecated(sp, "--output", "-o/--out", "output")
     sp.add_argument("--plot", metavar="PNG", help="figure of the results")
     sp.add_argument("--json", action="store_true", help="print a JSON summary")
     sp.set_defaults(func=run_spice)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from avc.commands import count, integer
+from avc.commands import count, deprecated, integer
 
 #: most poles (and zeros) of a fit; more are not a reduced-order model
 MAX_ORDER = 40
@@ -23,8 +23,9 @@ def register(subparsers, common):
                    help="W of eq. 2.74: unit (eq. 2.75) or inverse magnitude (relative error)")
     p.add_argument("--max-iter", type=count, default=300, help="IPOPT iteration limit")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    p.add_argument("-o", "--output", metavar="FIT.json",
+    p.add_argument("-o", "--out", dest="output", metavar="FIT.json",
                    help="write num, den, poles, modes and metrics to this JSON file")
+    deprecated(p, "--output", "-o/--out", "output")
     p.add_argument("--plot", metavar="PNG", help="write a Bode plot of data against fit")
     p.set_defaults(func=run)
 

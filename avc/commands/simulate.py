@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from avc.commands import count, number, within
+from avc.commands import count, deprecated, number, within
 from avc.errors import InvalidRequestError
 
 
@@ -18,7 +18,8 @@ def register(subparsers, common):
                     "PD law (eq. 3.17 or a backward difference), saturation at the op-amp rails; the full "
                     "model by HHT-alpha or its modal reduction. Writes time_s,sensor_V,tip_m,actuator_V.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML) with an actuator and a sensor electrode")
-    p.add_argument("--controller", choices=("none", "p", "d", "pd"), default="pd")
+    p.add_argument("--controller", choices=("none", "p", "d", "pd"), default="pd",
+                   help="control law: none (open loop), p (--kp only), d (--kd only) or pd (default)")
     p.add_argument("--kp", type=within(-1e9, 1e9, "a gain (V/V)"), default=0.0, help="proportional gain (V/V)")
     p.add_argument("--kd", type=within(-1e3, 1e3, "a derivative gain (s)"), default=0.0, help="derivative gain (V s/V)")
     p.add_argument("--law", choices=("thesis", "backward"), default="thesis",
@@ -29,11 +30,14 @@ def register(subparsers, common):
     p.add_argument("--step-volts", type=within(-1e3, 1e3, "a voltage (V)"), default=8.0, help="disturbance step on the actuator (V)")
     p.add_argument("--duration", type=number, default=0.2, help="simulated time (s)")
     p.add_argument("--dt", type=number, default=20e-6, help="sample time (s)")
-    p.add_argument("--method", choices=("full", "modal"), default="full")
+    p.add_argument("--method", choices=("full", "modal"), default="full",
+                   help="full: the whole model by HHT-alpha (default); modal: --modes modes with a static "
+                        "correction, ZOH-exact (much faster)")
     p.add_argument("--modes", type=count, default=40, help="modes of the modal path")
     p.add_argument("--alpha", type=number, default=0.0, help="HHT alpha (0 = Newmark)")
     p.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B", help="Rayleigh damping (Table 11)")
-    p.add_argument("-o", "--output", metavar="CSV", help="write the records")
+    p.add_argument("-o", "--out", dest="output", metavar="CSV", help="write the records")
+    deprecated(p, "--output", "-o/--out", "output")
     p.add_argument("--plot", metavar="PNG", help="plot sensor voltage and tip displacement (Figure 92)")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run_simulate)
