@@ -133,7 +133,13 @@ def _expand(first: str, last: str) -> list[str]:
 
 def _numbers(text: str, pos: int, plural: bool, kind: str) -> list[str]:
     """Parse the number list at ``text[pos:]``."""
+    return _number_list(text, pos, plural, kind)[0]
+
+
+def _number_list(text: str, pos: int, plural: bool, kind: str) -> tuple[list[str], int]:
+    """The number list at ``text[pos:]`` and the position after its last number."""
     out: list[str] = []
+    end = pos
     while True:
         m = _NUM.match(text, pos)
         if not m:
@@ -150,6 +156,7 @@ def _numbers(text: str, pos: int, plural: bool, kind: str) -> list[str]:
         elif m2 and _valid(kind, m2.group()):
             last, pos = m2.group(), m2.end()
         out.extend(_expand(first, last) if last != first else [first])
+        end = pos
         if plural:
             p = _PAREN.match(text, pos)
             if p:
@@ -161,7 +168,7 @@ def _numbers(text: str, pos: int, plural: bool, kind: str) -> list[str]:
         if not nxt or not _valid(kind, nxt.group()):
             break
         pos = s.end()
-    return out
+    return out, end
 
 
 def _attribution(text: str, start: int, markers: list[tuple[str, re.Pattern]]) -> str:
@@ -196,6 +203,42 @@ def citations_in(text: str, path: str = "") -> list[Citation]:
         for number in _numbers(text, m.end(), plural, kind):
             out.append(Citation(path, line, kind, number, work))
     return out
+
+
+#: Markdown that is not prose: fenced blocks, code spans, links, headings, HTML tags.
+_PROTECTED = re.compile(r"^```.*?^```[^\n]*$|`[^`\n]*`|!?\[[^\]\n]*\]\([^)\n]*\)|^#{1,6} [^\n]*$|<[^>\n]+>",
+                        re.MULTILINE | re.DOTALL)
+#: Pages whose thesis citations are links to their entries (:func:`linked`), with the link target.
+LINKED = {"README.md": "docs/references.md"}
+
+
+def linked(text: str, target: str = "references.md") -> str:
+    """``text`` with every thesis citation in its prose made a link to its entry in references.md
+    (``[Table 11](references.md#table-11)``; a list or range links to its first number)."""
+    anchors = reference_entries()[0]
+    markers = _markers()
+    protected = [m.span() for m in _PROTECTED.finditer(text)]
+    out, last = [], 0
+    for m in _KW_RE.finditer(text):
+        if m.start() < last or any(a <= m.start() < b for a, b in protected):
+            continue
+        kind, plural = _KW[m.group(1).lower()]
+        numbers, end = _number_list(text, m.end(), plural, kind)
+        if not numbers or _attribution(text, m.start(), markers) != "thesis":
+            continue
+        ref = anchor(kind, numbers[0])
+        if ref not in anchors or any(m.start() < a < end for a, _ in protected):
+            continue
+        out += [text[last:m.start()], f"[{text[m.start():end]}]({target}#{ref})"]
+        last = end
+    return "".join(out) + text[last:]
+
+
+def linked_pages(root: Path = ROOT) -> dict[Path, str]:
+    """The Markdown pages of ``docs/`` (but references.md) and the README, with their link target."""
+    pages = {f: "references.md" for f in sorted((root / "docs").glob("*.md")) if f.name != "references.md"}
+    pages.update({root / name: target for name, target in LINKED.items()})
+    return pages
 
 
 def repository_files(root: Path = ROOT) -> list[Path]:
@@ -296,7 +339,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--list", action="store_true", help="print every citation")
     parser.add_argument("--summary", action="store_true", help="print the cited numbers per kind")
+    parser.add_argument("--link", action="store_true",
+                        help="rewrite the docs pages so that every thesis citation links to its entry")
     args = parser.parse_args(argv)
+    if args.link:
+        for page, target in linked_pages().items():
+            text = page.read_text(encoding="utf-8")
+            new = linked(text, target)
+            if new != text:
+                page.write_text(new, encoding="utf-8")
+                print(f"linked {page.relative_to(ROOT)}")
     cites = repository_citations()
     if args.list:
         for c in cites:

@@ -1,15 +1,15 @@
 """Write ``docs/validation.md``: every reference figure of the thesis beside avc's value.
 
 Run from the repository root as ``python docs/validation_tables.py [OUT.md]``.  Each row of the
-page is one figure of ``tests/data/thesis_reference.toml`` (a copy of
-``shared/reference/thesis.toml``): the quantity, its source (thesis table or equation), the
+page is one figure of ``tests/data/thesis_reference.toml`` (the thesis's reference
+figures, docs/references.md): the quantity, its source (thesis table or equation), the
 thesis value, avc's value - computed here with avc, nothing typed in -, the difference, the
 tolerance of the corresponding test, and a one-line explanation where the two differ by more
 than that tolerance or where avc cannot reproduce the figure.
 
 References
 ----------
-.. [1] Thesis (``shared/seed/thesis.md``), Sections 2.2.5, 3.1-3.6; the tables and equations
+.. [1] Thesis (docs/references.md), Sections 2.2.5, 3.1-3.6; the tables and equations
    are named in each row.
 """
 
@@ -726,7 +726,9 @@ def main(argv=None):
         parts.append(f"## `[{key}]` {title}\n\n" + "\n\n".join(body))
         print(f"[{key}] {time.perf_counter() - t0:.1f} s", flush=True)
     from avc.io.files import atomic_write
-    atomic_write(out, _page(parts, counts, outside, time.perf_counter() - t_start))
+    sys.path.insert(0, str(ROOT / "docs"))
+    from check_references import linked           # thesis citations as links to references.md
+    atomic_write(out, linked(_page(parts, counts, outside, time.perf_counter() - t_start)))
     return 0
 
 
@@ -746,7 +748,8 @@ def _page(parts, counts, outside, seconds):
         f"{counts[True]} rows within their tolerance, {counts[False]} outside it (each explained), "
         f"{counts[None]} not compared (measured data, settings, times of another machine). "
         f"The run took about {5 * round(seconds / 5):.0f} s._\n\n"
-        "Every figure of `tests/data/thesis_reference.toml` (the copy of `shared/reference/thesis.toml`) "
+        "Every figure of `tests/data/thesis_reference.toml` (the thesis's reference figures, described in "
+        "[references.md](references.md)) "
         "has a row. **thesis** is the reference value as printed (or derived, where the reference says so), "
         "**avc** is computed by the generator with avc's public functions and the model files in `models/`, "
         "**difference** is relative (%) unless a unit is shown, **tolerance** is that of the test that "

@@ -22,9 +22,9 @@ Run ``python tests/solid_reference.py --converge`` to regenerate
 
 References
 ----------
-Thesis (``shared/seed/thesis.md``), Section 3, Figure 47 and Table 6; plate and
+Thesis (docs/references.md), Section 3, Figure 47 and Table 6; plate and
 material data from ``[plate.geometry]`` and ``[materials]`` of
-``shared/reference/thesis.toml``.
+``tests/data/thesis_reference.toml``.
 """
 
 from __future__ import annotations

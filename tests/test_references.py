@@ -94,11 +94,7 @@ ALLOWED = {"tests/conftest.py"}
 #: Files that still name a path outside the repository when this test was written; each must be
 #: removed from this set when its mention is replaced by a citation of the thesis (the test
 #: fails while an entry here no longer mentions the path).
-PENDING = {
-    "docs/getting-started.md", "docs/index.md", "docs/validation.md", "docs/validation_tables.py",
-    "models/prototypes/thesis_prototypes.toml", "tests/data/thesis_reference.toml",
-    "tests/solid_reference.py",
-}
+PENDING: set = set()
 _SKIP = {".git", ".venv", "__pycache__", ".pytest_cache", "node_modules", "build", "dist"}
 
 
@@ -123,3 +119,26 @@ def test_no_file_names_a_path_outside_the_repository():
     assert PENDING - found == set(), "fixed: remove these from PENDING"
     # the pattern also catches a path built from parts, as in conftest.py's fallback
     assert _SHARED.search('ROOT.parent / "sha' + 'red" / "reference" / "thesis.toml"')
+
+
+def test_docs_link_every_thesis_citation():
+    """Every thesis citation in the prose of docs/*.md and the README is a link to its entry
+    (``python docs/check_references.py --link`` makes them); code, headings and links are left."""
+    unlinked = {}
+    for page, target in cr.linked_pages().items():
+        text = page.read_text(encoding="utf-8")
+        fixed = cr.linked(text, target)
+        if fixed != text:
+            unlinked[page.relative_to(ROOT).as_posix()] = fixed.count("](") - text.count("](")
+    assert not unlinked, f"run python docs/check_references.py --link: {unlinked}"
+
+
+def test_linking_leaves_code_and_headings():
+    text = ("## Table 11 heading\n\nSee Table 11 and `Table 11` and [Table 11](x.md), "
+            "eqs. 2.76-2.78 (the metrics).\n\n```\nTable 11\n```\n")
+    out = cr.linked(text)
+    assert out.count("references.md#table-11") == 1
+    assert "[eqs. 2.76-2.78](references.md#eq-2-76) (the metrics)" in out
+    assert out.startswith("## Table 11 heading") and "```\nTable 11\n```" in out
+    other = "Chopra (2012), Table 3.2 and Section 3.2.5"
+    assert cr.linked(other) == other                                   # another book: unchanged
