@@ -34,12 +34,8 @@ import numpy as np
 
 from avc.errors import InvalidRequestError
 
-#: Rayleigh damping of Table 11 (alpha_M in 1/s, beta_K in s).
-RAYLEIGH = (4.5, 2.25e-6)
-#: The thesis's identification band (Section 3.3, Figure 62), Hz.
-BAND_HZ = (45.0, 2000.0)
-#: Settling band of Table 22 (absolute, V).
-SETTLING_BAND_V = 70e-3
+from avc.defaults import BAND_HZ, FRF_POINTS, LAW, POLARITY, RAYLEIGH, SAMPLE_S, SETTLING_BAND_V, \
+    SIM_METHOD, SIM_MODES, SIM_STEPS, STEP_VOLTS  # noqa: F401 (the defaults, re-exported)
 
 
 @dataclass
@@ -108,7 +104,7 @@ def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, met
     """
     from avc.simulate.piezo import static_gain
     from avc.systems.plant import PiezoPlant
-    f_hz = np.geomspace(*BAND_HZ, 2000) if f_hz is None else np.asarray(f_hz, float)
+    f_hz = np.geomspace(*BAND_HZ, FRF_POINTS) if f_hz is None else np.asarray(f_hz, float)
     plant = PiezoPlant(model.structure, inputs=[input] if input else None, rayleigh=rayleigh)
     input = input or (plant.part.inputs[0] if plant.part.inputs else None)
     output = output or (plant.sensors[0] if plant.sensors else None)
@@ -300,18 +296,20 @@ class Simulation:
     def to_dict(self) -> dict:
         return {"method": self.method, "steps": int(self.result.t.size - 1), "sensor_sign": self.sensor_sign,
                 "dt_s": float(self.result.t[1] - self.result.t[0]),
-                "controller": {"kp": self.controller.kp, "kd": self.controller.kd,
-                               "law": self.controller.law, "cutoff_hz": self.controller.cutoff_hz},
+                "controller": None if self.controller is None else
+                {"kp": self.controller.kp, "kd": self.controller.kd, "law": self.controller.law,
+                 "cutoff_hz": self.controller.cutoff_hz},
                 "peak_actuator_V": float(np.max(np.abs(self.result.actuator))),
                 "signals": {k: {"settling_s": v["settling_s"], "settled": bool(np.isfinite(v["settling_s"])),
                                 "mse": v["mse"]}
                             for k, v in self.metrics.items()}}
 
 
-def discrete_controller(controller, dt=20e-6):
-    """The sampled loop's PD for a continuous ``PDController``: the textbook (backward) law,
-    the sensor low-pass at the derivative filter's corner ``1/(2 pi tau)`` when that lies below
-    the Nyquist frequency (eq. 3.15; none otherwise).
+def discrete_controller(controller, dt=SAMPLE_S, law=LAW):
+    """The sampled loop's PD for a continuous ``PDController``: the textbook (backward) law by
+    default (``law="thesis"``: eq. 3.17 as printed), the sensor low-pass at the derivative
+    filter's corner ``1/(2 pi tau)`` when that lies below the Nyquist frequency (eq. 3.15; none
+    otherwise). ``avc simulate`` and ``avc run`` build their sampled PD here.
 
     References
     ----------
@@ -320,7 +318,7 @@ def discrete_controller(controller, dt=20e-6):
     from avc.simulate import DiscretePD
     corner = None if controller.tau is None else 1.0 / (2 * np.pi * controller.tau)
     cutoff = corner if corner is not None and corner < 0.45 / dt else None
-    return DiscretePD(controller.kp, controller.kd, dt, "backward", cutoff_hz=cutoff)
+    return DiscretePD(controller.kp, controller.kd, dt, law, cutoff_hz=cutoff)
 
 
 @dataclass
@@ -335,9 +333,12 @@ class SampledPlant:
     sensor_sign: int
 
 
-def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=RAYLEIGH) -> SampledPlant:
+def sampled_plant(model: Model, method=SIM_METHOD, dt=SAMPLE_S, n_modes=SIM_MODES, rayleigh=RAYLEIGH,
+                  polarity=POLARITY, alpha=0.0) -> SampledPlant:
     """``method="modal"``: ZOH-exact modal reduction with static correction (the fast path);
-    ``"full"``: the full order by HHT-alpha (Newmark), one factorisation.
+    ``"full"``: the full order by HHT-alpha (``alpha``; 0 is Newmark), one factorisation.
+    ``polarity="positive"`` reads the sensor with the sign that makes the actuator -> sensor static
+    gain positive (as :func:`loop_plant`), ``"raw"`` as the model gives it.
 
     References
     ----------
@@ -348,8 +349,8 @@ def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=R
     piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
     if not piezo.part.inputs or not piezo.sensors:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
-    ls = loop_system(piezo, polarity="positive")
-    plant = ls.modal_plant(dt, n_modes) if method == "modal" else ls.plant(dt)
+    ls = loop_system(piezo, polarity=polarity)
+    plant = ls.modal_plant(dt, n_modes) if method == "modal" else ls.plant(dt, alpha)
     return SampledPlant(plant, method, ls.sensor, ls.actuator, int(ls.sign))
 
 
@@ -364,10 +365,10 @@ def sampled_stability(sampled: SampledPlant, controller) -> dict:
             "f_hz": float(abs(np.angle(worst)) / (2 * np.pi * pd.ts))}
 
 
-def simulate(sampled: SampledPlant, controller, n_steps=10_000, step_volts=8.0) -> Simulation:
+def simulate(sampled: SampledPlant, controller, n_steps=SIM_STEPS, step_volts=STEP_VOLTS, law=LAW) -> Simulation:
     """Step disturbance of ``step_volts`` on the actuator, the model in the sampled PD loop
-    (:func:`discrete_controller`). An unstable sampled loop raises
-    :class:`~avc.errors.UnstableError` before the run.
+    (:func:`discrete_controller`; ``controller=None``: the open loop). An unstable sampled loop
+    raises :class:`~avc.errors.UnstableError` before the run.
 
     References
     ----------
@@ -375,10 +376,10 @@ def simulate(sampled: SampledPlant, controller, n_steps=10_000, step_volts=8.0) 
     """
     from avc.simulate import simulate_loop
     from avc.simulate.post import loop_metrics
-    pd = discrete_controller(controller, sampled.plant.ts)
+    pd = None if controller is None else discrete_controller(controller, sampled.plant.ts, law)
     r = simulate_loop(sampled.plant, pd, n_steps, step_volts, sensor=sampled.sensor,
                       actuator=sampled.actuator)
-    metrics = loop_metrics(r, signals=(sampled.sensor, "tip")) if n_steps * pd.ts >= 0.05 else {}
+    metrics = loop_metrics(r, signals=(sampled.sensor, "tip")) if n_steps * sampled.plant.ts >= 0.05 else {}
     return Simulation(r, sampled.method, pd, sampled.sensor, sampled.sensor_sign, metrics)
 
 

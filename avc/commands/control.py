@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from avc.commands import count, natural, within
+from avc.defaults import RAYLEIGH
 from avc.errors import InvalidRequestError
 
 #: fewest frequencies of an FRF used as a loop (margins between two points are guesses)
@@ -80,8 +81,8 @@ def _model_options(p):
     g.add_argument("--input", default=None, help="driven electrode (default: the first actuator)")
     g.add_argument("--output", default=None, help="sensor electrode or probe output, e.g. tip_uz "
                                                   "(default: the first sensor)")
-    g.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B",
-                   help="Rayleigh damping alpha,beta (default Table 11: 4.5,2.25e-6)")
+    g.add_argument("--rayleigh", default=",".join(f"{c:g}" for c in RAYLEIGH), metavar="A,B",
+                   help="Rayleigh damping alpha,beta (default Table 11: %(default)s)")
     g.add_argument("--modes", type=count, default=60, help="modes of the modal state space (default 60)")
     g.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition of the other electrodes")

@@ -12,30 +12,42 @@ from avc.errors import InvalidRequestError
 
 
 def register(subparsers, common):
+    from avc import defaults as d
     p = subparsers.add_parser(
         "simulate", parents=[common], help="time simulation of a model in the sampled PD loop (HHT-alpha)",
-        description="Step disturbance on the actuator voltage, the sensor voltage filtered (eq. 3.15), the "
-                    "PD law (eq. 3.17 or a backward difference), saturation at the op-amp rails; the full "
-                    "model by HHT-alpha or its modal reduction. Writes time_s,sensor_V,tip_m,actuator_V.")
+        description="Step disturbance on the actuator voltage, the model in the sampled PD loop with the "
+                    "defaults of avc run and avc.api.simulate (the same functions): the backward-difference "
+                    "law, the sensor read with positive polarity, the sensor low-pass at the derivative "
+                    "filter's corner 1/(2 pi tau) when --tau is given (eq. 3.15), saturation at the op-amp "
+                    "rails; the modal path or the full model by HHT-alpha. Writes "
+                    "time_s,sensor_V,tip_m,actuator_V.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML) with an actuator and a sensor electrode")
     p.add_argument("--controller", choices=("none", "p", "d", "pd"), default="pd",
                    help="control law: none (open loop), p (--kp only), d (--kd only) or pd (default)")
     p.add_argument("--kp", type=within(-1e9, 1e9, "a gain (V/V)"), default=0.0, help="proportional gain (V/V)")
-    p.add_argument("--kd", type=within(-1e3, 1e3, "a derivative gain (s)"), default=0.0, help="derivative gain (V s/V)")
-    p.add_argument("--law", choices=("thesis", "backward"), default="thesis",
-                   help="eq. 3.17 as printed (default) or the textbook backward difference")
-    p.add_argument("--polarity", choices=("raw", "positive"), default="raw",
-                   help="read the sensor potential as the model gives it (default) or with the sign that makes "
-                        "its static gain from the actuator positive; decides the sign of the loop")
-    p.add_argument("--step-volts", type=within(-1e3, 1e3, "a voltage (V)"), default=8.0, help="disturbance step on the actuator (V)")
-    p.add_argument("--duration", type=number, default=0.2, help="simulated time (s)")
-    p.add_argument("--dt", type=number, default=20e-6, help="sample time (s)")
-    p.add_argument("--method", choices=("full", "modal"), default="full",
-                   help="full: the whole model by HHT-alpha (default); modal: --modes modes with a static "
-                        "correction, ZOH-exact (much faster)")
-    p.add_argument("--modes", type=count, default=40, help="modes of the modal path")
-    p.add_argument("--alpha", type=number, default=0.0, help="HHT alpha (0 = Newmark)")
-    p.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B", help="Rayleigh damping (Table 11)")
+    p.add_argument("--kd", type=within(-1e3, 1e3, "a derivative gain (s)"), default=0.0,
+                   help="derivative gain (V s/V)")
+    p.add_argument("--tau", type=within(1e-12, 1.0, "a time constant (s)"), default=None,
+                   help="derivative filter time constant (s), as avc tune prints it: the sampled loop's "
+                        "sensor low-pass at 1/(2 pi tau) (default: none, an ideal derivative)")
+    p.add_argument("--law", choices=("backward", "thesis"), default=d.LAW,
+                   help=f"the textbook backward difference (default {d.LAW}) or eq. 3.17 as printed (thesis)")
+    p.add_argument("--polarity", choices=("positive", "raw"), default=d.POLARITY,
+                   help="read the sensor with the sign that makes its static gain from the actuator positive "
+                        f"(default {d.POLARITY}: u = -C y is then negative feedback) or as the model gives it")
+    p.add_argument("--step-volts", type=within(-1e3, 1e3, "a voltage (V)"), default=d.STEP_VOLTS,
+                   help=f"disturbance step on the actuator (V, default {d.STEP_VOLTS:g})")
+    p.add_argument("--duration", type=number, default=d.SIM_STEPS * d.SAMPLE_S,
+                   help=f"simulated time (s, default {d.SIM_STEPS * d.SAMPLE_S:g}: {d.SIM_STEPS:,} samples)")
+    p.add_argument("--dt", type=number, default=d.SAMPLE_S, help=f"sample time (s, default {d.SAMPLE_S:g})")
+    p.add_argument("--method", choices=("modal", "full"), default=d.SIM_METHOD,
+                   help=f"modal (default): --modes modes with a static correction, ZOH-exact; full: the "
+                        "whole model by HHT-alpha (slower)")
+    p.add_argument("--modes", type=count, default=d.SIM_MODES,
+                   help=f"modes of the modal path (default {d.SIM_MODES})")
+    p.add_argument("--alpha", type=number, default=0.0, help="HHT alpha of the full method (0 = Newmark)")
+    p.add_argument("--rayleigh", default=",".join(f"{c:g}" for c in d.RAYLEIGH), metavar="A,B",
+                   help="Rayleigh damping alpha_M,beta_K (default Table 11: %(default)s)")
     p.add_argument("-o", "--out", dest="output", metavar="CSV", help="write the records")
     deprecated(p, "--output", "-o/--out", "output")
     p.add_argument("--plot", metavar="PNG", help="plot sensor voltage and tip displacement (Figure 92)")
@@ -43,19 +55,17 @@ def register(subparsers, common):
     p.set_defaults(func=run_simulate)
 
 
-#: time of one full-order step per DOF: 6.3 ms for the 5733 DOFs of thesis_plate (docs/simulate.md)
-_SECONDS_PER_DOF_STEP = 6.3e-3 / 5733
+#: time of one full-order step per DOF: 2.0 ms for the 5733 DOFs of thesis_plate (docs/benchmarks.md)
+_SECONDS_PER_DOF_STEP = 2.0e-3 / 5733
 
 
 def run_simulate(args) -> int:
+    from avc import api
     from avc.cli import split_overrides
-    from avc.cuf.structure import load_structure
-    from avc.simulate import DiscretePD, loop_system, simulate_loop
-    from avc.simulate.post import loop_metrics
-    from avc.systems.plant import PiezoPlant
     from avc.commands.systems import parse_rayleigh
     from avc.io import limits
-    from avc.io.files import Outputs
+    from avc.io.files import Outputs, atomic_write
+    from avc.tuning import PDController
     if args.duration <= 0 or args.dt <= 0 or args.duration < 10 * args.dt:
         raise InvalidRequestError("need --duration >= 10 --dt > 0", key="--duration")
     if not 0 <= args.alpha <= 1 / 3:
@@ -67,39 +77,35 @@ def run_simulate(args) -> int:
     rayleigh = parse_rayleigh(args.rayleigh)
     kp = args.kp if args.controller in ("p", "pd") else 0.0
     kd = args.kd if args.controller in ("d", "pd") else 0.0
+    controller = None if args.controller == "none" else PDController(kp, kd, args.tau if kd else None)
     with Outputs(inputs=[args.model]) as out:
         output = out.file(args.output, "-o", (".csv",))
         plot = out.file(args.plot, "--plot", (".png",))
-        s = load_structure(args.model, split_overrides(args.overrides))
-        piezo = PiezoPlant(s, rayleigh=rayleigh)
-        if not piezo.part.inputs or not piezo.sensors:
-            raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=args.model)
-        ls = loop_system(piezo, polarity=args.polarity)
-        plant = ls.modal_plant(args.dt, args.modes) if args.method == "modal" else ls.plant(args.dt, args.alpha)
-        pd = None if args.controller == "none" else DiscretePD(kp, kd, args.dt, args.law)
-        sensor = ls.sensor
+        model = api.build(args.model, split_overrides(args.overrides))
+        s = model.structure
+        sampled = api.sampled_plant(model, args.method, args.dt, args.modes, rayleigh, args.polarity, args.alpha)
         if args.method == "full" and n * s.n_dofs * _SECONDS_PER_DOF_STEP > 60:
             print(f"avc simulate: {n:,} steps of the full model ({s.n_dofs:,} DOFs) take about "
                   f"{n * s.n_dofs * _SECONDS_PER_DOF_STEP / 60:.0f} min (--method modal is much faster)",
                   file=sys.stderr, flush=True)
-        r = simulate_loop(plant, pd, n, args.step_volts, sensor=sensor, actuator=ls.actuator)
-        tip = r.output("tip")
+        sim = api.simulate(sampled, controller, n, args.step_volts, args.law)
         if output:
-            from avc.io.files import atomic_write
-            rows = np.column_stack([r.t, r.output(sensor), tip, r.actuator])
+            cols = sim.columns()
+            rows = np.column_stack([cols[k] for k in ("time_s", "sensor_V", "tip_m", "actuator_V")])
             lines = ["time_s,sensor_V,tip_m,actuator_V"] + [",".join(f"{v:.10g}" for v in row) for row in rows]
             atomic_write(output, "\n".join(lines) + "\n")
-        metrics = loop_metrics(r, signals=(sensor, "tip"))
         if plot:
-            _plot(r, sensor, metrics, plot)
+            _plot(sim.result, sampled.sensor, sim.metrics, plot)
+    pd = sim.controller
     summary = {"model": s.spec["model"]["name"], "dofs": s.n_dofs, "method": args.method, "steps": n,
-               "controller": {"kind": args.controller, "kp": kp, "kd": kd, "law": args.law},
-               "polarity": args.polarity, "sensor_sign": ls.sign,
-               "peak_actuator_V": float(np.max(np.abs(r.actuator))),
+               "controller": {"kind": args.controller, "kp": kp, "kd": kd, "tau": controller.tau if controller else None,
+                              "law": args.law, "cutoff_hz": pd.cutoff_hz if pd is not None else None},
+               "polarity": args.polarity, "sensor_sign": sampled.sensor_sign,
+               "peak_actuator_V": float(np.max(np.abs(sim.result.actuator))),
                "signals": {name: {"settling_s": m["settling_s"] if np.isfinite(m["settling_s"]) else None,
                                   "settled": bool(np.isfinite(m["settling_s"])), "mse": m["mse"],
                                   "peaks": m["peaks"]}
-                           for name, m in metrics.items()}}
+                           for name, m in sim.metrics.items()}}
     if args.json:
         json.dump(summary, sys.stdout, indent=2, default=float)
         sys.stdout.write("\n")

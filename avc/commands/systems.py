@@ -8,6 +8,7 @@ import sys
 import numpy as np
 
 from avc.commands import positive, workers
+from avc.defaults import BAND_HZ, FRF_POINTS, RAYLEIGH
 from avc.errors import InvalidRequestError
 
 #: files ``avc frf -o`` writes: CSV, or UFF 58 (avc.io.frf)
@@ -94,10 +95,12 @@ def register(sub, common):
     p.add_argument("--input", default="actuator", help="driven electrode, or base_a<x|y|z> with --base")
     p.add_argument("--output", default="sensor", help="sensor electrode, or <probe>_u<x|y|z> / _v<x|y|z>")
     p.add_argument("--base", choices=("x", "y", "z"), help="add the base acceleration along this axis as input")
-    p.add_argument("--fmin", type=positive, default=45.0, help="lowest frequency (Hz)")
-    p.add_argument("--fmax", type=positive, default=2000.0, help="highest frequency (Hz)")
-    p.add_argument("-n", type=int, default=2000, help="number of log-spaced frequencies")
-    p.add_argument("--rayleigh", metavar="A,B", help="Rayleigh damping alpha_M,beta_K (eq. 2.60)")
+    p.add_argument("--fmin", type=positive, default=BAND_HZ[0], help="lowest frequency (Hz, default %(default)g)")
+    p.add_argument("--fmax", type=positive, default=BAND_HZ[1], help="highest frequency (Hz, default %(default)g)")
+    p.add_argument("-n", type=int, default=FRF_POINTS, help="number of log-spaced frequencies (default %(default)d)")
+    p.add_argument("--rayleigh", metavar="A,B", default=",".join(f"{c:g}" for c in RAYLEIGH),
+                   help="Rayleigh damping alpha_M,beta_K (eq. 2.60; default Table 11: %(default)s, as avc run, "
+                        "avc.api.frf, avc margins and avc tune; 0,0 for the undamped response)")
     p.add_argument("--stiffness", choices=("K_uu", "K_cond"), default="K_uu",
                    help="Rayleigh stiffness term: K_uu (eq. 2.60, default) or K_cond")
     p.add_argument("--method", choices=("fast", "exact"), default="fast",
