@@ -234,9 +234,14 @@ def linked(text: str, target: str = "references.md") -> str:
     return "".join(out) + text[last:]
 
 
+#: Pages generated from text in the code, which their generator writes as it is.
+GENERATED = {"references.md", "model-files.md"}
+
+
 def linked_pages(root: Path = ROOT) -> dict[Path, str]:
-    """The Markdown pages of ``docs/`` (but references.md) and the README, with their link target."""
-    pages = {f: "references.md" for f in sorted((root / "docs").glob("*.md")) if f.name != "references.md"}
+    """The Markdown pages of ``docs/`` (but references.md and the generated model-files.md) and the
+    README, with their link target."""
+    pages = {f: "references.md" for f in sorted((root / "docs").glob("*.md")) if f.name not in GENERATED}
     pages.update({root / name: target for name, target in LINKED.items()})
     return pages
 

@@ -78,12 +78,14 @@ def _sh(command: str, cwd: Path, env: dict, timeout: float) -> subprocess.Comple
     return r
 
 
-@pytest.mark.slow
-def test_readme_commands_from_a_fresh_clone(tmp_path):
-    """git clone HEAD; venv --system-site-packages; README install; README ``avc run --out report``."""
-    install, run, _ = readme_commands()
-    assert install == "python -m pip install -e ." and run.startswith("avc run")
-    clone, venv = tmp_path / "clone", tmp_path / "venv"
+@pytest.fixture(scope="module")
+def fresh_clone(tmp_path_factory):
+    """git clone HEAD into a temporary folder; a venv with the system's site packages; the README's
+    install command run in the clone. Returns ``(clone, env)``."""
+    install, _, _ = readme_commands()
+    assert install == "python -m pip install -e ."
+    tmp = tmp_path_factory.mktemp("fresh")
+    clone, venv = tmp / "clone", tmp / "venv"
     subprocess.run(["git", "clone", "--quiet", "--no-hardlinks", str(ROOT), str(clone)], check=True,
                    timeout=300)
     subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True, timeout=300)
@@ -92,7 +94,65 @@ def test_readme_commands_from_a_fresh_clone(tmp_path):
     _sh(install, clone, env, timeout=900)
     where = _sh("cd / && python -c 'import avc; print(avc.__file__)'", clone, env, timeout=120).stdout.strip()
     assert Path(where).resolve().is_relative_to(clone.resolve()), f"avc imported from {where}, not the clone"
+    return clone, env
+
+
+@pytest.mark.slow
+def test_readme_commands_from_a_fresh_clone(fresh_clone):
+    """The README's ``avc run --out report`` in the fresh clone; the report opens."""
+    clone, env = fresh_clone
+    _, run, _ = readme_commands()
+    assert run.startswith("avc run")
     _sh(run, clone, env, timeout=1800)
     out = shlex.split(run)[shlex.split(run).index("--out") + 1]
     named = check_report(clone / out)
     assert any(n.endswith(".png") for n in named), f"the report names no figure: {named}"
+
+
+def getting_started_blocks() -> tuple[str, str]:
+    """(the "A few single commands" bash block, the "A first script" python block)."""
+    text = (ROOT / "docs" / "getting-started.md").read_text(encoding="utf-8")
+    commands = re.search(r"## A few single commands\n.*?```bash\n(.*?)```", text, re.S).group(1)
+    script = re.search(r"## A first script\n.*?```python\n(.*?)```", text, re.S).group(1)
+    return commands, script
+
+
+def quoted_numbers(script: str) -> list[tuple[int, list[str]]]:
+    """``(index of the print, numbers quoted)`` for each ``print(...)  # 1.23, 4.5 ...`` line whose
+    comment begins with the numbers the print shows (as the page quotes them)."""
+    out, k = [], -1
+    for line in script.splitlines():
+        if line.startswith("print("):
+            k += 1
+            m = re.search(r"#\s*([-+\d.][-+\d., e]*)", line)
+            if m:
+                out.append((k, re.findall(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?", m.group(1))))
+    return out
+
+
+def test_quoted_numbers_are_found():
+    _, script = getting_started_blocks()
+    quoted = dict(quoted_numbers(script))
+    assert quoted[0] == ["5733"] and quoted[1] == ["98.45", "525.81", "1407.58"]
+
+
+@pytest.mark.slow
+def test_getting_started_as_written(fresh_clone):
+    """docs/getting-started.md's single commands, then its first script, in the fresh clone as written;
+    every number a comment quotes from the script's output is what the script prints (to the digits
+    quoted)."""
+    clone, env = fresh_clone
+    commands, script = getting_started_blocks()
+    work = clone / "gs"
+    work.mkdir()
+    (work / "models").symlink_to(clone / "models")
+    for line in _commands_of(re.sub(r"\\\n\s*", " ", commands)):
+        _sh(re.sub(r"\s+#.*$", "", line), work, env, timeout=1200)
+    (work / "first.py").write_text(script, encoding="utf-8")
+    printed = _sh("python first.py", work, env, timeout=1800).stdout.splitlines()
+    for k, numbers in quoted_numbers(script):
+        shown = re.findall(r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?", printed[k])
+        for q in numbers:
+            digits = len(q.split(".")[1]) if "." in q else 0
+            assert any(f"{float(x):.{digits}f}" == f"{float(q):.{digits}f}" for x in shown), \
+                f"getting-started quotes {q} for print {k}, which shows {printed[k]!r}"

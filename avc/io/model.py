@@ -390,8 +390,36 @@ def markdown_reference_page() -> str:
             + "".join(f"| {dim.replace('_', ' ')} | {lo:g} {SI_NAME[dim]} | {hi:g} {SI_NAME[dim]} |\n"
                       for dim, (lo, hi) in PHYSICAL.items())
             + "\nThe size of a model (DOFs, matrix entries, section elements) is checked before meshing "
-            "against the limits of `docs/limits.md`.\n")
+            "against the limits of `docs/limits.md`.\n\n" + _SECTIONS_AND_NODES)
     return head + reference_markdown() + "\n"
+
+
+_SECTIONS_AND_NODES = """\
+## Sections, regions and what `nodes` counts
+
+The cross-section is a set of rectangular regions (`[[section.regions]]`, or the `[[layers]]` of a
+laminate), each meshed into `nx` by `nz` cells of one material (a section element holds one
+material: thesis Section 2.2.6).
+
+* **Lagrange expansion (`expansion = "LE"`)**: the cells are the LE elements (`L4`, `L9`, ...). Their
+  nodes are points of the section, merged where cells meet; the displacement is interpolated between
+  them, so `nx`/`nz` refine the kinematics.
+* **Taylor expansion (`expansion = "TE<N>"`)**: the displacement over the *whole* section is one
+  polynomial of order `N` in `x` and `z` ((N + 1)(N + 2)/2 terms per field, thesis Section 2.2.4). The
+  regions and their cells are then only **integration domains**: each cell is integrated with its own
+  Gauss rule (`N + 1` points per direction) and its own material, and the integrals are summed. Refining
+  `nx`/`nz` changes how accurately a section with several materials is integrated, not the kinematics;
+  a region's boundary is where the material changes. A Taylor section has no section nodes, so boundary
+  conditions and probes select whole beam planes (`y` only).
+
+The `nodes` of `avc modal --json`, `avc static --json`, `results.json` (step `build`) and the exports
+are the CUF nodes: pairs (beam node, section point) for LE, (beam node, expansion term) for TE. A
+region that covers only part of the beam (`y`) adds its section points only at the beam nodes it
+spans, so `nodes` is at most beam nodes x section points (thesis plate: 23 beam nodes of 11 B3
+elements; 1573 nodes, the patches covering 8-68 mm). `dofs` is 3 displacements per node plus one
+electric potential per node of a piezoelectric cell (node-dependent kinematics, Section 2.2.6), counted
+before the constraints are removed (thesis plate: 5733 DOFs, 5278 of them free).
+"""
 
 
 if __name__ == "__main__":  # pragma: no cover
