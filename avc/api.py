@@ -61,8 +61,11 @@ def build(model, overrides=()) -> Model:
     """
     from avc.cuf.structure import load_structure
     path = Path(model)
+    from avc.io.files import read_text
+    from avc.errors import ModelFileError
+    text = read_text(path, "model file", ModelFileError)
     structure = load_structure(path, list(overrides))
-    return Model(path, list(overrides), structure, path.read_text(encoding="utf-8"))
+    return Model(path, list(overrides), structure, text)
 
 
 def modes(model: Model, n=None, electrodes="open"):
@@ -453,10 +456,13 @@ def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
             "curves": {"pd": (f, v), "rlc_ac": (f2, v2), "rlc_step": (t, y)}}
 
 
-def run(model=None, out="report", overrides=(), quick=False, progress=True):
+def run(model=None, out="report", overrides=(), quick=False, progress=True, replace_failed=False):
     """The main job (``avc run``): every step above, a report folder written atomically.
 
-    Returns the :class:`avc.pipeline.RunResult` (steps with status, timings and results).
+    A failed run does not replace a good report in ``out`` (it goes to ``OUT-failed``) unless
+    ``replace_failed``, as ``avc run --replace-failed``. Returns the :class:`avc.pipeline.RunResult`
+    (steps with status, timings and results).
     """
     from avc.pipeline import run_pipeline
-    return run_pipeline(model, Path(out), list(overrides), quick=quick, progress=progress)
+    return run_pipeline(model, Path(out), list(overrides), quick=quick, progress=progress,
+                        replace_failed=replace_failed)

@@ -183,3 +183,18 @@ def test_plant_from_python_control_statespace():
     assert np.max(np.abs(ya - yc)) <= 1e-9 * np.max(np.abs(ya))
     with pytest.raises(InvalidRequestError, match="sampled at"):
         StateSpacePlant.from_statespace(control.c2d(_statespace(), 2 * TS), TS, PORTS)
+
+
+def test_progress_hook_sees_every_percent_and_can_stop():
+    """``progress(k, n)`` is called at each 1 % of the samples and at the end; raising from it
+    stops the run (a user's interrupt)."""
+    calls = []
+    res = simulate_loop(_plant(), DiscretePD(*STABLE["backward"], TS, "backward"), 999,
+                        progress=lambda k, n: calls.append((k, n)))
+    assert calls[0] == (10, 1000) and calls[-1] == (1000, 1000) and len(calls) == 100
+    assert res.t.size == 1000
+
+    def stop(k, n):
+        raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        simulate_loop(_plant(), None, 500, progress=stop)

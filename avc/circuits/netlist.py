@@ -61,7 +61,11 @@ def check_value(value, what="value", positive=False):
     """Return ``value`` as a float if it is a finite real number (positive if asked)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InvalidRequestError(f"{what} must be a number, got {value!r}", key=what)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:                       # an int beyond the float range, e.g. 10**400
+        raise InvalidRequestError(f"{what} must be a finite number, got an integer of "
+                                  f"{len(str(abs(value)))} digits", key=what) from None
     if not math.isfinite(value) or (positive and value <= 0.0):
         raise InvalidRequestError(
             f"{what} must be a finite{' positive' if positive else ''} number, got {value!r}",

@@ -90,7 +90,8 @@ def _signal(value, n, what):
 
 @single
 def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, sensor="sensor",
-                  actuator="actuator", inputs=None, x0=0.0, v0=0.0, record_states=False, check=True):
+                  actuator="actuator", inputs=None, x0=0.0, v0=0.0, record_states=False, check=True,
+                  progress=None):
     """Run the sampled loop (or the open loop, ``controller=None``) for ``n_steps`` samples.
 
     Parameters
@@ -110,6 +111,9 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
     check : bool or StateSpacePlant
         Check the linear sampled loop's eigenvalues first, on ``plant.linear_model()`` or on
         the sampled model given.
+    progress : callable, optional
+        ``progress(k, n)`` after every 1 % of the samples (``k`` done of ``n``), e.g. a tqdm
+        bar's update; it may raise to stop the run.
 
     Returns
     -------
@@ -134,7 +138,10 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
     states = None
     w = np.zeros(len(ports.inputs))
     w_prev = w.copy()
+    every = max(n // 100, 1)
     for k in range(n):
+        if progress is not None and k % every == 0 and k:
+            progress(k, n)
         if controller is None:
             w[j] = d[k]
         else:
@@ -154,6 +161,8 @@ def simulate_loop(plant, controller=None, n_steps=10_000, disturbance=8.0, senso
             controller.measure(y[i])
         if k < n - 1:
             plant.advance(w)
+    if progress is not None:
+        progress(n, n)
     if not np.all(np.isfinite(y_all)):
         raise UnstableError("the simulated response is not finite")
     return LoopResult(np.arange(n) * plant.ts, y_all, volts, list(ports.outputs), states)
