@@ -35,7 +35,8 @@ def plot_mode(structure, shape, path, title="", scale=0.2):
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
     ax.set_title(title)
-    fig.colorbar(sc, ax=ax, shrink=0.6, label="|u| (normalised)")
+    ax.set_box_aspect(None, zoom=0.85)          # room for the z label beside the colour bar
+    fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.12, label="|u| (normalised)")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
