@@ -68,7 +68,8 @@ def plot_margins(loop, margins, sensitivity, path):
         ax_s.plot(p.w_rad_s, p.dB, "o", ms=4, color="C3")
     ax_s.set_xlabel("frequency (rad/s)")
     ax_s.set_ylabel("dB")
-    ax_s.set_title(f"Ms = {sensitivity.Ms:.3g} at {sensitivity.w_ms:.4g} rad/s")
+    ax_s.set_title(f"Ms = {sensitivity.Ms:.3g} at {sensitivity.w_ms:.4g} rad/s "
+                   f"({sensitivity.w_ms / (2 * np.pi):.4g} Hz)")
     ax_s.legend(fontsize=8)
     _nyquist(ax_n, h, sensitivity.peaks)
     for ax in (ax_m, ax_p, ax_s, ax_n):
@@ -76,21 +77,29 @@ def plot_margins(loop, margins, sensitivity, path):
     return _save(fig, path)
 
 
+#: Sensitivity peaks drawn as robustness circles: at least this |S| (smaller ones are ripples, e.g.
+#: far above the band where |L| is small) and at most this many, the largest first.
+CIRCLE_MIN_M, CIRCLE_COUNT = 1.1, 4
+
+
 def _nyquist(ax, h, peaks):
     ax.plot(h.real, h.imag, "C0", lw=0.8)
     ax.plot(h.real, -h.imag, "C0", lw=0.5, ls="--")
     t = np.linspace(0, 2 * np.pi, 200)
-    for i, p in enumerate(peaks, 1):
-        if p.magnitude > 1:
-            ax.plot(-1 + p.radius * np.cos(t), p.radius * np.sin(t), lw=0.7,
-                    label=f"peak {i}: 1/M = {p.radius:.2f}")
+    shown = sorted((p for p in peaks if p.magnitude >= CIRCLE_MIN_M), key=lambda p: -p.magnitude)
+    for p in shown[:CIRCLE_COUNT]:
+        ax.plot(-1 + p.radius * np.cos(t), p.radius * np.sin(t), lw=0.7,
+                label=f"|S| peak at {p.w_rad_s / (2 * np.pi):.4g} Hz: 1/M = {p.radius:.2f}")
     ax.plot(-1, 0, "r+", ms=10)
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlim(-2.5, 1.5)
     ax.set_ylim(-2, 2)
     ax.set_xlabel("Re L")
     ax.set_ylabel("Im L")
-    ax.legend(fontsize=7, loc="upper right")
+    if len(shown) > CIRCLE_COUNT:
+        ax.plot([], [], " ", label=f"{len(shown) - CIRCLE_COUNT} smaller peaks not drawn")
+    if shown:
+        ax.legend(fontsize=7, loc="upper right")
 
 
 def plot_disturbance_response(plant, controller, path, amplitude=1.0, duration=None):
