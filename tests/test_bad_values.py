@@ -170,7 +170,7 @@ _OPTION_VALUES = st.one_of(st.sampled_from(["nan", "inf", "-inf", "1e308", "-1e-
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(option=st.sampled_from(["--kp", "--kd", "--rin", "--cd", "--cf", "--filter-hz", "--supply"]),
+@given(option=st.sampled_from(["--kp", "--kd", "--rin", "--cd", "--cf", "--tau", "--supply"]),
        value=_OPTION_VALUES)
 def test_netlist_options_give_a_deck_or_status_two(option, value, tmp_path, capsys, monkeypatch):
     """Property: any value of a numeric option of ``avc netlist pd`` writes a deck (status 0) or
