@@ -40,6 +40,8 @@ RAYLEIGH = (4.5, 2.25e-6)
 BAND_HZ = (45.0, 2000.0)
 #: Settling band of Table 22 (absolute, V).
 SETTLING_BAND_V = 70e-3
+#: Modes of the plant's modal state space (:func:`plant`), as ``avc margins MODEL --modes``.
+PLANT_MODES = 60
 
 
 @dataclass
@@ -56,22 +58,123 @@ class Model:
         return self.structure.spec["model"]["name"]
 
 
-def build(model, overrides=()) -> Model:
+def build(model, overrides=(), progress=None) -> Model:
     """Read a model file (``--set`` style overrides ``[(key, value), ...]``) and build its FEM.
+
+    ``progress``: a bar on stderr (default: when stderr is a terminal; ``AVC_QUIET=1`` silences
+    it), as every long function of this module (:mod:`avc.progress`).
 
     References
     ----------
     Thesis Section 3.1 (the plate model); ``docs/model-files.md``.
     """
     from avc.cuf.structure import load_structure
+    from avc.progress import Stages
     path = Path(model)
-    structure = load_structure(path, list(overrides))
+    with Stages(f"avc.build {path.name}", 1, progress) as stages:
+        stages.step("reading and assembling the FEM")
+        structure = load_structure(path, list(overrides))
     return Model(path, list(overrides), structure, path.read_text(encoding="utf-8"))
 
 
-def modes(model: Model, n=None, electrodes="open"):
+def modes(model: Model, n=None, electrodes="open", progress=None):
     """Natural frequencies, kinds and shapes (thesis eq. 2.7): a ``ModalResult``."""
-    return model.structure.modal(n, electrodes=electrodes)
+    from avc.progress import Stages
+    with Stages(f"avc.modes {model.name}", 1, progress) as stages:
+        stages.step("modal solve")
+        return model.structure.modal(n, electrodes=electrodes)
+
+
+def _names(value, what):
+    """``None``, a name or a list of names -> ``None`` or a list of distinct names."""
+    if value is None:
+        return None
+    names = [value] if isinstance(value, str) else value
+    if not isinstance(names, (list, tuple)) or not names or not all(isinstance(n, str) and n for n in names):
+        raise InvalidRequestError(f"expected a signal name or a list of names, got {value!r}", key=what)
+    twice = [n for i, n in enumerate(names) if n in names[:i]]
+    if twice:
+        raise InvalidRequestError(f"{twice[0]!r} is named twice", key=what)
+    return list(names)
+
+
+def _piezo(model: Model, input, output, rayleigh):
+    """The :class:`PiezoPlant` driving ``input`` and the input and output names, checked.
+
+    Defaults: the first actuator and the first sensor electrode of the model file.  An output is
+    a sensor electrode, a probe output (``tip_uz``) or a probe (its six outputs).
+    """
+    from avc.systems.plant import PiezoPlant
+    electrodes = list(model.structure.electrodes)
+    inputs = _names(input, "input")
+    for name in inputs or ():
+        if name not in electrodes:
+            raise InvalidRequestError(f"no electrode {name!r} to drive in {model.name}; its electrodes are "
+                                      f"{', '.join(electrodes) or 'none'}", file=model.path, key="input")
+    piezo = PiezoPlant(model.structure, inputs=inputs, rayleigh=rayleigh)
+    inputs = inputs or piezo.part.inputs[:1]
+    outputs = _names(output, "output") or piezo.sensors[:1]
+    if not inputs or not outputs:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name "
+                                  "input= and output=)", file=model.path)
+    valid = piezo.system.outputs
+    for name in outputs:
+        if name not in valid and not any(v.startswith(f"{name}_") for v in valid):
+            raise InvalidRequestError(f"no output {name!r} in {model.name} driven by {', '.join(inputs)}; "
+                                      f"its outputs are {', '.join(valid)} (or a probe's name for its six)",
+                                      file=model.path, key="output")
+    return piezo, inputs, outputs
+
+
+def plant(model: Model, input=None, output=None, modes=PLANT_MODES, rayleigh=RAYLEIGH, reduction="modal",
+          progress=None):
+    """The actuator -> sensor plant as a named ``control.StateSpace``.
+
+    Parameters
+    ----------
+    model : Model
+        From :func:`build`.
+    input, output : str or list of str, optional
+        Driven electrodes (default: the model's first actuator) and outputs: sensor electrodes
+        (default: the first), probe outputs (``tip_uz``, m; ``tip_vz``, m/s) or probes (``tip``:
+        its six outputs).  Several of either give a MIMO plant.
+    modes : int or None
+        Modes (``reduction="modal"``) or Krylov vectors (``"krylov"``) kept: ``2 modes`` states.
+        ``None``: the exact, unreduced state space (models of up to 3000 states).
+    rayleigh : (alpha_M, beta_K) or None
+        Rayleigh damping, Table 11's by default as :func:`frf`; ``None``: undamped.
+    reduction : ``"modal"`` or ``"krylov"``
+        Modal truncation with the truncated modes' static contribution as feedthrough (exact at
+        s = 0), or moment matching at s = 0 (``SecondOrderSystem.to_statespace``).
+    progress : bool, optional
+        See :func:`build`.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs and outputs named after the electrodes and probe outputs, ``name`` the model's.
+        Raw polarity (V/V): :func:`loop_plant` gives the loop's sign.
+
+    References
+    ----------
+    Thesis eqs. 2.70-2.72 (the plant), 2.60 (Rayleigh damping), Table 11; Section 2.3.1 (modal
+    reduction).
+    """
+    import control
+
+    from avc.progress import Stages
+    if reduction not in ("modal", "krylov"):
+        raise InvalidRequestError(f"reduction {reduction!r}: expected 'modal' or 'krylov'", key="reduction")
+    if modes is not None and (isinstance(modes, bool) or not isinstance(modes, (int, np.integer)) or modes < 1):
+        raise InvalidRequestError(f"modes must be a positive integer or None (exact), got {modes!r}",
+                                  key="modes")
+    with Stages(f"avc.plant {model.name}", 2, progress) as stages:
+        stages.step("plant")
+        piezo, inputs, outputs = _piezo(model, input, output, rayleigh)
+        system = piezo.select(inputs, outputs)
+        stages.step("exact state space" if modes is None else f"{reduction} reduction, {modes} modes")
+        ss = system.to_statespace(n_modes=modes, reduction=reduction)
+    return control.ss(ss, name=model.name)
 
 
 @dataclass
@@ -87,49 +190,97 @@ class Frf:
     method: str
     static_gain: float
 
+    def at(self, omega):
+        """The response at ``omega`` (rad/s, inside the computed band) as a
+        ``control.FrequencyResponseData``, e.g. at a reduced model's frequencies for a Bode overlay
+        (:func:`avc.systems.frequency.interpolate`)."""
+        from avc.systems.frequency import interpolate
+        return interpolate(self.frd, omega)
+
     def to_dict(self) -> dict:
         k = int(np.argmax(np.abs(self.response)))
-        return {"input": self.input, "output": self.output, "rayleigh": list(self.rayleigh),
+        return {"input": self.input, "output": self.output,
+                "rayleigh": None if self.rayleigh is None else list(self.rayleigh),
                 "method": self.method, "points": int(self.f_hz.size),
                 "f_min_hz": float(self.f_hz[0]), "f_max_hz": float(self.f_hz[-1]),
                 "static_gain": self.static_gain, "response_at_f_min": float(self.response[0].real),
                 "peak": {"f_hz": float(self.f_hz[k]), "magnitude": float(abs(self.response[k]))}}
 
 
-def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, method="fast") -> Frf:
+def _frequencies_hz(freqs_hz, f_hz):
+    """``freqs_hz`` (or the deprecated ``f_hz``): numbers, a file of them, or the default grid."""
+    import warnings
+
+    from avc.io.frf import check_frequency_list, read_frequencies
+    if f_hz is not None:
+        if freqs_hz is not None:
+            raise InvalidRequestError("give freqs_hz only (f_hz is its old name)", key="f_hz")
+        warnings.warn("api.frf(f_hz=...) is deprecated: use freqs_hz=", DeprecationWarning, stacklevel=3)
+        freqs_hz = f_hz
+    if freqs_hz is None:
+        return np.geomspace(*BAND_HZ, 2000)
+    if isinstance(freqs_hz, (str, Path)):
+        return read_frequencies(freqs_hz)
+    return check_frequency_list(freqs_hz, "freqs_hz")
+
+
+def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, freqs_hz=None, method="fast",
+        progress=None, *, f_hz=None) -> Frf:
     """FRF from an actuator voltage to a sensor voltage (or probe output, e.g. ``tip_uz``).
 
     Defaults: the first actuator and the first sensor, Rayleigh damping of Table 11, 2000
     log-spaced points over 45-2000 Hz, the fast modal method with residual correction.
+    ``freqs_hz``: the frequencies (Hz) instead, as numbers or a file (one per line, or a CSV whose
+    first column is the frequency, e.g. a measured FRF: :func:`avc.io.frf.read_frequencies`);
+    finite, 0 to 1e12 Hz, strictly increasing.  ``f_hz`` is its deprecated old name.
+    ``progress``: see :func:`build`.  The FRD is named after the model, its signals after the
+    electrodes; :meth:`Frf.at` evaluates it at other frequencies.
 
     References
     ----------
     Thesis eq. 2.72 and Section 3.2.1 (Figure 53), eq. 2.60 (Rayleigh damping).
     """
+    from avc.progress import Stages, resolve
     from avc.simulate.piezo import static_gain
-    from avc.systems.plant import PiezoPlant
-    f_hz = np.geomspace(*BAND_HZ, 2000) if f_hz is None else np.asarray(f_hz, float)
-    plant = PiezoPlant(model.structure, inputs=[input] if input else None, rayleigh=rayleigh)
-    input = input or (plant.part.inputs[0] if plant.part.inputs else None)
-    output = output or (plant.sensors[0] if plant.sensors else None)
-    if input is None or output is None:
-        raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name "
-                                  "--input/--output)", file=model.path)
-    system = plant.select([input], [output])
-    frd = system.frequency_response(2 * np.pi * f_hz, method)
-    return Frf(frd, f_hz, np.asarray(frd.frdata)[0, 0], input, output, tuple(rayleigh), method,
-               static_gain(system))
+    from avc.systems.frequency import response_data
+    f = _frequencies_hz(freqs_hz, f_hz)
+    for name, value in (("input", input), ("output", output)):
+        if value is not None and not isinstance(value, str):
+            raise InvalidRequestError(f"api.frf is one channel: name one {name} (api.plant takes several)",
+                                      key=name)
+    with Stages(f"avc.frf {model.name}", 3, progress) as stages:
+        stages.step("plant")
+        piezo, (input,), (output,) = _piezo(model, input, output, rayleigh)
+        system = piezo.select([input], [output])
+        if system.shape != (1, 1):
+            raise InvalidRequestError(f"{output!r} names {system.shape[0]} outputs; give one (e.g. tip_uz)",
+                                      key="output")
+        stages.step(f"{method} response, {f.size} frequencies")
+        kw = {"progress": resolve(progress)} if method == "exact" else {}
+        data = response_data(system, 2 * np.pi * f, method, **kw)
+        data.name = model.name
+        stages.step("static gain")
+        gain = static_gain(system)
+    frd = data.to_control()
+    return Frf(frd, f, np.asarray(frd.frdata)[0, 0], input, output,
+               None if rayleigh is None else tuple(rayleigh), method, gain)
 
 
-def fit(frd, poles=8, zeros=None, max_iter=300):
+def fit(frd, poles=8, zeros=None, max_iter=300, progress=None):
     """Rational fit of an FRF (vector fitting then CasADi refinement): a ``TfestResult``.
+
+    ``result.tf`` carries the FRD's signal names; its metrics are floats for one input (see
+    :class:`avc.identify.TfestResult`).  ``progress``: see :func:`build`.
 
     References
     ----------
     Thesis Section 2.3.2, eqs. 2.74-2.78; Section 3.4 (8 poles, eq. 3.4).
     """
     from avc.identify import tfest
-    return tfest(frd, poles, zeros, max_iter=max_iter)
+    from avc.progress import Stages
+    with Stages("avc.fit", 1, progress) as stages:
+        stages.step(f"tfest, {poles} poles")
+        return tfest(frd, poles, zeros, max_iter=max_iter)
 
 
 def polarity(system) -> int:
@@ -334,21 +485,27 @@ class SampledPlant:
     sensor_sign: int
 
 
-def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=RAYLEIGH) -> SampledPlant:
+def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=RAYLEIGH,
+                  progress=None) -> SampledPlant:
     """``method="modal"``: ZOH-exact modal reduction with static correction (the fast path);
-    ``"full"``: the full order by HHT-alpha (Newmark), one factorisation.
+    ``"full"``: the full order by HHT-alpha (Newmark), one factorisation.  ``progress``: see
+    :func:`build`.
 
     References
     ----------
     Thesis Sections 2.1.3.2 and 3.6.3; ``docs/simulate.md``.
     """
+    from avc.progress import Stages
     from avc.simulate import loop_system
     from avc.systems.plant import PiezoPlant
-    piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
-    if not piezo.part.inputs or not piezo.sensors:
-        raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
-    ls = loop_system(piezo, polarity="positive")
-    plant = ls.modal_plant(dt, n_modes) if method == "modal" else ls.plant(dt)
+    with Stages(f"avc.sampled_plant {model.name}", 2, progress) as stages:
+        stages.step("plant")
+        piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
+        if not piezo.part.inputs or not piezo.sensors:
+            raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
+        ls = loop_system(piezo, polarity="positive")
+        stages.step(f"{n_modes} modes, ZOH" if method == "modal" else "full order, HHT factorisation")
+        plant = ls.modal_plant(dt, n_modes) if method == "modal" else ls.plant(dt)
     return SampledPlant(plant, method, ls.sensor, ls.actuator, int(ls.sign))
 
 
@@ -363,20 +520,23 @@ def sampled_stability(sampled: SampledPlant, controller) -> dict:
             "f_hz": float(abs(np.angle(worst)) / (2 * np.pi * pd.ts))}
 
 
-def simulate(sampled: SampledPlant, controller, n_steps=10_000, step_volts=8.0) -> Simulation:
+def simulate(sampled: SampledPlant, controller, n_steps=10_000, step_volts=8.0, progress=None) -> Simulation:
     """Step disturbance of ``step_volts`` on the actuator, the model in the sampled PD loop
     (:func:`discrete_controller`). An unstable sampled loop raises
-    :class:`~avc.errors.UnstableError` before the run.
+    :class:`~avc.errors.UnstableError` before the run.  ``progress``: see :func:`build`.
 
     References
     ----------
     Thesis Section 3.6.3, Figure 92 (8 V step, 10,000 steps of 20 us).
     """
+    from avc.progress import Stages
     from avc.simulate import simulate_loop
     from avc.simulate.post import loop_metrics
     pd = discrete_controller(controller, sampled.plant.ts)
-    r = simulate_loop(sampled.plant, pd, n_steps, step_volts, sensor=sampled.sensor,
-                      actuator=sampled.actuator)
+    with Stages("avc.simulate", 1, progress) as stages:
+        stages.step(f"{n_steps} steps, {sampled.method} plant")
+        r = simulate_loop(sampled.plant, pd, n_steps, step_volts, sensor=sampled.sensor,
+                          actuator=sampled.actuator)
     metrics = loop_metrics(r, signals=(sampled.sensor, "tip")) if n_steps * pd.ts >= 0.05 else {}
     return Simulation(r, sampled.method, pd, sampled.sensor, sampled.sensor_sign, metrics)
 

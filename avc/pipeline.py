@@ -28,6 +28,7 @@ import numpy as np
 from avc import api
 from avc.errors import InvalidRequestError, NumericalError, UserError
 from avc.io.files import atomic_write
+from avc.progress import silenced
 
 #: Run options, settable with ``--set run.NAME=VALUE``.
 OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "points": 2000,
@@ -158,7 +159,8 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
         if failed_out is not None:
             folder.check(failed_out)                # where a failed run would go: checked now
         ctx = _Context(folder.staging, opt, progress)
-        records = _run_steps(ctx, model, model_keys)
+        with silenced():                # its own step lines, not the API's bars
+            records = _run_steps(ctx, model, model_keys)
         status = _exit_status(records)
         _write_outputs(ctx, records, model, overrides, quick)
         folder.status = "ok" if status == 0 else "failed"
@@ -238,7 +240,7 @@ def _frf(ctx):
     from avc.io.frf import write_frf
     from avc.plots.systems import plot_bode
     f = np.geomspace(ctx.opt["fmin_hz"], ctx.opt["fmax_hz"], int(ctx.opt["points"]))
-    r = api.frf(ctx.values["model"], f_hz=f)
+    r = api.frf(ctx.values["model"], freqs_hz=f)
     ctx.values["frf"] = r
     write_frf(ctx.dir / "frf.csv", r.frd)
     modes = ctx.values.get("modes")
@@ -257,7 +259,7 @@ def _fit(ctx):
     r = api.fit(frd, int(ctx.opt["poles"]), ctx.opt["zeros"])
     summary = r.to_dict()
     write_tf_json(ctx.dir / "fit.json", r.tf, **summary)
-    plot_fit(frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent[0]:.2f} %")
+    plot_fit(frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent:.2f} %")
     ctx.added("fit.json", "fit.png")
     sign = api.polarity(r.tf)
     static = ctx.values["frf"].static_gain

@@ -99,7 +99,7 @@ def run_avc(f_hz, h, n_modes, n_zeros):
     frd = control.FrequencyResponseData(h, 2 * np.pi * f_hz)
     res = tfest(frd, 2 * n_modes, n_zeros)
     return ([m.f_hz for m in res.modes], [m.zeta for m in res.modes],
-            float(res.fit_percent[0]), lambda: tfest(frd, 2 * n_modes, n_zeros))
+            res.fit_percent, lambda: tfest(frd, 2 * n_modes, n_zeros))
 
 
 def run_skrf(f_hz, h, n_modes, grid):

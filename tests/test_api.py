@@ -44,7 +44,7 @@ def _design(overrides):
     """The variant script of docs/pipeline.md: build, FRF, 8-pole ROM, tuned PD."""
     model = api.build("models/thesis_plate.toml", COARSE + overrides)
     f1 = api.modes(model, 3).frequencies_hz[0]
-    rom = api.fit(api.frf(model, f_hz=np.geomspace(45, 2000, 300)).frd, poles=8)
+    rom = api.fit(api.frf(model, freqs_hz=np.geomspace(45, 2000, 300)).frd, poles=8)
     G = api.loop_plant(rom.tf)
     return f1, rom, G, api.tune(G)
 
@@ -58,7 +58,7 @@ def test_scripted_variant_patch_moved():
     f1_base, rom_base, G_base, t_base = _design([])
     f1_moved, rom_moved, G_moved, t_moved = _design(MOVED)
     assert f1_moved < 0.97 * f1_base
-    assert rom_base.fit_percent[0] > 90 and rom_moved.fit_percent[0] > 90
+    assert rom_base.fit_percent > 90 and rom_moved.fit_percent > 90
     cb, cm = t_base.controller, t_moved.controller
     assert abs(cb.kd - cm.kd) > 0.01 * max(cb.kd, cm.kd) or abs(cb.kp - cm.kp) > 0.01 * max(cb.kp, cm.kp, 1e-12)
     for G, c in ((G_base, cb), (G_moved, cm)):

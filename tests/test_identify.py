@@ -29,8 +29,8 @@ def test_rom_without_noise_recovers_coefficients(reference):
     for got, want in ((res.tf.num[0][0], truth.num[0][0]), (res.tf.den[0][0], truth.den[0][0])):
         assert len(got) == len(want)
         assert np.max(np.abs(np.asarray(got) / want - 1)) < 1e-6
-    assert res.gain[0] == pytest.approx(reference["rom"]["gain"], rel=1e-6)
-    assert res.fit_percent[0] > 99.999
+    assert res.gain == pytest.approx(reference["rom"]["gain"], rel=1e-6)
+    assert res.fit_percent > 99.999
 
 
 def test_rom_with_one_percent_noise(reference):
@@ -48,10 +48,10 @@ def test_rom_with_one_percent_noise(reference):
         assert mode.wn_rad_s == pytest.approx(wn, rel=2e-3)
         assert mode.wn_rad_s == pytest.approx(wn_table, rel=2e-3)   # Table 13 as printed
         assert mode.zeta == pytest.approx(zeta, rel=0.05)
-        assert 1e3 * mode.residue[0] == pytest.approx(r_e3, rel=0.03)
+        assert 1e3 * mode.residue == pytest.approx(r_e3, rel=0.03)
     for mode, z_e3 in zip(res.modes, modes["zeta_e3"]):
         assert 1e3 * mode.zeta == pytest.approx(z_e3, rel=0.05)     # Table 13 as printed
-    assert res.fit_percent[0] > 95.0
+    assert res.fit_percent > 95.0
     assert np.all(res.poles.real < 0)
 
 
@@ -63,7 +63,7 @@ def test_modal_table_of_eq_3_4_reproduces_table_13(reference):
     derived = reference["rom"]["modes"]["derived_residue_e3"]
     for mode, r_e3 in zip(res.modes, derived):
         digits = 2 if r_e3 < 10 else 1
-        assert abs(round(1e3 * mode.residue[0], digits) - r_e3) <= 1.01 * 10 ** -digits
+        assert abs(round(1e3 * mode.residue, digits) - r_e3) <= 1.01 * 10 ** -digits
 
 
 CASES = {
@@ -99,7 +99,7 @@ def test_synthetic_modes_recovered(case, grid):
     for mode, fi, zi, ri in zip(res.modes, f[order], zeta[order], residue[order]):
         assert mode.f_hz == pytest.approx(fi, rel=1e-6)
         assert mode.zeta == pytest.approx(zi, rel=1e-4)
-        assert mode.residue[0] == pytest.approx(ri, rel=1e-4)
+        assert mode.residue == pytest.approx(ri, rel=1e-4)
     assert np.all(res.poles.real < 0)
     assert np.isrealobj(res.tf.num[0][0]) and np.isrealobj(res.tf.den[0][0])
     upper = np.sort_complex(res.poles[res.poles.imag > 0])
@@ -117,7 +117,7 @@ def test_synthetic_modes_with_noise(grid):
     for mode, fi, zi in zip(res.modes, np.sort(f), zeta[np.argsort(f)]):
         assert mode.f_hz == pytest.approx(fi, rel=1e-3)
         assert mode.zeta == pytest.approx(zi, rel=0.1)
-    assert res.fit_percent[0] > 99.0
+    assert res.fit_percent > 99.0
 
 
 # --- over-modelled fits --------------------------------------------------------------------
@@ -134,7 +134,7 @@ def _assert_over_modelled(res, correct, f_true, zeta_true, rel_f, rel_zeta, omeg
     * every other row flagged redundant (the data do not need it);
     * every pole strictly stable and within 1000 times beyond the data band.
     """
-    assert res.fit_percent[0] >= correct.fit_percent[0] - 0.5
+    assert res.fit_percent >= correct.fit_percent - 0.5
     est_f = np.array([m.f_hz for m in res.modes])
     matched = set()
     for fi, zi in zip(f_true, zeta_true):
@@ -162,7 +162,7 @@ def test_over_modelled_thesis_rom_converges(reference):
     f_true = [math.sqrt(p[2]) / (2 * math.pi) for p in poles]
     zeta_true = [p[1] / (2 * math.sqrt(p[2])) for p in poles]
     _assert_over_modelled(res, correct, f_true, zeta_true, 2e-3, 0.05, THESIS_GRID)
-    assert abs(res.fit_percent[0] - correct.fit_percent[0]) < 0.5
+    assert abs(res.fit_percent - correct.fit_percent) < 0.5
     assert res.info["bounded"] and len(res.info["redundant_poles"]) >= 2
     assert res.n_poles == 10 and len(res.poles) == 10 and res.n_zeros == 8
 
@@ -252,7 +252,7 @@ def test_metrics_follow_section_2_3_2(reference):
     e = y - res.tf(1j * frd.omega).ravel()
     n, n_p = len(y), 8 + 7
     assert res.n_free == n_p
-    assert res.fit_percent[0] == pytest.approx(
+    assert res.fit_percent == pytest.approx(
         100 * (1 - np.linalg.norm(e) / np.linalg.norm(y - y.mean())), rel=1e-9)
     mse = np.sum(np.abs(e) ** 2) / n
     assert res.mse == pytest.approx(mse, rel=1e-9)

@@ -145,4 +145,4 @@ def test_records_to_modes_end_to_end():
     for mode, (f, zeta, r) in zip(res.modes, [(300.0, 0.02, 1.0), (900.0, 0.02, -0.6)]):
         assert mode.f_hz == pytest.approx(f, rel=1e-3)
         assert mode.zeta == pytest.approx(zeta, rel=0.02)
-        assert mode.residue[0] == pytest.approx(r, rel=0.02)
+        assert mode.residue == pytest.approx(r, rel=0.02)

@@ -82,12 +82,12 @@ def _check_points(frd, args):
 def _text(result, source) -> str:
     lines = [f"{source}: {result.n_poles} poles, {result.n_zeros} zeros, "
              f"{result.n_points} points",
-             f"Fit {result.fit_percent[0]:.2f} %   MSE {result.mse:.4g}   FPE {result.fpe:.4g}   "
+             f"Fit {result.fit_percent:.2f} %   MSE {result.mse:.4g}   FPE {result.fpe:.4g}   "
              f"AIC {result.aic:.1f}   BIC {result.bic:.1f}",
-             f"gain K = {result.gain[0]:.6g}",
+             f"gain K = {result.gain:.6g}",
              f"{'mode':>4} {'wn (rad/s)':>12} {'f (Hz)':>10} {'zeta (1e-3)':>12} "
              f"{'r (1e-3)':>10}"]
     for i, m in enumerate(result.modes, 1):
         lines.append(f"{i:>4} {m.wn_rad_s:>12.5g} {m.f_hz:>10.5g} {1e3 * m.zeta:>12.4g} "
-                     f"{1e3 * m.residue[0]:>10.4g}")
+                     f"{1e3 * m.residue:>10.4g}")
     return "\n".join(lines)

@@ -29,13 +29,37 @@ def parse_rayleigh(text):
     return alpha, beta
 
 
+#: the log-spaced grid of ``avc frf`` without --freqs: fmin, fmax (Hz), points
+GRID = (45.0, 2000.0, 2000)
+
+
+def parse_freqs(text):
+    """``--freqs``: a comma list of numbers (Hz), or else the name of a file
+    (:func:`avc.io.frf.read_frequencies`)."""
+    from avc.io.frf import check_frequency_list, read_frequencies
+    cells = [c.strip() for c in str(text).split(",")]
+    try:
+        values = [float(c) for c in cells]
+    except ValueError:
+        return read_frequencies(text)
+    return check_frequency_list(values, "--freqs")
+
+
 def _frequencies(args):
     from avc.io import limits
-    if not (0 < args.fmin < args.fmax <= 1e12) or args.n < 2:
-        raise InvalidRequestError(f"expected 0 < fmin < fmax <= 1e12 and n >= 2, got fmin={args.fmin}, "
-                                  f"fmax={args.fmax}, n={args.n}", key="--fmin")
-    limits.check("frf_points", args.n, "the frequency response", key="-n")
-    return np.geomspace(args.fmin, args.fmax, args.n)
+    grid = {"--fmin": args.fmin, "--fmax": args.fmax, "-n": args.n}
+    if args.freqs is not None:
+        given = [k for k, v in grid.items() if v is not None]
+        if given:
+            raise InvalidRequestError(f"--freqs gives the frequencies; {', '.join(given)} would make a grid",
+                                      key="--freqs")
+        return parse_freqs(args.freqs)
+    fmin, fmax, n = (d if v is None else v for v, d in zip(grid.values(), GRID))
+    if not (0 < fmin < fmax <= 1e12) or n < 2:
+        raise InvalidRequestError(f"expected 0 < fmin < fmax <= 1e12 and n >= 2, got fmin={fmin}, "
+                                  f"fmax={fmax}, n={n}", key="--fmin")
+    limits.check("frf_points", n, "the frequency response", key="-n")
+    return np.geomspace(fmin, fmax, n)
 
 
 def run_frf(args) -> int:
@@ -44,9 +68,9 @@ def run_frf(args) -> int:
     from avc.io.files import Outputs
     from avc.io.frf import write_frf
     from avc.systems.plant import PiezoPlant
-    f = _frequencies(args)
     rayleigh = parse_rayleigh(args.rayleigh)
     with Outputs(inputs=[args.model]) as out:
+        f = _frequencies(args)          # first: a --freqs file is an input no output may replace
         output = out.file(args.out, "-o", FRF_SUFFIXES)
         plot = out.file(args.plot, "--plot", (".png",))
         structure = load_structure(args.model, split_overrides(args.overrides))
@@ -94,9 +118,14 @@ def register(sub, common):
     p.add_argument("--input", default="actuator", help="driven electrode, or base_a<x|y|z> with --base")
     p.add_argument("--output", default="sensor", help="sensor electrode, or <probe>_u<x|y|z> / _v<x|y|z>")
     p.add_argument("--base", choices=("x", "y", "z"), help="add the base acceleration along this axis as input")
-    p.add_argument("--fmin", type=positive, default=45.0, help="lowest frequency (Hz)")
-    p.add_argument("--fmax", type=positive, default=2000.0, help="highest frequency (Hz)")
-    p.add_argument("-n", type=int, default=2000, help="number of log-spaced frequencies")
+    p.add_argument("--fmin", type=positive, help=f"lowest frequency (Hz; default {GRID[0]:g})")
+    p.add_argument("--fmax", type=positive, help=f"highest frequency (Hz; default {GRID[1]:g})")
+    p.add_argument("-n", type=int, help=f"number of log-spaced frequencies (default {GRID[2]})")
+    p.add_argument("--freqs", metavar="FILE|LIST",
+                   help="evaluate at these frequencies (Hz) instead of the grid: a comma list (45,100,250) "
+                        "or a file of one frequency per line or a CSV whose first column is the frequency "
+                        "(e.g. a measured FRF file, freq_hz,re,im; .uff/.unv too); finite, >= 0, strictly "
+                        "increasing; not with --fmin/--fmax/-n")
     p.add_argument("--rayleigh", metavar="A,B", help="Rayleigh damping alpha_M,beta_K (eq. 2.60)")
     p.add_argument("--stiffness", choices=("K_uu", "K_cond"), default="K_uu",
                    help="Rayleigh stiffness term: K_uu (eq. 2.60, default) or K_cond")

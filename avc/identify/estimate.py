@@ -18,6 +18,7 @@ References
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,19 +43,25 @@ VF_TOL = 1e-4
 class TfestResult:
     """Outcome of :func:`tfest`.
 
+    Per-input quantities (``zeros``, ``gain``, ``fit_percent`` and each mode's ``residue`` and
+    ``numerator``) are plain values for one input - a float, or the array of that input's zeros -
+    and have one entry per input for several inputs; the other metrics are always floats.
+
     Attributes
     ----------
     tf : control.TransferFunction
-        The estimate, 1 output x ``n_u`` inputs, real coefficients.
+        The estimate, 1 output x ``n_u`` inputs, real coefficients, with the input and output
+        names of the data and the name ``<data's name>$fit`` (python-control's generic name when
+        the data have a generic one, ``sys[k]``).
     poles : ndarray
         All poles (conjugates included), sorted by magnitude.
-    zeros : list of ndarray
+    zeros : ndarray, or list of ndarray (several inputs)
         Zeros of each input's numerator.
-    gain : ndarray
+    gain : float, or ndarray (several inputs)
         Leading numerator coefficient of each input (the ``K`` of a zpk form).
     modes : list of Mode
         Modal table (wn, zeta, residue r = b / wn^2 of each pair).
-    fit_percent : ndarray
+    fit_percent : float, or ndarray (several inputs)
         Eq. 2.76 for each input.
     mse, fpe, aic, bic : float
         Eqs. 2.77, 2.78 and the information criteria.
@@ -64,10 +71,10 @@ class TfestResult:
 
     tf: object
     poles: np.ndarray
-    zeros: list
-    gain: np.ndarray
+    zeros: object
+    gain: object
     modes: list
-    fit_percent: np.ndarray
+    fit_percent: object
     mse: float
     fpe: float
     aic: float
@@ -78,26 +85,45 @@ class TfestResult:
     n_points: int
     info: dict = field(default_factory=dict)
 
+    @property
+    def siso(self) -> bool:
+        return np.ndim(self.fit_percent) == 0
+
     def to_dict(self) -> dict:
         """JSON-ready summary (the keys of ``avc fit --json`` besides num/den).
 
         For one input, per-input entries (zeros, gain, Fit, residues) are
         scalars or flat lists; for several inputs they are lists per input.
         """
-        siso = len(self.fit_percent) == 1
-
-        def per_input(values):
-            return values[0] if siso else list(values)
-        zeros = [[[float(z.real), float(z.imag)] for z in zs] for zs in self.zeros]
+        def zeros(zs):
+            return [[float(z.real), float(z.imag)] for z in zs]
+        many = not self.siso
         return {
             "n_poles": self.n_poles, "n_zeros": self.n_zeros,
             "poles": [[float(p.real), float(p.imag)] for p in self.poles],
-            "zeros": per_input(zeros), "gain": per_input([float(g) for g in self.gain]),
-            "modes": [m.to_dict(siso) for m in self.modes],
-            "fit_percent": per_input([float(f) for f in self.fit_percent]),
+            "zeros": [zeros(zs) for zs in self.zeros] if many else zeros(self.zeros),
+            "gain": _floats(self.gain), "modes": [m.to_dict() for m in self.modes],
+            "fit_percent": _floats(self.fit_percent),
             "mse": self.mse, "fpe": self.fpe, "aic": self.aic, "bic": self.bic,
             "n_free": self.n_free, "n_points": self.n_points,
         }
+
+
+def _floats(value):
+    """A float, or a list of floats for an array."""
+    return float(value) if np.ndim(value) == 0 else [float(v) for v in value]
+
+
+def signal_names(frd):
+    """``(inputs, outputs, name)`` of a python-control FRD or a :class:`ResponseData`; ``None`` for
+    what the data do not name (python-control's generic system name ``sys[k]`` included)."""
+    inputs = getattr(frd, "input_labels", None) or getattr(frd, "inputs", None)
+    outputs = getattr(frd, "output_labels", None) or getattr(frd, "outputs", None)
+    name = getattr(frd, "name", None)
+    if not isinstance(name, str) or not name or re.fullmatch(r"sys\[\d*\]", name):
+        name = None
+    return (list(inputs) if isinstance(inputs, (list, tuple)) else None,
+            list(outputs) if isinstance(outputs, (list, tuple)) else None, name)
 
 
 def frd_data(frd):
@@ -236,7 +262,7 @@ def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=300, vf_iter=30, 
     if info["bounded"]:
         info["redundant_poles"] = [p * scale for g in redundant for p in group_poles(model, g)]
     return _result(model, scale, omega, y, w_user, n_free, info,
-                   [j for kind, j in redundant if kind == "pair"])
+                   [j for kind, j in redundant if kind == "pair"], signal_names(frd))
 
 
 def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
@@ -251,22 +277,29 @@ def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
     return fit_numerators(s, y, weight, sigma, omega, lam, n_zeros), its
 
 
-def _result(model: SectionModel, scale, omega, y, weight, n_free, info, redundant_pairs=()):
+def _result(model: SectionModel, scale, omega, y, weight, n_free, info, redundant_pairs=(),
+            names=(None, None, None)):
     import control
     nums, den = to_polynomials(model, scale)
-    tf = control.tf([[list(n) for n in nums]], [[list(den)] * len(nums)])
+    inputs, outputs, name = names
+    tf = control.tf([[list(n) for n in nums]], [[list(den)] * len(nums)], inputs=inputs,
+                    outputs=outputs, name=None if name is None else f"{name}$fit")
     poles = _section_poles(model) * scale
     if np.any(poles.real >= 0):
         raise UnstableError(f"the estimate has a pole at {poles[poles.real >= 0][0]:.6g}; "
                             "the fit sits on the stability bound (try another order)")
     y_model = evaluate(model, 1j * omega / scale)
     err = weight * (y - y_model)
+    zeros = [np.roots(n) if len(n) > 1 else np.array([]) for n in nums]
+    gain = np.array([float(n[0]) for n in nums])
+    fit = metrics.fit_percent(y, y_model)
+    if len(nums) == 1:                  # one input: plain values (see TfestResult)
+        zeros, gain, fit = zeros[0], float(gain[0]), float(fit[0])
     return TfestResult(
-        tf=tf, poles=poles, zeros=[np.roots(n) if len(n) > 1 else np.array([]) for n in nums],
-        gain=np.array([n[0] for n in nums]), modes=modal_table(model, scale, redundant_pairs),
-        fit_percent=metrics.fit_percent(y, y_model), mse=metrics.mse(err),
-        fpe=metrics.fpe(err, n_free), aic=metrics.aic(err, n_free),
-        bic=metrics.bic(err, n_free), n_poles=model.n_poles, n_zeros=model.n_zeros,
+        tf=tf, poles=poles, zeros=zeros, gain=gain, modes=modal_table(model, scale, redundant_pairs),
+        fit_percent=fit, mse=float(metrics.mse(err)),
+        fpe=float(metrics.fpe(err, n_free)), aic=float(metrics.aic(err, n_free)),
+        bic=float(metrics.bic(err, n_free)), n_poles=model.n_poles, n_zeros=model.n_zeros,
         n_free=n_free, n_points=len(omega), info=info)
 
 
@@ -276,7 +309,7 @@ def _section_poles(model: SectionModel):
     return p[np.lexsort((-p.imag, np.abs(p)))]
 
 
-def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, progress=False,
+def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, progress=None,
                  **kwargs):
     """Fit several orders and pick the one with the lowest information criterion.
 
@@ -288,8 +321,9 @@ def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, 
     criterion : {'aic', 'bic', 'fpe', 'mse'}
     zeros_offset : int
         ``n_zeros = n_poles - zeros_offset`` (2 as in the thesis).
-    progress : bool
-        Show a tqdm progress bar over the orders.
+    progress : bool, optional
+        A progress bar over the orders on stderr; default (``None``) when stderr is a terminal,
+        silenced by ``AVC_QUIET=1`` (:mod:`avc.progress`).
     **kwargs
         Passed to :func:`tfest`.
 
@@ -297,24 +331,22 @@ def select_order(frd, orders=(2, 4, 6, 8, 10), criterion="aic", zeros_offset=2, 
     -------
     best : TfestResult
     table : list of dict
-        One row per order: ``n_poles``, ``n_zeros``, the metrics, or ``error``.
+        One row per order: ``n_poles``, ``n_zeros``, the metrics (floats; ``fit_percent`` a list
+        for several inputs, as :attr:`TfestResult.fit_percent`), or ``error``.
     """
     if criterion not in ("aic", "bic", "fpe", "mse"):
         raise InvalidRequestError(f"criterion must be aic, bic, fpe or mse, got {criterion!r}",
                                   key="criterion")
+    from avc.progress import bar
     best, table = None, []
-    orders = list(orders)
-    if progress:
-        from tqdm import tqdm
-        orders = tqdm(orders, desc="tfest orders", unit="fit")
-    for n_p in orders:
+    for n_p in bar(list(orders), desc="tfest orders", unit="fit", progress=progress):
         n_z = max(n_p - zeros_offset, 0)
         try:
             res = tfest(frd, n_p, n_z, **kwargs)
         except NumericalError as exc:
             table.append({"n_poles": n_p, "n_zeros": n_z, "error": str(exc)})
             continue
-        table.append({"n_poles": n_p, "n_zeros": n_z, "fit_percent": res.fit_percent.tolist(),
+        table.append({"n_poles": n_p, "n_zeros": n_z, "fit_percent": _floats(res.fit_percent),
                       "mse": res.mse, "fpe": res.fpe, "aic": res.aic, "bic": res.bic})
         if best is None or getattr(res, criterion) < getattr(best, criterion):
             best = res

@@ -27,9 +27,9 @@ class Mode:
         Natural frequency ``|p|``.
     zeta : float
         Damping ratio ``-Re(p) / |p|``.
-    residue : ndarray
+    residue : float, or ndarray (several inputs)
         ``b / wn^2`` for each input (Table 13's ``r``).
-    numerator : ndarray, shape (n_u, 2)
+    numerator : ndarray, shape (2,), or (n_u, 2) for several inputs
         ``(a, b)`` of ``(a s + b) / (s^2 + 2 zeta wn s + wn^2)`` for each input.
     redundant : bool
         The data do not need this pair: a spare pair of an over-modelled fit
@@ -38,7 +38,7 @@ class Mode:
 
     wn_rad_s: float
     zeta: float
-    residue: np.ndarray
+    residue: object
     numerator: np.ndarray
     redundant: bool = False
 
@@ -46,12 +46,13 @@ class Mode:
     def f_hz(self) -> float:
         return self.wn_rad_s / (2 * np.pi)
 
-    def to_dict(self, siso=True) -> dict:
-        res = [float(r) for r in self.residue]
-        num = [[float(a), float(b)] for a, b in self.numerator]
+    def to_dict(self) -> dict:
+        siso = np.ndim(self.residue) == 0
         return {"wn_rad_s": float(self.wn_rad_s), "f_hz": float(self.f_hz),
-                "zeta": float(self.zeta), "residue": res[0] if siso else res,
-                "numerator": num[0] if siso else num, "redundant": bool(self.redundant)}
+                "zeta": float(self.zeta),
+                "residue": float(self.residue) if siso else [float(r) for r in self.residue],
+                "numerator": np.asarray(self.numerator, float).tolist(),
+                "redundant": bool(self.redundant)}
 
 
 def modal_table(model, omega_scale, redundant=()):
@@ -61,12 +62,16 @@ def modal_table(model, omega_scale, redundant=()):
     no row.  ``redundant`` holds the indices of the pairs to flag as redundant.
     """
     rows = []
+    siso = model.theta.shape[0] == 1
     for j, (sg, om) in enumerate(zip(model.sigma, model.omega)):
         if sg >= om:
             continue
         a = model.theta[:, 2 * j] * omega_scale
         b = model.theta[:, 2 * j + 1] * omega_scale ** 2
         wn = om * omega_scale
-        rows.append(Mode(wn_rad_s=float(wn), zeta=float(sg / om), residue=b / wn ** 2,
-                         numerator=np.column_stack([a, b]), redundant=j in redundant))
+        residue, numerator = b / wn ** 2, np.column_stack([a, b])
+        if siso:                        # one input: plain values (see TfestResult)
+            residue, numerator = float(residue[0]), numerator[0]
+        rows.append(Mode(wn_rad_s=float(wn), zeta=float(sg / om), residue=residue,
+                         numerator=numerator, redundant=j in redundant))
     return sorted(rows, key=lambda m: m.wn_rad_s)

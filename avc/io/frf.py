@@ -165,6 +165,75 @@ def _check_frequencies(freq, path, lines=None):
                                 "frequencies must increase", file=path, **where)
 
 
+def read_frequencies(path) -> np.ndarray:
+    """Frequencies (Hz) to evaluate a model at, from a file (``avc frf --freqs FILE``).
+
+    A text file of one frequency per line, or a CSV whose first column is the frequency in Hz and
+    whose other columns are ignored - a measured FRF file of :func:`read_frf` (``freq_hz,re,im``)
+    is one.  Blank lines and lines starting with ``#`` are skipped; a first row whose first cell is
+    not a number is a header.  UFF files (``.uff``, ``.unv``) give the frequencies of their
+    dataset 58.  The frequencies obey the rules of FRF files: finite, 0 to ``MAX_FREQUENCY_HZ``,
+    strictly increasing in the file's order (they are not sorted: the response's rows are the
+    file's), at most the ``frf_points`` limit (``docs/limits.md``).
+
+    Raises
+    ------
+    DataFileError
+        Naming the file and the line: a first cell that is not a number (after the header), a
+        frequency that breaks the rules above, or no frequency at all.
+    """
+    from avc.io import limits
+    from avc.io.files import check_regular, read_text
+    if Path(str(path)).suffix.lower() in _UFF_SUFFIXES:
+        path = check_regular(path, "frequency file", limit="file_bytes")
+        return _read_uff58(path)[0]
+    text = read_text(path, "frequency file")
+    limits.check("frf_points", text.count("\n"), "the frequency file's lines", file=path)
+    freq, lines = [], []
+    header_allowed = True
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line or line.startswith("#"):
+            continue
+        cell = line.split(",")[0].strip()
+        try:
+            value = float(cell)
+        except ValueError:
+            if header_allowed:
+                header_allowed = False
+                continue
+            raise DataFileError(f"expected a frequency in Hz (a number) in the first column, got "
+                                f"{excerpt(cell)}", file=path, line=lineno) from None
+        header_allowed = False
+        freq.append(value)
+        lines.append(lineno)
+    if not freq:
+        raise DataFileError("no frequencies: expected one frequency (Hz) per line, or a CSV whose "
+                            "first column is the frequency", file=path)
+    _check_frequencies(freq, path, lines)
+    return np.array(freq)
+
+
+def check_frequency_list(values, key: str) -> np.ndarray:
+    """Frequencies (Hz) given as numbers (``avc frf --freqs 45,100``, ``api.frf(freqs_hz=...)``),
+    checked by the rules of :func:`read_frequencies`; errors name ``key`` and the position."""
+    from avc.io import limits
+    try:
+        freq = np.asarray(values, float)
+    except (TypeError, ValueError):
+        raise InvalidRequestError(f"expected frequencies in Hz (numbers), got {excerpt(repr(values))}",
+                                  key=key) from None
+    if freq.ndim != 1 or freq.size == 0:
+        raise InvalidRequestError(f"expected a non-empty list of frequencies (Hz), got shape {freq.shape}",
+                                  key=key)
+    limits.check("frf_points", freq.size, "the frequency list", key=key)
+    try:
+        _check_frequencies(list(freq), None)
+    except DataFileError as exc:
+        raise InvalidRequestError(exc.message, key=f"{key} ({exc.key})") from None
+    return freq
+
+
 def _read_uff58(path):
     import pyuff
     try:

@@ -44,7 +44,7 @@ def plot_fit(frd, result, path, title=None):
     ax_m.set_ylabel("magnitude (dB)")
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel("frequency (Hz)")
-    fits = ", ".join(f"{f:.2f} %" for f in result.fit_percent)
+    fits = ", ".join(f"{f:.2f} %" for f in np.atleast_1d(result.fit_percent))
     ax_m.set_title(title or f"Fit {fits}, MSE {result.mse:.3g}")
     ax_m.legend(fontsize=8)
     for ax in (ax_m, ax_p):

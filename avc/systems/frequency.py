@@ -195,27 +195,30 @@ class SweepSolver:
 
 
 @single
-def exact_response(sys, omega, workers: int = 0, scheduler: str | None = None) -> np.ndarray:
+def exact_response(sys, omega, workers: int = 0, scheduler: str | None = None, progress=None) -> np.ndarray:
     """Transfer matrix (p, m, len(omega)) by one sparse complex solve per frequency.
 
     With ``workers`` > 0 (or a dask ``scheduler`` address) the frequencies are split
     into chunks solved in parallel through :func:`avc.parallel.sweep`, each chunk with
-    its own solver (ordering computed once per chunk).
+    its own solver (ordering computed once per chunk).  ``progress``: a bar over the
+    frequencies (or chunks) on stderr, by the rule of :mod:`avc.progress`.
     """
+    from avc.progress import bar, resolve
     omega = np.atleast_1d(np.asarray(omega, float))
     if workers or scheduler:
         from avc.parallel import sweep
         chunks = [c for c in np.array_split(omega, 4 * max(workers, 1)) if len(c)]
         parts = sweep(_exact_chunk, [(sys, c) for c in chunks], scheduler=scheduler, n_workers=workers or None,
-                      desc="exact FRF")
+                      desc="exact FRF", progress=resolve(progress))
         return np.concatenate(parts, axis=-1)
     solver = SweepSolver(_second_order(sys))
-    return np.stack([solver.response(1j * w) for w in omega], axis=-1)
+    points = bar(omega, desc="exact FRF", unit="freq", progress=progress, leave=False)
+    return np.stack([solver.response(1j * w) for w in points], axis=-1)
 
 
 def _exact_chunk(item):
     sys, w = item
-    return exact_response(sys, w)
+    return exact_response(sys, w, progress=False)
 
 
 def _errors(H, H_ref):
@@ -357,22 +360,29 @@ def fast_response(sys, omega, n_modes=None, cutoff: float = 3.0, check=True, tol
 @dataclass
 class ResponseData:
     """A computed frequency response before it becomes a ``control.FrequencyResponseData``:
-    ``frdata`` (p, m, n), ``omega`` (rad/s), the signal names and the fast method's check.
+    ``frdata`` (p, m, n), ``omega`` (rad/s), the signal names, the fast method's check and the
+    system's name (python-control's ``name``; ``None``: python-control's generic ``sys[k]``).
     The readers and writers of :mod:`avc.io.frf` take it as they take an FRD; :meth:`to_control`
     makes the python-control object (importing python-control costs some 2.5 s on this machine:
-    it imports scipy.signal, scipy.stats and matplotlib.pyplot, so the command line avoids it)."""
+    it imports scipy.signal, scipy.stats and matplotlib.pyplot, so the command line avoids it);
+    :meth:`at` evaluates it at other frequencies (:func:`interpolate`)."""
 
     frdata: np.ndarray
     omega: np.ndarray
     inputs: list
     outputs: list
     check: FastCheck | None = None
+    name: str | None = None
 
     def to_control(self):
         import control
-        frd = control.frd(self.frdata, self.omega, inputs=self.inputs, outputs=self.outputs)
+        frd = control.frd(self.frdata, self.omega, inputs=self.inputs, outputs=self.outputs, name=self.name)
         frd.check = self.check
         return frd
+
+    def at(self, omega) -> "ResponseData":
+        """The response at ``omega`` (rad/s) inside the data's band (:func:`interpolate`)."""
+        return interpolate(self, omega)
 
 
 def response_data(sys, omega, method: str = "exact", **kw) -> ResponseData:
@@ -384,13 +394,109 @@ def response_data(sys, omega, method: str = "exact", **kw) -> ResponseData:
         raise InvalidRequestError("frequencies must be non-negative and strictly increasing")
     check = None
     if method == "exact":
-        unknown = set(kw) - {"workers", "scheduler"}
+        unknown = set(kw) - {"workers", "scheduler", "progress"}
         if unknown:
-            raise InvalidRequestError(f"the exact method takes workers and scheduler only ({', '.join(unknown)})")
+            raise InvalidRequestError(f"the exact method takes workers, scheduler and progress only "
+                                      f"({', '.join(unknown)})")
         H = exact_response(sys, omega, **kw)
     else:
         H, _model, check = fast_response(sys, omega, **kw)
     return ResponseData(H, omega, list(sys.inputs), list(sys.outputs), check)
+
+
+def _frd_parts(frd):
+    """``(frdata (p, m, n), omega, inputs, outputs, name)`` of a ResponseData or a python-control FRD."""
+    if isinstance(frd, ResponseData):
+        return frd.frdata, frd.omega, frd.inputs, frd.outputs, frd.name
+    return (np.asarray(frd.frdata), np.asarray(frd.omega, float), list(frd.input_labels),
+            list(frd.output_labels), frd.name)
+
+
+def interpolate(frd, omega):
+    """``frd`` at the angular frequencies ``omega`` (rad/s), e.g. a reduced model's, for an overlay.
+
+    Between the data's frequencies each channel is interpolated in log-frequency: a cubic spline
+    (not-a-knot) of ``log |H|`` and one of the unwrapped phase, through every data point (a
+    channel with an exact zero: its real and imaginary parts, piecewise linearly).  Frequencies
+    outside the data's band are refused: an FRD says nothing there.
+
+    Parameters
+    ----------
+    frd : ResponseData or control.FrequencyResponseData
+    omega : float or array
+        Finite, strictly increasing, within ``[frd.omega[0], frd.omega[-1]]`` (``0`` only where
+        the data have ``0``; below the data's lowest non-zero frequency otherwise refused).
+
+    Returns
+    -------
+    ResponseData or control.FrequencyResponseData
+        The same kind as ``frd``, with its signal names and name.
+
+    Raises
+    ------
+    InvalidRequestError
+        A frequency outside the band, not finite or not increasing; data of one frequency.
+
+    Notes
+    -----
+    python-control's own interpolation (``control.frd(..., smooth=True)``) fits splines of the
+    real and imaginary parts in linear frequency and extrapolates outside the data without a word
+    (a 45 Hz - 2 kHz FRF of the thesis plate "evaluated" at 3 kHz gave 1e4 V/V for a response of
+    order 0.1): avc does not use it.  Measured on that FRF (Rayleigh damping of Table 11; 2000
+    log-spaced points interpolated to 4000, against the 4000-point response computed directly):
+    largest relative error 1.4e-3 for this method, 5.0e-3 for python-control's smooth FRD, 2.5e-2
+    for linear interpolation; on 1000 points 2.6e-2 (python-control: 7.6e-2). The error sits at the
+    lightly damped peaks: interpolation cannot resolve a peak narrower than the data's spacing.
+
+    References
+    ----------
+    Thesis Section 3.4.1 (Figure 62: the ROM overlaid on the FRF it was fitted to).
+    """
+    from scipy.interpolate import CubicSpline
+    data, w_data, inputs, outputs, name = _frd_parts(frd)
+    w = np.array(omega, float, ndmin=1).ravel()
+    wq = _check_targets(w, w_data)
+    out = np.empty(data.shape[:2] + (w.size,), complex)
+    at_zero = w == 0
+    if np.any(at_zero):
+        out[:, :, at_zero] = data[:, :, :1]
+    pos = w_data > 0
+    x, xq = np.log(w_data[pos]), np.log(wq[~at_zero])
+    for i in range(data.shape[0]):
+        for j in range(data.shape[1]):
+            h = data[i, j, pos].astype(complex)
+            if np.all(h != 0):
+                mag = CubicSpline(x, np.log(np.abs(h)))(xq)
+                phase = CubicSpline(x, np.unwrap(np.angle(h)))(xq)
+                out[i, j, ~at_zero] = np.exp(mag + 1j * phase)
+            else:
+                out[i, j, ~at_zero] = np.interp(xq, x, h.real) + 1j * np.interp(xq, x, h.imag)
+    result = ResponseData(out, w, list(inputs), list(outputs), None, name)
+    return result if isinstance(frd, ResponseData) else result.to_control()
+
+
+def _check_targets(w, w_data):
+    """The requested frequencies checked (finite, increasing, inside the data's band) and clipped
+    to the band (a frequency at its edge may differ from it by rounding)."""
+    if np.count_nonzero(w_data > 0) < 2:
+        raise InvalidRequestError("interpolation needs data at two non-zero frequencies at least; the FRD "
+                                  f"has {w_data.size} frequencies", key="omega")
+    if not np.all(np.isfinite(w)):
+        k = int(np.flatnonzero(~np.isfinite(w))[0])
+        raise InvalidRequestError(f"frequency {k + 1} is {w[k]}; expected a finite number (rad/s)", key="omega")
+    if np.any(np.diff(w) <= 0):
+        k = int(np.flatnonzero(np.diff(w) <= 0)[0])
+        raise InvalidRequestError(f"frequencies must increase: point {k + 2} ({w[k + 1]:.6g} rad/s) is not "
+                                  f"above point {k + 1} ({w[k]:.6g} rad/s)", key="omega")
+    lo, hi = float(w_data[w_data > 0][0]), float(w_data[-1])
+    ok = ((w >= lo * (1 - 1e-12)) & (w <= hi * (1 + 1e-12))) | ((w == 0) & (w_data[0] == 0))
+    if not np.all(ok):
+        k = int(np.flatnonzero(~ok)[0])
+        raise InvalidRequestError(
+            f"frequency {w[k]:.6g} rad/s ({w[k] / (2 * np.pi):.6g} Hz) is outside the data's band "
+            f"{lo:.6g}-{hi:.6g} rad/s ({lo / (2 * np.pi):.6g}-{hi / (2 * np.pi):.6g} Hz): an FRD is not "
+            "extrapolated; evaluate the model there instead", key="omega")
+    return np.where(w > 0, np.clip(w, lo, hi), 0.0)
 
 
 def frequency_response(sys, omega, method: str = "exact", **kw):
