@@ -36,12 +36,20 @@ GRID = (45.0, 2000.0, 2000)
 def parse_freqs(text):
     """``--freqs``: a comma list of numbers (Hz), or else the name of a file
     (:func:`avc.io.frf.read_frequencies`)."""
+    from pathlib import Path
+
+    from avc.errors import excerpt
     from avc.io.frf import check_frequency_list, read_frequencies
     cells = [c.strip() for c in str(text).split(",")]
-    try:
-        values = [float(c) for c in cells]
-    except ValueError:
-        return read_frequencies(text)
+    values = []
+    for k, cell in enumerate(cells, 1):
+        try:
+            values.append(float(cell))
+        except ValueError:
+            if len(cells) == 1 or Path(text).exists():
+                return read_frequencies(text)
+            raise InvalidRequestError(f"{excerpt(cell)} is not a frequency (a number, Hz); a value with commas "
+                                      "is a list of numbers unless it names a file", key=f"--freqs (point {k})") from None
     return check_frequency_list(values, "--freqs")
 
 
@@ -51,8 +59,8 @@ def _frequencies(args):
     if args.freqs is not None:
         given = [k for k, v in grid.items() if v is not None]
         if given:
-            raise InvalidRequestError(f"--freqs gives the frequencies; {', '.join(given)} would make a grid",
-                                      key="--freqs")
+            raise InvalidRequestError(f"give the frequencies as a list or file, or as a grid "
+                                      f"(--fmin/--fmax/-n), not both; {', '.join(given)} given", key="--freqs")
         return parse_freqs(args.freqs)
     fmin, fmax, n = (d if v is None else v for v, d in zip(grid.values(), GRID))
     if not (0 < fmin < fmax <= 1e12) or n < 2:

@@ -228,7 +228,7 @@ def check_frequency_list(values, key: str) -> np.ndarray:
                                   key=key)
     limits.check("frf_points", freq.size, "the frequency list", key=key)
     try:
-        _check_frequencies(list(freq), None)
+        _check_frequencies(freq.tolist(), None)
     except DataFileError as exc:
         raise InvalidRequestError(exc.message, key=f"{key} ({exc.key})") from None
     return freq

@@ -23,14 +23,14 @@ MODELS = Path(__file__).resolve().parents[2] / "models"
 
 # 1. The model and its actuator -> sensor frequency response over 45 Hz - 2 kHz.
 model = api.build(MODELS / "thesis_plate.toml")          # overrides as with --set: [("section.nx", 8)]
-response = api.frf(model, f_hz=np.geomspace(45, 2000, 800))
+response = api.frf(model, freqs_hz=np.geomspace(45, 2000, 800))
 print(f"{model.name}: {model.structure.n_dofs} DOFs, static gain {response.static_gain:+.4f} V/V")
 
 # 2. The reduced-order model: 8 poles, 6 zeros (thesis Section 3.4.1), and the loop's plant: the ROM
 # with the sign that makes its static gain positive, so that u = -C(s) y is negative feedback.
 rom = api.fit(response.frd, poles=8)
 G = api.loop_plant(rom.tf)
-fit_percent = float(np.ravel(rom.fit_percent)[0])
+fit_percent = rom.fit_percent                           # a float: one input
 print(f"ROM fit {fit_percent:.2f} %; modes (Hz, zeta):", [(round(m.f_hz, 1), round(m.zeta, 5)) for m in rom.modes])
 
 # 3. Open-loop stability analysis under unit feedback (Section 3.5).

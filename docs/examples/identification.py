@@ -32,14 +32,14 @@ write_frf(csv, noisy_frd(G_thesis, 2 * np.pi * f_meas, 0.01, seed=3))
 # 1. Read it back (a user's measured file) and choose the order as Table 12 did, by BIC.
 frd = read_frf(csv)
 best, orders = select_order(frd, (6, 8, 10), criterion="bic")     # unit weight, eq. 2.75
-fit_percent = {row["n_poles"]: float(np.ravel(row["fit_percent"])[0]) for row in orders}
+fit_percent = {row["n_poles"]: row["fit_percent"] for row in orders}   # floats (one input)
 print("Fit % by number of poles (Table 12 style):", {k: round(v, 2) for k, v in fit_percent.items()})
 fit = best                                                         # 8 poles: the thesis's choice too
 
 # 2. The modal table (Table 13 form: r wn^2 / (s^2 + 2 zeta wn s + wn^2)).
 print(" mode   f (Hz)   zeta*1e3   residue*1e3")
 for i, m in enumerate(fit.modes, start=1):
-    print(f"{i:5d} {m.f_hz:8.1f} {1e3 * m.zeta:10.3f} {1e3 * float(np.ravel(m.residue)[0]):12.3f}")
+    print(f"{i:5d} {m.f_hz:8.1f} {1e3 * m.zeta:10.3f} {1e3 * m.residue:12.3f}")
 f_fit = np.array([m.f_hz for m in fit.modes])
 zeta_fit = np.array([m.zeta for m in fit.modes])
 
