@@ -157,17 +157,20 @@ def plant(model: Model, input=None, output=None, modes=PLANT_MODES, rayleigh=RAY
 
     References
     ----------
-    Thesis eqs. 2.70-2.72 (the plant), 2.60 (Rayleigh damping), Table 11; Section 2.3.1 (modal
-    reduction).
+    Thesis eqs. 2.70-2.72 (the plant), 2.60 (Rayleigh damping), Table 11; Craig and Kurdila,
+    *Fundamentals of Structural Dynamics* (2006), Sec. 11.4 (modal truncation, static correction).
     """
     import control
 
+    from avc.io import limits
     from avc.progress import Stages
     if reduction not in ("modal", "krylov"):
         raise InvalidRequestError(f"reduction {reduction!r}: expected 'modal' or 'krylov'", key="reduction")
     if modes is not None and (isinstance(modes, bool) or not isinstance(modes, (int, np.integer)) or modes < 1):
         raise InvalidRequestError(f"modes must be a positive integer or None (exact), got {modes!r}",
                                   key="modes")
+    if modes is not None:
+        limits.check("modes", modes, "the plant's reduction", key="modes")
     with Stages(f"avc.plant {model.name}", 2, progress) as stages:
         stages.step("plant")
         piezo, inputs, outputs = _piezo(model, input, output, rayleigh)

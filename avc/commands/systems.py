@@ -48,8 +48,9 @@ def parse_freqs(text):
         except ValueError:
             if len(cells) == 1 or Path(text).exists():
                 return read_frequencies(text)
-            raise InvalidRequestError(f"{excerpt(cell)} is not a frequency (a number, Hz); a value with commas "
-                                      "is a list of numbers unless it names a file", key=f"--freqs (point {k})") from None
+            raise InvalidRequestError(f"{excerpt(cell)} is not a frequency (a number, Hz); a value with "
+                                      "commas is a list of numbers unless it names a file",
+                                      key=f"--freqs (point {k})") from None
     return check_frequency_list(values, "--freqs")
 
 

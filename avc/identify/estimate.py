@@ -114,7 +114,7 @@ def _floats(value):
     return float(value) if np.ndim(value) == 0 else [float(v) for v in value]
 
 
-def signal_names(frd):
+def _signal_names(frd):
     """``(inputs, outputs, name)`` of a python-control FRD or a :class:`ResponseData`; ``None`` for
     what the data do not name (python-control's generic system name ``sys[k]`` included)."""
     inputs = getattr(frd, "input_labels", None) or getattr(frd, "inputs", None)
@@ -262,7 +262,7 @@ def tfest(frd, n_poles, n_zeros=None, *, weight=None, max_iter=300, vf_iter=30, 
     if info["bounded"]:
         info["redundant_poles"] = [p * scale for g in redundant for p in group_poles(model, g)]
     return _result(model, scale, omega, y, w_user, n_free, info,
-                   [j for kind, j in redundant if kind == "pair"], signal_names(frd))
+                   [j for kind, j in redundant if kind == "pair"], _signal_names(frd))
 
 
 def _initial_model(s, y, weight, n_poles, n_zeros, vf_iter):
@@ -296,11 +296,11 @@ def _result(model: SectionModel, scale, omega, y, weight, n_free, info, redundan
     if len(nums) == 1:                  # one input: plain values (see TfestResult)
         zeros, gain, fit = zeros[0], float(gain[0]), float(fit[0])
     return TfestResult(
-        tf=tf, poles=poles, zeros=zeros, gain=gain, modes=modal_table(model, scale, redundant_pairs),
-        fit_percent=fit, mse=float(metrics.mse(err)),
-        fpe=float(metrics.fpe(err, n_free)), aic=float(metrics.aic(err, n_free)),
-        bic=float(metrics.bic(err, n_free)), n_poles=model.n_poles, n_zeros=model.n_zeros,
-        n_free=n_free, n_points=len(omega), info=info)
+        tf=tf, poles=poles, zeros=zeros, gain=gain,
+        modes=modal_table(model, scale, redundant_pairs), fit_percent=fit, mse=metrics.mse(err),
+        fpe=metrics.fpe(err, n_free), aic=metrics.aic(err, n_free), bic=metrics.bic(err, n_free),
+        n_poles=model.n_poles, n_zeros=model.n_zeros, n_free=n_free, n_points=len(omega),
+        info=info)
 
 
 def _section_poles(model: SectionModel):

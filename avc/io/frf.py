@@ -221,11 +221,11 @@ def check_frequency_list(values, key: str) -> np.ndarray:
     try:
         freq = np.asarray(values, float)
     except (TypeError, ValueError):
-        raise InvalidRequestError(f"expected frequencies in Hz (numbers), got {excerpt(repr(values))}",
-                                  key=key) from None
+        raise InvalidRequestError(f"expected frequencies in Hz (numbers), got "
+                                  f"{excerpt(repr(values))}", key=key) from None
     if freq.ndim != 1 or freq.size == 0:
-        raise InvalidRequestError(f"expected a non-empty list of frequencies (Hz), got shape {freq.shape}",
-                                  key=key)
+        raise InvalidRequestError(f"expected a non-empty list of frequencies (Hz), got shape "
+                                  f"{freq.shape}", key=key)
     limits.check("frf_points", freq.size, "the frequency list", key=key)
     try:
         _check_frequencies(freq.tolist(), None)
