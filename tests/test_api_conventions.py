@@ -180,9 +180,14 @@ def test_bode_overlay_of_the_docs_runs():
 @pytest.mark.slow
 def test_plate_plant_and_interpolation_accuracy_of_the_docs():
     # The figures of docs/systems.md on the thesis plate (Table 11 damping): truth is the FRF computed
-    # directly (fast method, itself checked against exact solves); tolerances: the printed values
-    # rounded up. Interpolating 2000 points to 4000: largest error 1.4e-3 (< 2e-3), python-control's
-    # smooth FRD 5.0e-3 (> 4e-3). The 60-mode plant: median 0.5 % (< 0.6 %), exact at s = 0.
+    # directly at 4000 points (fast method, itself checked against exact solves); tolerances: the
+    # printed values to their last digit. Interpolating 2000 points to those 4000: largest error
+    # 1.4e-3 (< 2e-3), python-control's smooth FRD 5.0e-3 (> 4e-3). The 60-mode plant: median 0.5 %,
+    # exact at s = 0, the three antiresonances at the FRF's grid points with dips 4 %, 34 % and 18 %
+    # shallower (+-1 %); the 20-vector Krylov model within 1.1 %, its dips within 0.4 %. Exact at
+    # s = 0: against one static solve, to 1e-9 (modal, the static correction) and 1e-7 (Krylov, the
+    # static vector in its basis: 6e-9 measured).
+    from scipy.signal import argrelmin
     model = api.build(PLATE, progress=False)
     coarse_grid = api.frf(model, progress=False)
     fine = api.frf(model, freqs_hz=np.geomspace(45, 2000, 4000), progress=False)
@@ -191,10 +196,21 @@ def test_plate_plant_and_interpolation_accuracy_of_the_docs():
     smooth = control.frd(coarse_grid.frd.frdata, coarse_grid.frd.omega, smooth=True).eval(w)
     err_smooth = np.max(np.abs(smooth - fine.response) / np.abs(fine.response))
     assert err < 2e-3 < 4e-3 < err_smooth
-    G = api.plant(model, progress=False)
-    rel = np.abs(G(1j * w) - fine.response) / np.abs(fine.response)
-    assert np.median(rel) < 6e-3
-    assert float(np.real(control.dcgain(G))) == pytest.approx(fine.static_gain, rel=1e-9)
+    dips = argrelmin(np.abs(fine.response))[0]
+    assert len(dips) == 3
+    for reduction, modes, shallower, largest, dc in (("modal", 60, [0.04, 0.34, 0.18], None, 1e-9),
+                                                     ("krylov", 20, [0.0, 0.0, 0.0], 1.1e-2, 1e-7)):
+        G = api.plant(model, modes=modes, reduction=reduction, progress=False)
+        h = G(1j * w)
+        rel = np.abs(h - fine.response) / np.abs(fine.response)
+        assert float(np.real(control.dcgain(G))) == pytest.approx(fine.static_gain, rel=dc)
+        assert np.array_equal(argrelmin(np.abs(h))[0], dips)
+        ratio = np.abs(h[dips]) / np.abs(fine.response[dips]) - 1
+        if largest is None:
+            assert np.median(rel) < 5.5e-3
+            np.testing.assert_allclose(ratio, shallower, atol=0.01)
+        else:
+            assert rel.max() < largest and np.all(np.abs(ratio) < 4e-3)
 
 
 # -- 4. progress ---------------------------------------------------------------------------------------------

@@ -444,9 +444,9 @@ def interpolate(frd, omega):
     (a 45 Hz - 2 kHz FRF of the thesis plate "evaluated" at 3 kHz gave 1.2e4 V/V for a response of
     0.31 V/V): avc does not use it.  Measured on that FRF (Rayleigh damping of Table 11; 2000
     log-spaced points interpolated to 4000, against the 4000-point response computed directly):
-    largest relative error 1.4e-3 for this method, 5.0e-3 for python-control's smooth FRD, 2.5e-2
-    for linear interpolation; on 1000 points 2.6e-2 (python-control: 7.6e-2). The error sits at the
-    lightly damped peaks: interpolation cannot resolve a peak narrower than the data's spacing.
+    largest relative error 1.4e-3 for this method, 5.0e-3 for python-control's smooth FRD
+    (``tests/test_api_conventions.py``).  The error sits at the lightly damped peaks:
+    interpolation cannot resolve a peak narrower than the data's spacing.
 
     References
     ----------
