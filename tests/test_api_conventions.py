@@ -4,6 +4,7 @@ scalar metrics, FRDs evaluated at other frequencies (a Bode overlay), progress b
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -172,7 +173,7 @@ def test_bode_overlay_of_the_docs_runs():
     page = (ROOT / "docs" / "systems.md").read_text()
     script = re.search(r"a Bode overlay.*?```python\n(.*?)```", page, re.DOTALL).group(1)
     proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True,
-                          timeout=600, env={**__import__("os").environ, "MPLBACKEND": "Agg"})
+                          timeout=600, env={**os.environ, "MPLBACKEND": "Agg"})
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.splitlines()[0] == "thesis_plate$fit ['actuator'] ['sensor']"
 
@@ -215,7 +216,10 @@ def test_plate_plant_and_interpolation_accuracy_of_the_docs():
 
 # -- 4. progress ---------------------------------------------------------------------------------------------
 def _fit_stderr(capsys, monkeypatch, progress, quiet):
-    monkeypatch.setenv("AVC_QUIET", "1") if quiet else monkeypatch.delenv("AVC_QUIET", raising=False)
+    if quiet:
+        monkeypatch.setenv("AVC_QUIET", "1")
+    else:
+        monkeypatch.delenv("AVC_QUIET", raising=False)
     frd = control.frd(TRUTH, 2 * np.pi * np.geomspace(30.0, 3000.0, 200))
     capsys.readouterr()
     api.fit(frd, poles=4, progress=progress)
