@@ -30,13 +30,46 @@ def parse_rayleigh(text):
     return alpha, beta
 
 
+#: the log-spaced grid of ``avc frf`` without --freqs: fmin, fmax (Hz), points
+GRID = (*BAND_HZ, FRF_POINTS)
+
+
+def parse_freqs(text):
+    """``--freqs``: a comma list of numbers (Hz), or else the name of a file
+    (:func:`avc.io.frf.read_frequencies`)."""
+    from pathlib import Path
+
+    from avc.errors import excerpt
+    from avc.io.frf import check_frequency_list, read_frequencies
+    cells = [c.strip() for c in str(text).split(",")]
+    values = []
+    for k, cell in enumerate(cells, 1):
+        try:
+            values.append(float(cell))
+        except ValueError:
+            if len(cells) == 1 or Path(text).exists():
+                return read_frequencies(text)
+            raise InvalidRequestError(f"{excerpt(cell)} is not a frequency (a number, Hz); a value with "
+                                      "commas is a list of numbers unless it names a file",
+                                      key=f"--freqs (point {k})") from None
+    return check_frequency_list(values, "--freqs")
+
+
 def _frequencies(args):
     from avc.io import limits
-    if not (0 < args.fmin < args.fmax <= 1e12) or args.n < 2:
-        raise InvalidRequestError(f"expected 0 < fmin < fmax <= 1e12 and n >= 2, got fmin={args.fmin}, "
-                                  f"fmax={args.fmax}, n={args.n}", key="--fmin")
-    limits.check("frf_points", args.n, "the frequency response", key="-n")
-    return np.geomspace(args.fmin, args.fmax, args.n)
+    grid = {"--fmin": args.fmin, "--fmax": args.fmax, "-n": args.n}
+    if args.freqs is not None:
+        given = [k for k, v in grid.items() if v is not None]
+        if given:
+            raise InvalidRequestError(f"give the frequencies as a list or file, or as a grid "
+                                      f"(--fmin/--fmax/-n), not both; {', '.join(given)} given", key="--freqs")
+        return parse_freqs(args.freqs)
+    fmin, fmax, n = (d if v is None else v for v, d in zip(grid.values(), GRID))
+    if not (0 < fmin < fmax <= 1e12) or n < 2:
+        raise InvalidRequestError(f"expected 0 < fmin < fmax <= 1e12 and n >= 2, got fmin={fmin}, "
+                                  f"fmax={fmax}, n={n}", key="--fmin")
+    limits.check("frf_points", n, "the frequency response", key="-n")
+    return np.geomspace(fmin, fmax, n)
 
 
 def run_frf(args) -> int:
@@ -45,9 +78,9 @@ def run_frf(args) -> int:
     from avc.io.files import Outputs
     from avc.io.frf import write_frf
     from avc.systems.plant import PiezoPlant
-    f = _frequencies(args)
     rayleigh = parse_rayleigh(args.rayleigh)
     with Outputs(inputs=[args.model]) as out:
+        f = _frequencies(args)          # first: a --freqs file is an input no output may replace
         output = out.file(args.out, "-o", FRF_SUFFIXES)
         plot = out.file(args.plot, "--plot", (".png",))
         structure = load_structure(args.model, split_overrides(args.overrides))
@@ -95,9 +128,14 @@ def register(sub, common):
     p.add_argument("--input", default="actuator", help="driven electrode, or base_a<x|y|z> with --base")
     p.add_argument("--output", default="sensor", help="sensor electrode, or <probe>_u<x|y|z> / _v<x|y|z>")
     p.add_argument("--base", choices=("x", "y", "z"), help="add the base acceleration along this axis as input")
-    p.add_argument("--fmin", type=positive, default=BAND_HZ[0], help="lowest frequency (Hz, default %(default)g)")
-    p.add_argument("--fmax", type=positive, default=BAND_HZ[1], help="highest frequency (Hz, default %(default)g)")
-    p.add_argument("-n", type=int, default=FRF_POINTS, help="number of log-spaced frequencies (default %(default)d)")
+    p.add_argument("--fmin", type=positive, help=f"lowest frequency (Hz; default {GRID[0]:g})")
+    p.add_argument("--fmax", type=positive, help=f"highest frequency (Hz; default {GRID[1]:g})")
+    p.add_argument("-n", type=int, help=f"number of log-spaced frequencies (default {GRID[2]})")
+    p.add_argument("--freqs", metavar="FILE|LIST",
+                   help="evaluate at these frequencies (Hz) instead of the grid: a comma list (45,100,250) "
+                        "or a file of one frequency per line or a CSV whose first column is the frequency "
+                        "(e.g. a measured FRF file, freq_hz,re,im; .uff/.unv too); finite, >= 0, strictly "
+                        "increasing; not with --fmin/--fmax/-n")
     p.add_argument("--rayleigh", metavar="A,B", default=",".join(f"{c:g}" for c in RAYLEIGH),
                    help="Rayleigh damping alpha_M,beta_K (eq. 2.60; default Table 11: %(default)s, as avc run, "
                         "avc.api.frf, avc margins and avc tune; 0,0 for the undamped response)")
