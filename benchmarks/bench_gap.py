@@ -12,23 +12,20 @@ its time over the 2-worker time; each is the best of two interleaved runs.
 from __future__ import annotations
 
 import os
+import time
+import tomllib
+from pathlib import Path
 
-for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+import numpy as np
 
-import time  # noqa: E402
-import tomllib  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-from avc.gap.attribution import Measured  # noqa: E402
-from avc.gap.blind import THESIS_DIAGNOSIS  # noqa: E402
-from avc.gap.effects import REGISTRY  # noqa: E402
-from avc.gap.predict import Predictor  # noqa: E402
-from avc.gap.sweep import rank_parallel  # noqa: E402
-from avc.parallel import sweep  # noqa: E402
-from benchmarks._report import table, write_section  # noqa: E402
+from avc.gap.attribution import Measured
+from avc.gap.blind import THESIS_DIAGNOSIS
+from avc.gap.effects import REGISTRY
+from avc.gap.predict import Predictor
+from avc.gap.sweep import rank_parallel
+from avc.parallel import sweep
+from avc.threads import limited
+from benchmarks._report import table, write_section
 
 ROOT = Path(__file__).resolve().parent.parent
 PLATE = ROOT / "models" / "thesis_plate.toml"
@@ -153,4 +150,5 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    with limited():             # avc's thread count (one by default) in this process; dask workers wear it too
+        main()

@@ -136,13 +136,32 @@ def test_noise_only_on_the_fem_claims_nothing(coarse, truth):
     assert not any(r.significant for r in ranked), [(r.candidate, r.chi2_fit, base.chi2_fit) for r in ranked]
 
 
+def test_score_accepts_every_representative_of_a_hidden_effect():
+    """A hidden effect represented by several candidates (the solid truth's partial clamp: the partial and the
+    uniform clamp) is found when any of them ranks first; ``exact`` says whether its own-named one did."""
+    case = BlindCase({"partial_clamp": {}}, None, 10.0, "single", expected=[("partial_clamp", "clamp_compliance")])
+    diag = Diagnosis(["clamp_compliance", "soft_root"], ["clamp_compliance"], {}, 0.02, 0.001,
+                     {"clamp_compliance": 0.001, "soft_root": 0.004})
+    s = score(case, diag)
+    assert s["hit"] and not s["exact"] and s["claim"] == "right" and s["shrink"] == pytest.approx(0.95)
+    assert not score(case, Diagnosis(["soft_root", "clamp_compliance"], [], {}, 0.02, 0.02,
+                                     {"clamp_compliance": 0.001, "soft_root": 0.004}))["hit"]
+    pair = BlindCase({"partial_clamp": {}, "tip_mass": {}}, None, 10.0, "pair",
+                     expected=[("partial_clamp", "clamp_compliance"), ("tip_mass",)])
+    got = score(pair, Diagnosis(["tip_mass", "soft_root", "clamp_compliance"], ["tip_mass"], {}, 0.02, 0.01, {}))
+    assert got["hit"] and not got["exact"]
+    assert not score(pair, Diagnosis(["tip_mass", "soft_root", "bond_layer", "clamp_compliance"], [], {}, 0.02,
+                                     0.02, {}))["hit"]
+
+
 def test_summary_counts():
     cases = [BlindCase({"a": {}}, None, 1.0, "single"), BlindCase({"a": {}}, None, 1.0, "single"),
              BlindCase({}, None, 0.0, "noise")]
     s = summary(cases, [{"hit": True, "shrink": 0.9, "claim": "right"}, {"hit": False, "shrink": 0.0, "claim": "none"},
                         {"hit": True, "shrink": None, "claim": "none"}])
     assert s["single"] == {"cases": 2, "hits": 1, "hit_rate": 0.5, "median_shrink": pytest.approx(0.45),
-                           "claims": {"right": 1, "confounded": 0, "wrong": 0, "none": 1}, "first_or_confounded": 1}
+                           "claims": {"right": 1, "confounded": 0, "wrong": 0, "none": 1}, "first_or_confounded": 1,
+                           "exact": 1}
     assert s["noise"]["hits"] == 1
 
 
@@ -150,7 +169,9 @@ def test_summary_counts():
     (["--cases", "0"], "--cases must be 1-1000"),
     (["--cases", "3", "--seed", "-1"], "--seed must be >= 0"),
     (["--cases", "3", "--workers", "-2"], "--workers must be >= 0"),
-    (["--cases", "3", "--model", "missing.toml"], "model file missing.toml not found"),
+    (["missing.toml", "--cases", "3"], "missing.toml: model file not found"),
+    (["--cases", "3", "--model", "missing.toml"], "missing.toml: model file not found"),
+    (["m.toml", "--cases", "3", "--model", "missing.toml"], "give the model once"),
     (["--cases", "3", "--noise", "0.5"], "--noise must be in"),
 ])
 def test_blind_cli_bad_input_exits_2_without_output(tmp_path, capsys, argv, message):
@@ -183,3 +204,27 @@ def test_blind_report_lists_every_case():
     text = report(result)
     assert "| single | 1 | 1 | 100% | 0.90 |" in text
     assert "| 0 | single | tip_mass (mass = 0.001) | - | tip_mass, bond_layer | tip_mass | yes | 0.90 |" in text
+
+
+@pytest.mark.slow
+def test_blind_cli_takes_the_model_as_its_first_argument(tmp_path, capfd):
+    """``avc blind MODEL`` like every other command (issue 18); ``--model MODEL`` still works, with a
+    deprecation warning on stderr, and gives the same suite.  The folder is written whole (with avc's
+    marker) and replaced only when avc blind wrote it."""
+    import json
+
+    from avc.cli import main
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["blind", PLATE, "--cases", "1", "--seed", "3", "--workers", "0", "--out", str(a)]) == 0
+    assert "deprecated" not in capfd.readouterr().err
+    assert main(["blind", "--model", PLATE, "--cases", "1", "--seed", "3", "--workers", "0", "--out", str(b)]) == 0
+    err = capfd.readouterr().err
+    assert "avc blind: warning: --model is deprecated" in err
+    ra, rb = (json.loads((d / "results.json").read_text()) for d in (a, b))
+    assert ra["cases"] == rb["cases"] and ra["summary"]["single"]["cases"] == 1
+    assert (a / ".avc-folder.json").is_file() and "| single | 1 |" in (a / "report.md").read_text()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep")
+    assert main(["blind", PLATE, "--cases", "1", "--seed", "3", "--out", str(mine)]) == 2
+    assert (mine / "notes.txt").read_text() == "keep" and "not a folder avc wrote" in capfd.readouterr().err

@@ -143,3 +143,56 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, args, text):
     err = capsys.readouterr().err
     assert text in err.strip().splitlines()[-1] and "Traceback" not in err
     assert not (out / "report.json").exists()
+
+
+@pytest.mark.slow
+def test_cli_diagnose_hostile_names_stay_text(tmp_path):
+    """Issue 16: a prototype, table and source named with Markdown/HTML (``<script>``, ``|``, a
+    ``javascript:`` link, ``$`` for matplotlib's mathtext) are written as literal text: no raw tag, every
+    table row keeps its cells, plot files are named ``prototype1_*`` (the name is not a plain file name)
+    and stay in the folder, which is written whole (avc's marker) and moved into place at the end."""
+    manifest = tmp_path / "m.toml"
+    manifest.write_text('[[prototype]]\nname = "<script>alert(1)</script>|$x^$../../x"\n[[prototype.modal]]\n'
+                        'name = "t|<b>"\nsource = "*bold* [l](javascript:alert(1)) `x`"\n'
+                        'f_hz = [95.0, 505.0, 1350.0]\n')
+    out = tmp_path / "report"
+    assert main(["diagnose", str(PLATE), "--measured", str(manifest), "--holdout", "3", "--no-zeta",
+                 "--candidates", "tip_mass", "--max-effects", "1", "--out", str(out), *COARSE_SET]) == 0
+    md = (out / "report.md").read_text()
+    from markdown_it import MarkdownIt
+    tokens = MarkdownIt("commonmark", {"html": True}).enable("table").parse(md)     # a renderer that allows HTML
+    flat = [t for tok in tokens for t in [tok, *(tok.children or [])]]
+    assert not [t for t in flat if t.type in ("html_inline", "html_block", "link_open")]
+    assert "\\<script\\>alert(1)\\</script\\>\\|" in md
+    for row in (line for line in md.splitlines() if line.startswith("| ")):
+        cells = [c for c in row.replace("\\|", "").split("|")[1:-1]]
+        assert len(cells) in (4, 5, 8, 10, 14), row            # the tables' widths
+    assert sorted(p.name for p in out.iterdir()) == [".avc-folder.json", "prototype1_gap_curve.png",
+                                                      "prototype1_modes.png", "report.json", "report.md"]
+    assert not list(tmp_path.glob("x*")) and not list(tmp_path.parent.glob("x_modes.png"))
+
+
+def test_cli_diagnose_refuses_a_folder_it_did_not_write(tmp_path, capsys):
+    """``--out`` naming a folder of the user's (not written by avc diagnose) is refused before any work,
+    and nothing in it is touched."""
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("keep")
+    assert main(["diagnose", str(PLATE), "--measured", str(THESIS), "--out", str(mine)]) == 2
+    assert "not a folder avc wrote" in capsys.readouterr().err
+    assert sorted(p.name for p in mine.iterdir()) == ["thesis.tex"]
+
+
+def test_cli_diagnose_confines_manifest_paths(tmp_path, capsys):
+    """A manifest naming a data file outside its folder is refused (exit 2, the key named) unless
+    ``--allow-outside`` is given; then it is read."""
+    (tmp_path / "modes.csv").write_text("f_hz\n95.0\n505.0\n1350.0\n")
+    sub = tmp_path / "data"
+    sub.mkdir()
+    (sub / "m.toml").write_text('[[prototype]]\nname = "p"\n[[prototype.modal]]\nfile = "../modes.csv"\n')
+    out = tmp_path / "out"
+    argv = ["diagnose", str(PLATE), "--measured", str(sub / "m.toml"), "--holdout", "9", "--out", str(out)]
+    assert main(argv) == 2
+    assert "prototype.p.modal[0].file" in capsys.readouterr().err and not out.exists()
+    assert main([*argv, "--allow-outside"]) == 2                    # now read: the bad --holdout is what fails
+    assert "held-out modes" in capsys.readouterr().err and not out.exists()

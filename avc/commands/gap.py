@@ -18,25 +18,31 @@ def _holdout(text):
 
 def run_diagnose(args) -> int:
     from avc.cli import split_overrides
+    from avc.errors import one_line
     from avc.gap.diagnose import diagnose_all
     from avc.gap.manifest import load_manifest
     from avc.gap.report import write_report
+    from avc.io.files import Outputs
     from avc.io.model import load_model
-    manifest = load_manifest(args.measured)
-    load_model(args.model, split_overrides(args.overrides))      # a bad model or --set fails before any work
-    names = [args.prototype] if args.prototype else None
-    if names:
-        manifest.prototype(args.prototype)
-    candidates = args.candidates.split(",") if args.candidates else None
-    calibration = load_manifest(args.calibration) if args.calibration else None
-    tables = args.table.split(",") if args.table and "," in args.table else args.table
-    progress = (lambda msg: print(f"avc diagnose: {msg}", file=sys.stderr, flush=True))
-    diagnoses = diagnose_all(args.model, manifest, _holdout(args.holdout), names,
-                             overrides=split_overrides(args.overrides), modal_table=tables,
-                             use_zeta=not args.no_zeta, surrogate=args.surrogate, max_effects=args.max_effects,
-                             candidates=candidates, progress=progress, model_form=not args.no_model_form,
-                             calibration=calibration)
-    data = write_report(diagnoses, args.out, plots=not args.no_plots)
+    inputs = [args.model, args.measured] + ([args.calibration] if args.calibration else [])
+    with Outputs(inputs=inputs) as outputs:
+        folder = outputs.folder(args.out, "diagnose")          # checked before any work
+        manifest = load_manifest(args.measured, allow_outside=args.allow_outside)
+        load_model(args.model, split_overrides(args.overrides))      # a bad model or --set fails before any work
+        names = [args.prototype] if args.prototype else None
+        if names:
+            manifest.prototype(args.prototype)
+        candidates = args.candidates.split(",") if args.candidates else None
+        calibration = load_manifest(args.calibration, allow_outside=args.allow_outside) if args.calibration else None
+        tables = args.table.split(",") if args.table and "," in args.table else args.table
+        holdout = _holdout(args.holdout)
+        progress = (lambda msg: print(f"avc diagnose: {one_line(msg)}", file=sys.stderr, flush=True))
+        diagnoses = diagnose_all(args.model, manifest, holdout, names,
+                                 overrides=split_overrides(args.overrides), modal_table=tables,
+                                 use_zeta=not args.no_zeta, surrogate=args.surrogate, max_effects=args.max_effects,
+                                 candidates=candidates, progress=progress, model_form=not args.no_model_form,
+                                 calibration=calibration)
+        data = write_report(diagnoses, folder.staging, plots=not args.no_plots)
     if args.json:
         json.dump(data, sys.stdout)
         sys.stdout.write("\n")
@@ -53,8 +59,8 @@ def run_diagnose(args) -> int:
             parts.append(f"FRF: {f['nominal']['signature']['primary']} signature; gap "
                          f"{f['curve'][0]['lsd_fit']:.3f} -> {f['curve'][-1]['lsd_fit']:.3f} "
                          f"({' + '.join(f['curve'][-1]['effects']) or 'nominal'})")
-        print("; ".join(parts))
-    print(f"report: {args.out}/report.md")
+        print(one_line("; ".join(parts)))
+    print(f"report: {one_line(folder.path)}/report.md")
     return 0
 
 
@@ -84,7 +90,12 @@ def register(sub, common):
                    "misses it")
     p.add_argument("--no-model-form", action="store_true",
                    help="residuals with the measurement uncertainty only (no model-form error)")
+    p.add_argument("--allow-outside", action="store_true",
+                   help="let the manifests name data files outside their own folder (by default a data path "
+                        "must be relative and stay in the manifest's folder or below it)")
     p.add_argument("--no-plots", action="store_true", help="write the Markdown and JSON only")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder for report.md, report.json and plots")
+    p.add_argument("--out", required=True, metavar="DIR",
+                   help="folder for report.md, report.json and plots (replaced whole, and only if avc diagnose "
+                        "wrote it: it is written aside and moved into place when complete)")
     p.add_argument("--json", action="store_true", help="print the JSON report")
     p.set_defaults(func=run_diagnose)

@@ -171,10 +171,11 @@ def _check_connected(regions, act, err):
     ox = np.minimum(box[:, None, 1], box[None, :, 1]) - np.maximum(box[:, None, 0], box[None, :, 0])
     oz = np.minimum(box[:, None, 3], box[None, :, 3]) - np.maximum(box[:, None, 2], box[None, :, 2])
     edge = ((ox > tol) & (np.abs(oz) <= tol)) | ((oz > tol) & (np.abs(ox) <= tol))
-    # regions touch along the beam too where one ends and the next begins at the same node
+    # regions touch along the beam too where one ends and the next begins at the same node: there
+    # they share an edge or the area both cover (a region continued by another material)
     together = (act.astype(np.int32) @ act.T.astype(np.int32)) > 0
     adjacent = (act[:, :-1].astype(np.int32) @ act[:, 1:].T.astype(np.int32)) > 0
-    joined = edge & (together | adjacent | adjacent.T)
+    joined = (edge & together) | ((edge | ((ox > tol) & (oz > tol))) & (adjacent | adjacent.T))
     parent = list(range(len(regions)))
 
     def root(i):

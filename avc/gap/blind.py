@@ -11,10 +11,16 @@ hidden effects: each of them alone, too), so the magnitudes range from barely
 visible to large.  Each case has its own seed
 (``[seed, index]``), so cases can be drawn in parallel and re-drawn one by one.
 
-Scores (:func:`score`): a single-effect case is a hit when the hidden effect
-ranks first, and its held-out gap shrink is ``1 - e_hold(fit) / e_hold(nominal)``
-with the hidden effect fitted; a two-effect case is a hit when both hidden
-effects are among the first three of the diagnosis.  The diagnosis also groups the
+Scores (:func:`score`): a single-effect case is a hit when a candidate that
+represents the hidden effect ranks first, and its held-out gap shrink is
+``1 - e_hold(fit) / e_hold(nominal)`` with that candidate fitted; a two-effect
+case is a hit when each hidden effect has a representative among the first
+three of the diagnosis.  A hidden effect of the blind suites on avc's own model
+is represented by the candidate of the same name; a physical effect of the
+independent truth by the candidates that model the same part of the structure
+(:data:`SOLID_CANDIDATE`: a clamp held only near its bolts by the partial clamp
+and by the uniform elastic clamp, which both replace the clamp).  ``exact``
+records whether the first (own-named) candidate itself ranks first.  The diagnosis also groups the
 causes the data cannot tell apart (:mod:`avc.gap.separate`: each claimed effect
 with the candidates that could replace it, or the first candidate with those
 confounded with it), and a single-effect case records whether the hidden effect
@@ -74,10 +80,11 @@ class BlindCase:
     kind: str = "single"    # "single", "pair", "noise" or "nominal"
     index: int = 0
     name: str = ""
-    expected: list = field(default_factory=list)   # the candidates that represent the hidden effects
+    expected: list = field(default_factory=list)   # per hidden effect: the candidates that represent it
 
     def __post_init__(self):
-        self.expected = self.expected or list(self.hidden)
+        self.expected = [tuple(e) if isinstance(e, (tuple, list)) else (e,) for e in self.expected] or \
+            [(h,) for h in self.hidden]
 
 
 @dataclass
@@ -203,31 +210,35 @@ def _diagnosis(predictor, measured, fit_idx, hold_idx, candidates, alpha, base, 
 
 def score(case: BlindCase, diag: Diagnosis) -> dict:
     """Hit or miss for the case's kind, and the held-out shrink (see the module docstring)."""
-    hidden = case.expected
+    reps = case.expected                                   # per hidden effect: its representatives
+    accepted = {x for r in reps for x in r}
+
+    def found(names):
+        return all(set(r) & set(names) for r in reps)
+
+    out = {}
     if case.kind in ("noise", "nominal"):
         hit = not diag.claimed
         shrink = None
     elif case.kind == "single":
-        hit = diag.ranking[0] == hidden[0]
-        shrink = 1 - diag.hold_by_effect[hidden[0]] / diag.hold_nominal if hit else 0.0
-        out_tie = bool(diag.groups) and hidden[0] in diag.groups[0]
+        hit = diag.ranking[0] in reps[0]
+        shrink = 1 - diag.hold_by_effect[diag.ranking[0]] / diag.hold_nominal if hit else 0.0
+        out["exact"] = diag.ranking[0] == reps[0][0]
+        out["first_or_confounded"] = bool(diag.groups) and bool(set(reps[0]) & set(diag.groups[0]))
     else:
-        hit = set(hidden) <= set(diag.ranking[:3])
+        hit = found(diag.ranking[:3])
+        out["exact"] = {r[0] for r in reps} <= set(diag.ranking[:3])
+        out["top3_groups"] = found({x for g in diag.groups[:3] for x in g})
         shrink = 1 - diag.hold_claimed / diag.hold_nominal if diag.claimed else 0.0
         shrink = shrink if np.isfinite(shrink) else None           # no held-out modes
     partners = {b for a, b in diag.confounded if a in diag.claimed} | {a for a, b in diag.confounded if b in diag.claimed}
     if not diag.claimed:
         claim = "none"
-    elif set(diag.claimed) <= set(hidden):
+    elif set(diag.claimed) <= accepted:
         claim = "right"
     else:               # a wrong claim the data cannot separate from a hidden effect is reported as such
-        claim = "confounded" if set(hidden) & partners else "wrong"
-    out = {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim}
-    if case.kind == "single":
-        out["first_or_confounded"] = bool(out_tie)
-    elif case.kind == "pair":
-        out["top3_groups"] = bool(set(hidden) <= {x for g in diag.groups[:3] for x in g})
-    return out
+        claim = "confounded" if accepted & partners else "wrong"
+    return {"hit": bool(hit), "shrink": None if shrink is None else float(shrink), "claim": claim, **out}
 
 
 def summary(cases, scores) -> dict:
@@ -240,6 +251,8 @@ def summary(cases, scores) -> dict:
                          "hit_rate": sum(x["hit"] for x in s) / len(s),
                          "claims": {k: sum(x.get("claim") == k for x in s)
                                     for k in ("right", "confounded", "wrong", "none")}}
+            if kind in ("single", "pair"):
+                out[kind]["exact"] = sum(x.get("exact", x["hit"]) for x in s)
             if kind == "single":
                 out[kind]["first_or_confounded"] = sum(x.get("first_or_confounded", x["hit"]) for x in s)
             if kind == "pair":
@@ -251,13 +264,15 @@ def summary(cases, scores) -> dict:
 
 
 # -- the independent-truth suite: a piezoelectric 3D solid with physical effects ------------------------
-#: the candidate that represents each physical effect of the solid truth (tests/solid_truth.py)
-SOLID_CANDIDATE = {"substrate_thickness": "substrate_thickness", "patch_thickness": "patch_thickness",
-                   "patch_offset": "patch_position", "bond_layer": "bond_layer", "tip_mass": "tip_mass",
-                   "partial_clamp": "partial_clamp", "soft_root": "soft_root"}
+#: the candidates that represent each physical effect of the solid truth (tests/solid_truth.py), its
+#: own-named candidate first: the clamp held only near its bolts is represented by both candidates that
+#: replace the clamp (``meta["replaces"]`` of :mod:`avc.gap.effects`), the partial and the uniform one
+SOLID_CANDIDATE = {"substrate_thickness": ("substrate_thickness",), "patch_thickness": ("patch_thickness",),
+                   "patch_offset": ("patch_position",), "bond_layer": ("bond_layer",), "tip_mass": ("tip_mass",),
+                   "partial_clamp": ("partial_clamp", "clamp_compliance"), "soft_root": ("soft_root",)}
 #: the measured modes (rows in the nominal's frequency order), the electrical condition of the
 #: measurement, the noise added and the uncertainty stated; single-effect cases hold out bending 3
-SOLID_MODES = ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3")
+SOLID_MODES = ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3", "torsion 3")
 SOLID_CONDITION = "as_wired"
 SOLID_NOISE, SOLID_SIGMA = 0.002, 0.005
 SOLID_HOLD = (4,)
@@ -273,12 +288,10 @@ def solid_cases(data: dict, sets=None, condition: str = SOLID_CONDITION, modes=S
 
     Each stored case gives its ``modes`` in ``condition`` with relative Gaussian noise seeded by the
     case's name; each set's nominal also gives ``n_noise`` noise-only cases (other seeds).  ``sets``
-    selects the sets (``dev``, ``holdout``; default all).
+    selects the sets (``dev``, ``holdout``; default all).  A case's visibility is the mean relative
+    change of its (noise-free) frequencies from its set's nominal, over the noise.
     """
-    out = []
-    for c in data["cases"]:
-        if sets is not None and c["set"] not in sets:
-            continue
+    def table(c):
         entry = c["conditions"][condition]
         count: dict = {}
         by_label = {}
@@ -288,14 +301,22 @@ def solid_cases(data: dict, sets=None, condition: str = SOLID_CONDITION, modes=S
         missing = [m for m in modes if m not in by_label]
         if missing:
             raise ValueError(f"solid case {c['name']} shows no {', '.join(missing)} ({condition})")
-        f = np.array([by_label[m] for m in modes])
+        return np.array([by_label[m] for m in modes])
+
+    nominal = {c["set"]: table(c) for c in data["cases"] if c["kind"] == "nominal"}
+    out = []
+    for c in data["cases"]:
+        if sets is not None and c["set"] not in sets:
+            continue
+        f = table(c)
+        vis = float(np.mean(np.abs(f / nominal[c["set"]] - 1)) / noise) if c["set"] in nominal else float("nan")
         seeds = [c["name"]] + ([f"{c['name']}-noise{k}" for k in range(n_noise)] if c["kind"] == "nominal" else [])
         for k, s in enumerate(seeds):
             rng = np.random.default_rng(list(s.encode()))
             meas = Measured(f * (1 + noise * rng.standard_normal(f.size)), sigma_f=sigma, labels=list(modes),
                             electrodes=condition)
             kind = c["kind"] if k == 0 else "noise"
-            out.append(BlindCase(c["effects"], meas, 0.0, kind, len(out), s,
+            out.append(BlindCase(c["effects"], meas, vis, kind, len(out), s,
                                  [SOLID_CANDIDATE[e] for e in c["effects"]]))
     return out
 

@@ -1,6 +1,7 @@
 """Measured data in: a TOML manifest naming the data files of one or several prototypes.
 
-Layout (paths are relative to the manifest)::
+Layout (paths are relative to the manifest and must stay in its folder or below it, unless the
+command is told otherwise: ``avc diagnose --allow-outside``, ``load_manifest(..., allow_outside=True)``)::
 
     [manifest]
     description = "..."
@@ -45,7 +46,9 @@ table, in the table's order; :func:`avc.gap.diagnose.diagnose` samples the
 model's modes there and pairs modes by MAC (:func:`avc.gap.localise.pair_modes`).
 
 :func:`load_manifest` checks every key, file and shape and raises a
-:class:`~avc.errors.DataFileError` naming the file and the key;
+:class:`~avc.errors.DataFileError` naming the file and the key (files are read through
+:func:`avc.io.files.read_text`: regular files only, size-capped; what the messages quote of a
+file is a short :func:`~avc.errors.excerpt`);
 :func:`check_channels` checks the FRF channels against a model's electrodes
 and probes.
 
@@ -62,10 +65,10 @@ from pathlib import Path
 
 import numpy as np
 
-from avc.errors import DataFileError
-from avc.errors import InvalidRequestError
+from avc.errors import DataFileError, InvalidRequestError, excerpt
 from avc.gap.attribution import Measured
 from avc.gap.predict import CONDITIONS, DEFAULT_CONDITION, Mode, label, parse_modes
+from avc.io.files import read_text, resolve_under
 
 FRF_KINDS = ("voltage", "displacement", "velocity")
 SHAPE_DIRS = ("x", "y", "z")
@@ -158,31 +161,59 @@ class Manifest:
         for p in self.prototypes:
             if p.name == name:
                 return p
-        raise DataFileError(f"no prototype {name!r}; the manifest has "
-                            f"{', '.join(p.name for p in self.prototypes)}", file=self.path, key="prototype")
+        raise DataFileError(f"no prototype {excerpt(name)}; the manifest has "
+                            f"{', '.join(excerpt(p.name) for p in self.prototypes)}", file=self.path,
+                            key="prototype")
 
 
-def load_manifest(path) -> Manifest:
-    """Read and validate a manifest and every data file it names."""
+class _Source:
+    """The manifest being read: its path and whether its data files may lie outside its folder."""
+
+    def __init__(self, path: Path, allow_outside: bool):
+        self.path, self.allow_outside = path, allow_outside
+
+    def file(self, value, key: str) -> Path:
+        """The data file named by ``key = value``, relative to the manifest, kept in its folder."""
+        return resolve_under(self.path, value, key, DataFileError, self.allow_outside)
+
+
+def load_manifest(path, allow_outside: bool = False) -> Manifest:
+    """Read and validate a manifest and every data file it names.
+
+    Data paths (``model``, ``file``, ``shapes``) are relative to the manifest's folder and must stay
+    in it (:func:`avc.io.files.resolve_under`) unless ``allow_outside``.
+    """
     path = Path(path)
-    if not path.is_file():
-        raise DataFileError("manifest not found", file=path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise DataFileError(f"cannot read manifest: {exc}", file=path) from None
+        raw = tomllib.loads(read_text(path, "manifest", DataFileError))
+    except tomllib.TOMLDecodeError as exc:
+        raise DataFileError(f"not valid TOML: {exc}", file=path) from None
+    except RecursionError:
+        raise DataFileError("not valid TOML: arrays or tables nested too deeply", file=path) from None
+    src = _Source(path, allow_outside)
     _known(raw, {"manifest", "prototype"}, path, "")
     head = raw.get("manifest", {})
     _known(head, _KEYS["manifest"], path, "manifest")
+    description = _string(head, "description", path, "manifest", "")
     protos = raw.get("prototype")
     if not isinstance(protos, list) or not protos:
         raise DataFileError("expected at least one [[prototype]] table", file=path, key="prototype")
-    out = [_prototype(p, path, f"prototype[{i}]") for i, p in enumerate(protos)]
+    out = [_prototype(p, src, f"prototype[{i}]") for i, p in enumerate(protos)]
     names = [p.name for p in out]
     if len(set(names)) != len(names):
-        raise DataFileError(f"duplicate prototype names in {names}", file=path, key="prototype.name")
-    model = (path.parent / head["model"]) if "model" in head else None
-    return Manifest(path, head.get("description", ""), out, model)
+        twice = next(n for n in names if names.count(n) > 1)
+        raise DataFileError(f"prototype {excerpt(twice)} is named twice", file=path, key="prototype.name")
+    model = src.file(head["model"], "manifest.model") if "model" in head else None
+    return Manifest(path, description, out, model)
+
+
+def _string(table, key, path, where, default=None):
+    """``table[key]`` as a string (``default`` when absent); a DataFileError naming the key otherwise."""
+    value = table.get(key, default)
+    if not isinstance(value, str):
+        raise DataFileError(f"expected a string, got {excerpt(repr(value))}", file=path,
+                            key=f"{where}.{key}" if where else key)
+    return value
 
 
 def _known(table, allowed, path, where):
@@ -194,12 +225,13 @@ def _known(table, allowed, path, where):
         raise DataFileError(f"unknown key; expected one of {', '.join(sorted(allowed))}", file=path, key=key)
 
 
-def _prototype(raw, path, where) -> Prototype:
+def _prototype(raw, src, where) -> Prototype:
+    path = src.path
     _known(raw, _KEYS["prototype"], path, where)
     if not isinstance(raw.get("name"), str) or not raw["name"]:
         raise DataFileError("expected a name (string)", file=path, key=f"{where}.name")
     where = f"prototype.{raw['name']}"
-    proto = Prototype(raw["name"], raw.get("description", ""))
+    proto = Prototype(raw["name"], _string(raw, "description", path, where, ""))
     for kind, reader in (("modal", _modal), ("frf", _frf), ("time", _time)):
         entries = raw.get(kind, [])
         if not isinstance(entries, list):
@@ -207,18 +239,21 @@ def _prototype(raw, path, where) -> Prototype:
         for i, entry in enumerate(entries):
             sub = f"{where}.{kind}[{i}]"
             _known(entry, _KEYS[kind], path, sub)
-            getattr(proto, kind).append(reader(entry, path, sub))
+            for key in ("name", "source"):
+                _string(entry, key, path, sub, "")
+            getattr(proto, kind).append(reader(entry, src, sub))
     if not (proto.modal or proto.frf):
         raise DataFileError("a prototype needs a modal table or an FRF", file=path, key=where)
     return proto
 
 
-def _data_file(entry, path, where) -> Path:
-    if "file" not in entry:
-        raise DataFileError("expected a file", file=path, key=f"{where}.file")
-    f = path.parent / entry["file"]
-    if not f.is_file():
-        raise DataFileError(f"data file {str(f)!r} not found", file=path, key=f"{where}.file")
+def _data_file(entry, src, where, key="file") -> Path:
+    """The data file of ``entry[key]``: in the manifest's folder (:class:`_Source`) and present."""
+    if key not in entry:
+        raise DataFileError("expected a file", file=src.path, key=f"{where}.{key}")
+    f = src.file(entry[key], f"{where}.{key}")
+    if not f.exists():            # anything but a regular file is refused when it is read (avc.io.files)
+        raise DataFileError(f"data file {excerpt(entry[key])} not found", file=src.path, key=f"{where}.{key}")
     return f
 
 
@@ -233,12 +268,13 @@ def _vector(value, path, key, n=None):
     return v
 
 
-def _modal(entry, path, where) -> ModalData:
+def _modal(entry, src, where) -> ModalData:
+    path = src.path
     name = entry.get("name", where)
     if "file" in entry:
         if "f_hz" in entry:
             raise DataFileError("give f_hz inline or a file, not both", file=path, key=f"{where}.file")
-        f, zeta, sigma = _modal_csv(_data_file(entry, path, where))
+        f, zeta, sigma = _modal_csv(_data_file(entry, src, where))
     else:
         if "f_hz" not in entry:
             raise DataFileError("expected f_hz (array) or a file", file=path, key=f"{where}.f_hz")
@@ -256,7 +292,7 @@ def _modal(entry, path, where) -> ModalData:
     for label_, v in (("zeta", zeta), ("sigma", sigma)):
         if v is not None and (np.any(v <= 0) or np.any(v >= 1)):
             raise DataFileError(f"{label_} must lie in (0, 1)", file=path, key=f"{where}.{label_}")
-    shapes = _shapes(entry, path, where, f.size) if "shapes" in entry else None
+    shapes = _shapes(entry, src, where, f.size) if "shapes" in entry else None
     stated = tuple(k for k in ("modes", "electrodes") if k in entry)
     sigma_shape = entry.get("sigma_shape", 0.03)
     if not isinstance(sigma_shape, (int, float)) or not 0 < sigma_shape < 1:
@@ -267,8 +303,8 @@ def _modal(entry, path, where) -> ModalData:
 
 def _condition(entry, path, where) -> str:
     value = entry.get("electrodes", DEFAULT_CONDITION)
-    if value not in CONDITIONS:
-        raise DataFileError(f"electrodes {value!r}: expected one of {', '.join(CONDITIONS)} (short: every patch "
+    if not isinstance(value, str) or value not in CONDITIONS:
+        raise DataFileError(f"electrodes {excerpt(value)}: expected one of {', '.join(CONDITIONS)} (short: every patch "
                             "shorted; open: every patch open; as_wired: actuators held by their source, sensors "
                             "floating)", file=path, key=f"{where}.electrodes")
     return value
@@ -289,19 +325,15 @@ def _mode_labels(entry, path, where, n) -> list:
         raise DataFileError(exc.message, file=path, key=exc.key) from None
 
 
-def _shapes(entry, path, where, n_modes) -> ShapeData:
+def _shapes(entry, src, where, n_modes) -> ShapeData:
     """The shapes file of a modal table: header x_mm,y_mm,z_mm,dir and one column per mode."""
     key = f"{where}.shapes"
-    if not isinstance(entry["shapes"], str):
-        raise DataFileError("expected a file name (string)", file=path, key=key)
-    file = path.parent / entry["shapes"]
-    if not file.is_file():
-        raise DataFileError(f"shapes file {str(file)!r} not found", file=path, key=key)
+    file = _data_file(entry, src, where, "shapes")
     lines = _lines(file)
     (head_line, head), body = lines[0], lines[1:]
     header = [c.strip().lower() for c in head.split(",")]
     if header[:4] != ["x_mm", "y_mm", "z_mm", "dir"]:
-        raise DataFileError(f"expected header x_mm,y_mm,z_mm,dir,<one column per mode>, got {head!r}",
+        raise DataFileError(f"expected header x_mm,y_mm,z_mm,dir,<one column per mode>, got {excerpt(head)}",
                             file=file, key=key, line=head_line)
     if len(header) - 4 != n_modes:
         raise DataFileError(f"expected {n_modes} mode columns (one per mode of the table), got "
@@ -314,12 +346,12 @@ def _shapes(entry, path, where, n_modes) -> ShapeData:
         if len(cells) != len(header):
             raise DataFileError(f"expected {len(header)} columns, got {len(cells)}", file=file, key=key, line=n)
         if cells[3].lower() not in SHAPE_DIRS:
-            raise DataFileError(f"dir {cells[3]!r}: expected one of {', '.join(SHAPE_DIRS)}", file=file,
+            raise DataFileError(f"dir {excerpt(cells[3])}: expected one of {', '.join(SHAPE_DIRS)}", file=file,
                                 key=key, line=n)
         try:
             row = [float(c) for c in cells[:3] + cells[4:]]
         except ValueError:
-            raise DataFileError(f"non-numeric entry in {s!r}", file=file, key=key, line=n) from None
+            raise DataFileError(f"non-numeric entry in {excerpt(s)}", file=file, key=key, line=n) from None
         if not np.all(np.isfinite(row)):
             raise DataFileError("NaN or infinite value", file=file, key=key, line=n)
         points.append(row[:3])
@@ -328,7 +360,7 @@ def _shapes(entry, path, where, n_modes) -> ShapeData:
     values = np.array(values)
     zero = np.flatnonzero(~np.any(values != 0, axis=0))
     if zero.size:
-        raise DataFileError(f"mode column {header[4 + zero[0]]!r} is zero at every point", file=file, key=key,
+        raise DataFileError(f"mode column {excerpt(header[4 + zero[0]])} is zero at every point", file=file, key=key,
                             line=head_line)
     return ShapeData(file, key, 1e-3 * np.array(points), np.array(dirs), values, np.array([n for n, _ in body]))
 
@@ -336,7 +368,8 @@ def _shapes(entry, path, where, n_modes) -> ShapeData:
 def _modal_csv(file):
     header, rows = _csv(file, None)
     if header[:1] != ["f_hz"] or not (1 <= len(header) <= 3) or not set(header[1:]) <= {"zeta", "sigma"}:
-        raise DataFileError(f"expected header f_hz[,zeta][,sigma], got {','.join(header)!r}", file=file, line=1)
+        raise DataFileError(f"expected header f_hz[,zeta][,sigma], got {excerpt(','.join(header))}", file=file,
+                            line=1)
     cols = {h: rows[:, i] for i, h in enumerate(header)}
     return cols["f_hz"], cols.get("zeta"), cols.get("sigma")
 
@@ -346,7 +379,8 @@ def _csv(file, first):
     lines = _lines(file)
     header = [c.strip().lower() for c in lines[0][1].split(",")]
     if first is not None and header[:1] != [first]:
-        raise DataFileError(f"expected the first column {first!r}, got {header[0]!r}", file=file, line=lines[0][0])
+        raise DataFileError(f"expected the first column {first!r}, got {excerpt(header[0])}", file=file,
+                            line=lines[0][0])
     rows = []
     for n, s in lines[1:]:
         cells = s.split(",")
@@ -355,7 +389,7 @@ def _csv(file, first):
         try:
             rows.append([float(c) for c in cells])
         except ValueError:
-            raise DataFileError(f"non-numeric entry in {s!r}", file=file, line=n) from None
+            raise DataFileError(f"non-numeric entry in {excerpt(s)}", file=file, line=n) from None
     if not rows:
         raise DataFileError("a header but no data rows", file=file)
     rows = np.array(rows)
@@ -366,44 +400,52 @@ def _csv(file, first):
 
 def _lines(file):
     """(line number, text) of the non-empty lines of a text file that are not comments ('#')."""
-    try:
-        lines = [(n, s.strip()) for n, s in enumerate(file.read_text(encoding="utf-8").splitlines(), 1)]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"cannot read: {exc}", file=file) from None
+    lines = [(n, s.strip()) for n, s in enumerate(read_text(file, "data file", DataFileError).splitlines(), 1)]
     lines = [(n, s) for n, s in lines if s and not s.startswith("#")]
     if not lines:
         raise DataFileError("empty file", file=file)
     return lines
 
 
-def _frf(entry, path, where) -> FrfData:
+def _frf(entry, src, where) -> FrfData:
     from avc.io.frf import frd_arrays, read_frf
+    path = src.path
     kind = entry.get("kind", "voltage")
-    if kind not in FRF_KINDS:
-        raise DataFileError(f"kind {kind!r}: expected one of {', '.join(FRF_KINDS)}", file=path, key=f"{where}.kind")
+    if not isinstance(kind, str) or kind not in FRF_KINDS:
+        raise DataFileError(f"kind {excerpt(kind)}: expected one of {', '.join(FRF_KINDS)}", file=path, key=f"{where}.kind")
     default_in, default_out = ("actuator", "sensor") if kind == "voltage" else ("base_z", None)
     inp, out = entry.get("input", default_in), entry.get("output", default_out)
+    if not isinstance(inp, str):
+        raise DataFileError(f"expected an input channel (string), got {excerpt(repr(inp))}", file=path,
+                            key=f"{where}.input")
     if not isinstance(out, str):
         raise DataFileError("expected output = '<probe>_u<axis>' for a base -> tip FRF", file=path,
                             key=f"{where}.output")
     if kind == "voltage" and entry.get("electrodes", "as_wired") != "as_wired":
         raise DataFileError("an actuator -> sensor FRF is measured as wired (the actuator driven, the sensor "
                             "read): electrodes must be 'as_wired'", file=path, key=f"{where}.electrodes")
-    freq, H = frd_arrays(read_frf(_data_file(entry, path, where)))
+    file = _data_file(entry, src, where)
+    freq, H = frd_arrays(read_frf(file))
     if freq.size < 8:
         raise DataFileError(f"an FRF needs at least 8 frequencies, got {freq.size}", file=path, key=f"{where}.file")
-    return FrfData(entry.get("name", where), kind, inp, out, freq, H, path.parent / entry["file"],
+    return FrfData(entry.get("name", where), kind, inp, out, freq, H, file,
                    entry.get("source", ""), _condition(entry, path, where))
 
 
-def _time(entry, path, where) -> TimeData:
-    file = _data_file(entry, path, where)
+def _time(entry, src, where) -> TimeData:
+    path = src.path
+    file = _data_file(entry, src, where)
     header, rows = _csv(file, "time_s")
+    if len(header) < 2:
+        raise DataFileError("expected time_s and at least one channel column", file=file, line=1)
     channels = entry.get("channels", header[1:])
+    if (not isinstance(channels, list) or not channels or not all(isinstance(c, str) for c in channels)):
+        raise DataFileError(f"expected a non-empty list of channel names (strings), got "
+                            f"{excerpt(repr(channels))}", file=path, key=f"{where}.channels")
     missing = [c for c in channels if c not in header[1:]]
-    if missing or len(header) < 2:
-        raise DataFileError(f"channel {missing[0] if missing else '?'!r} not among the columns {header[1:]}",
-                            file=path, key=f"{where}.channels")
+    if missing:
+        raise DataFileError(f"channel {excerpt(missing[0])} not among the columns "
+                            f"{', '.join(map(excerpt, header[1:]))}", file=path, key=f"{where}.channels")
     t = rows[:, 0]
     if np.any(np.diff(t) <= 0):
         raise DataFileError("time_s must increase", file=file)
@@ -435,11 +477,11 @@ def check_channels(manifest: Manifest, raw_model: dict, model_path) -> None:
                 want_in = ["base_x", "base_y", "base_z"]
                 want_out = [f"{p}_{letter}<x|y|z>" for p in sorted(probes)]
             if not ok_in:
-                raise DataFileError(f"channel {frf.input!r}: model {str(model_path)!r} has no such input; "
+                raise DataFileError(f"channel {excerpt(frf.input)}: model {str(model_path)!r} has no such input; "
                                     f"expected one of {', '.join(want_in) or 'none'}", file=manifest.path,
                                     key=f"{key}.input")
             if not ok_out:
-                raise DataFileError(f"channel {frf.output!r}: model {str(model_path)!r} has no such output; "
+                raise DataFileError(f"channel {excerpt(frf.output)}: model {str(model_path)!r} has no such output; "
                                     f"expected one of {', '.join(want_out) or 'none'}", file=manifest.path,
                                     key=f"{key}.output")
 

@@ -169,14 +169,18 @@ def cached(predictor: Predictor, path, floor: float = FLOOR, progress=None) -> M
     import json
     from pathlib import Path
 
-    from avc.io.files import atomic_write
+    from avc.errors import UserError
+    from avc.io.files import atomic_write, read_text
     path = Path(path)
     key = {"raw": predictor.raw, "labels": predictor.labels, "electrodes": predictor.electrodes,
            "n_modes": predictor.n_modes, "version": 1}
     fp = hashlib.sha256(json.dumps(key, sort_keys=True, default=str).encode()).hexdigest()
     if path.is_file():
-        data = json.loads(path.read_text(encoding="utf-8"))
-        if data.get("fingerprint") == fp:
+        try:
+            data = json.loads(read_text(path, "model-form cache"))
+        except (UserError, ValueError, RecursionError):
+            data = {}                       # not a cache avc wrote: estimated again and replaced
+        if isinstance(data, dict) and data.get("fingerprint") == fp:
             parts = {k: np.array(v) for k, v in data["parts"].items()}
             disc = np.array(data["sigma_disc"])
             return ModelForm(data["labels"], data["electrodes"], parts, disc, np.maximum(disc, floor), floor)

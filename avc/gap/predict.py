@@ -52,11 +52,15 @@ class MissingModeError(NumericalError):
 
 def read_raw(model, overrides=()) -> dict:
     """The raw (parsed, not yet validated) dict of a model file with ``--set``-style overrides applied."""
+    from avc.io.files import read_text
     path = Path(model)
+    text = read_text(path, "model file", ModelFileError)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise ModelFileError(f"cannot read model: {exc}", file=path) from None
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelFileError(f"not valid TOML: {exc}", file=path) from None
+    except RecursionError:
+        raise ModelFileError("not valid TOML: arrays or tables nested too deeply", file=path) from None
     for key, value in overrides:
         _apply_override(raw, key, value, path)
     return raw

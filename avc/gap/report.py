@@ -7,14 +7,25 @@ implausible values flagged, AIC/BIC, significance, fit and held-out gap), the
 gap curve of forward selection, and for an FRF its localisation (signature, peaks, zeros, k_eff^2,
 band residuals), the pole correction, the chain ranking and a Bode diagram of
 measured against nominal against corrected.
+
+Every text that comes from the user's files (prototype, table and FRF names, sources, channel
+names, file names, notes quoting them) is written through :func:`avc.report.document.escape` or
+:func:`~avc.report.document.code_span`: a name such as ``<script>`` or ``a|b`` stays literal text
+and cannot break a table.  Plot files are named after the prototype only when its name is a plain
+file name (letters, digits, ``.``, ``_``, ``-``), otherwise ``prototype<N>``.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
+from avc.errors import one_line
 from avc.io.files import atomic_write
+from avc.report.document import code_span, escape
+
+_PLAIN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,59}\Z")
 
 
 def write_report(diagnoses, out_dir, plots: bool = True) -> dict:
@@ -23,17 +34,31 @@ def write_report(diagnoses, out_dir, plots: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     diagnoses = diagnoses if isinstance(diagnoses, list) else [diagnoses]
     data = {"prototypes": [d.to_dict() for d in diagnoses]}
-    lines = ["# Sim-to-real gap diagnosis", "", f"Model: `{diagnoses[0].model}`.", ""]
-    for d, j in zip(diagnoses, data["prototypes"]):
-        lines += _prototype(d, j, out, plots)
+    lines = ["# Sim-to-real gap diagnosis", "", f"Model: {code_span(diagnoses[0].model)}.", ""]
+    stems = _stems([d.prototype for d in diagnoses])
+    for d, j, stem in zip(diagnoses, data["prototypes"], stems):
+        lines += _prototype(d, j, out, plots, stem)
     atomic_write(out / "report.md", "\n".join(lines) + "\n")
     atomic_write(out / "report.json", json.dumps(data, indent=1) + "\n")
     return data
 
 
-def _escape(text: str) -> str:
-    """Markdown-safe text: table and emphasis characters escaped."""
-    return "".join("\\" + c if c in "|*_`[]<>" else c for c in str(text))
+def _stems(names) -> list:
+    """A plot-file stem per prototype: its name when plain and unique, else ``prototype<N>``."""
+    out = []
+    for i, n in enumerate(names):
+        stem = n if _PLAIN.match(str(n)) and names.count(n) == 1 else f"prototype{i + 1}"
+        out.append(stem if stem not in out else f"prototype{i + 1}")
+    return out
+
+
+def _title(text) -> str:
+    """A plot title quoting user text: one line, no mathtext (``$`` literal)."""
+    return one_line(text).replace("$", r"\$")
+
+
+def _join(names) -> str:
+    return escape(" + ".join(names))
 
 
 def _fmt(x, spec=".3g"):
@@ -45,7 +70,7 @@ def _fmt(x, spec=".3g"):
 
 
 def _values(values: dict) -> str:
-    return "; ".join(f"{e}.{p} = {v:.3g}" for e, pv in values.items() for p, v in pv.items()) or "-"
+    return escape("; ".join(f"{e}.{p} = {v:.3g}" for e, pv in values.items() for p, v in pv.items()) or "-")
 
 
 def _ranking(rows, gap_name, scale=1.0) -> list:
@@ -53,12 +78,13 @@ def _ranking(rows, gap_name, scale=1.0) -> list:
             "significant", f"{gap_name} fit", f"{gap_name} held out", "fitted on", "flags", "not claimed because"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        ranges = "; ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in r["uncertainty"].items()) or "-"
-        out.append("| " + " | ".join([" + ".join(r["candidate"]) or "nominal", _values(r["values"]), ranges,
+        ranges = escape("; ".join(f"{k} {lo:.3g}-{hi:.3g}" for k, (lo, hi) in r["uncertainty"].items()) or "-")
+        out.append("| " + " | ".join([_join(r["candidate"]) or "nominal", _values(r["values"]), ranges,
                                       str(r["k"]), _fmt(r["chi2_fit"]), _fmt(r["chi2_hold"]), _fmt(r["aic"]),
                                       _fmt(r["bic"]), _fmt(r["significant"]), _fmt(_times(r["gap_fit"], scale), ".3f"),
-                                      _fmt(_times(r["gap_hold"], scale), ".3f"), r.get("fitted_on", "FEM"),
-                                      "; ".join(r["implausible"]) or "-", "; ".join(r.get("verdict", [])) or "-"])
+                                      _fmt(_times(r["gap_hold"], scale), ".3f"), escape(r.get("fitted_on", "FEM")),
+                                      escape("; ".join(r["implausible"]) or "-"),
+                                      escape("; ".join(r.get("verdict", [])) or "-")])
                    + " |")
     return out
 
@@ -71,7 +97,7 @@ def _modes_table(j) -> list:
     out = [("| mode | measured f (Hz) | nominal f (Hz) | error | top effect f (Hz) | error | selected f (Hz) "
             "| error | measured zeta | nominal zeta |"), "|" + "---|" * 10]
     for n, t, s in zip(j["errors_nominal"], j["errors_top"], j["errors_selected"]):
-        out.append(f"| {n['label']} | {n['f_meas']:.1f} | {n['f_model']:.1f} | {100 * n['df']:+.2f} % "
+        out.append(f"| {escape(n['label'])} | {n['f_meas']:.1f} | {n['f_model']:.1f} | {100 * n['df']:+.2f} % "
                    f"| {t['f_model']:.1f} | {100 * t['df']:+.2f} % | {s['f_model']:.1f} | {100 * s['df']:+.2f} % "
                    f"| {_fmt(n['zeta_meas'])} | {_fmt(n['zeta_model'])} |")
     return out
@@ -95,7 +121,7 @@ def _model_form(forms) -> list:
         cal = m.get("calibration", {}).get("error")
         for i, lab in enumerate(m["labels"]):
             p = m["parts"]
-            out.append(f"| {lab} | {m['electrodes']} | {100 * p['beam'][i]:+.3f} % | {100 * p['section'][i]:+.3f} % "
+            out.append(f"| {escape(lab)} | {escape(m['electrodes'])} | {100 * p['beam'][i]:+.3f} % | {100 * p['section'][i]:+.3f} % "
                        f"| {100 * p['rule'][i]:+.3f} % | {100 * m['sigma_disc'][i]:.3f} % | "
                        f"{'-' if cal is None else f'{100 * cal[i]:+.3f} %'} | {100 * m['sigma'][i]:.3f} % |")
     return out + [""]
@@ -104,11 +130,11 @@ def _model_form(forms) -> list:
 def _confounded(conf) -> list:
     out = []
     for c in conf:
-        a, b = " + ".join(c["a"]), " + ".join(c["b"])
+        a, b = _join(c["a"]), _join(c["b"])
         line = f"- **{a}** and **{b}** explain these data equally well (scores {c['bic'][0]:.3g} and {c['bic'][1]:.3g}) " \
                "and predict the same modes within their uncertainty: the data cannot separate them."
         if c["separating"]:
-            seps = "; ".join(f"{s['mode']} ({s['electrodes']}): {s['f_a_hz']:.1f} Hz against {s['f_b_hz']:.1f} Hz "
+            seps = "; ".join(f"{escape(s['mode'])} ({escape(s['electrodes'])}): {s['f_a_hz']:.1f} Hz against {s['f_b_hz']:.1f} Hz "
                              f"({100 * s['difference']:+.2f} %, {s['z']:.1f} sigma)" for s in c["separating"])
             line += f" Measurements that would: {seps}."
         out.append(line)
@@ -116,24 +142,24 @@ def _confounded(conf) -> list:
 
 
 def _mac_table(sh) -> list:
-    out = [(f"Mode pairing by frequency and MAC ({sh['points']} measured points, `{sh['file']}`; "
+    out = [(f"Mode pairing by frequency and MAC ({sh['points']} measured points, {code_span(sh['file'])}; "
             f"pairs with MAC below {sh['min_mac']} flagged):"), "",
            "| measured mode | f (Hz) | model mode | f (Hz) | error | MAC | by frequency alone | flag |",
            "|" + "---|" * 8]
     for p in sh["pairs"]:
-        out.append(f"| {p['mode']} | {p['f_meas']:.1f} | {p['model_mode']} | {p['f_model']:.1f} "
-                   f"| {100 * p['df']:+.2f} % | {p['mac']:.3f} | {p['by_frequency'] or '-'} "
+        out.append(f"| {escape(p['mode'])} | {p['f_meas']:.1f} | {escape(p['model_mode'])} | {p['f_model']:.1f} "
+                   f"| {100 * p['df']:+.2f} % | {p['mac']:.3f} | {escape(p['by_frequency'] or '-')} "
                    f"| {'**MAC < ' + str(sh['min_mac']) + '**' if p['low_mac'] else '-'} |")
     if sh["unpaired"]:
-        out += ["", f"Unpaired measured modes: {', '.join(map(str, sh['unpaired']))}."]
+        out += ["", f"Unpaired measured modes: {escape(', '.join(map(str, sh['unpaired'])))}."]
     return out + [""]
 
 
-def _modal(d, j, out, plots) -> list:
+def _modal(d, j, out, plots, stem) -> list:
     conds = sorted(set(j["electrodes"]))
-    lines = [f"### Modal table{'s' if len(j['tables']) > 1 else ''} `{'`, `'.join(j['tables'])}` "
-             f"({j['source'] or 'no source given'}; electrical condition {', '.join(conds)})", "",
-             f"**Summary: {_escape(j['summary'])}.**", "", *_modes_table(j), "",
+    lines = [f"### Modal table{'s' if len(j['tables']) > 1 else ''} {', '.join(map(code_span, j['tables']))} "
+             f"({escape(j['source'] or 'no source given')}; electrical condition {escape(', '.join(conds))})", "",
+             f"**Summary: {escape(j['summary'])}.**", "", *_modes_table(j), "",
              *(_model_form(j["model_form"]) if j.get("model_form") else
                ["Model-form error not estimated: the residuals carry the measurement uncertainty only.", ""]),
              (f"Nominal chi2 {j['nominal_chi2']:.3g} over {j['n_fit']} fitted residuals: "
@@ -142,8 +168,8 @@ def _modal(d, j, out, plots) -> list:
              "Gap measures (fit and held-out modes):", "", *_measures(j["measures"]), "",
              "Ranking (best BIC first; mean abs frequency error in %):", "",
              *_ranking(j["ranking"], "f error %", 100), "",
-             "Forward selection: " + " -> ".join(" + ".join(r["candidate"]) or "nominal" for r in j["path"])
-             + (f" (stopped: {_escape(j['stopped'])})" if j.get("stopped") else ""), "",
+             "Forward selection: " + " -> ".join(_join(r["candidate"]) or "nominal" for r in j["path"])
+             + (f" (stopped: {escape(j['stopped'])})" if j.get("stopped") else ""), "",
              *_confounded(j.get("confounded", []))]
     if "surrogate_accuracy" in j:
         worst = max(j["surrogate_accuracy"].values())
@@ -154,12 +180,12 @@ def _modal(d, j, out, plots) -> list:
         labels = [e["label"] for e in j["errors_nominal"]]
         names = {"nominal": "nominal", "top": "top-ranked effect", "selected": "forward selection"}
         errs = {label: [100 * e["df"] for e in j[f"errors_{k}"]] for k, label in names.items()}
-        name = f"{d.prototype}_modes.png"
-        plot_mode_errors(labels, errs, out / name, title=f"{d.prototype}: frequency error per mode")
-        curve = f"{d.prototype}_gap_curve.png"
+        name = f"{stem}_modes.png"
+        plot_mode_errors(labels, errs, out / name, title=_title(f"{d.prototype}: frequency error per mode"))
+        curve = f"{stem}_gap_curve.png"
         plot_gap_curve([" + ".join(c["effects"]) or "nominal" for c in j["curve"]],
                        [c["f_error_pct_fit"] for c in j["curve"]], [c["f_error_pct_hold"] for c in j["curve"]],
-                       out / curve, "mean abs f error (%)", f"{d.prototype}: gap as effects are added")
+                       out / curve, "mean abs f error (%)", _title(f"{d.prototype}: gap as effects are added"))
         lines += [f"![per-mode errors]({name})", "", f"![gap curve]({curve})", ""]
     return lines
 
@@ -167,11 +193,13 @@ def _modal(d, j, out, plots) -> list:
 def _signature(label, loc) -> list:
     s = loc["signature"]
     scores = ", ".join(f"{k} {v:.2f}" for k, v in s["scores"].items())
-    return [f"- {label}: **{s['label']}** (scores {scores}; present: {', '.join(s['present']) or 'none'})"]
+    return [f"- {escape(label)}: **{escape(s['label'])}** (scores {scores}; present: "
+            f"{escape(', '.join(s['present']) or 'none')})"]
 
 
-def _frf(d, j, out, plots) -> list:
-    lines = [f"### FRF `{j['name']}` ({j['kind']}, {j['input']} -> {j['output']}; {j['source']})", ""]
+def _frf(d, j, out, plots, stem) -> list:
+    lines = [f"### FRF {code_span(j['name'])} ({escape(j['kind'])}, {escape(j['input'])} -> {escape(j['output'])}; "
+             f"{escape(j['source'])})", ""]
     if j["polarity"] < 0:
         lines += [("The measured FRF has the opposite sign to the model's (electrode wiring or poling "
                    "convention); compared with the sign inverted."), ""]
@@ -182,7 +210,7 @@ def _frf(d, j, out, plots) -> list:
               ("| peak | f_r meas (Hz) | f_r model (Hz) | f_a meas (Hz) | f_a model (Hz) | k_eff^2 meas "
                "| k_eff^2 model | zeta meas | zeta model | residue error |"), "|" + "---|" * 10]
     for e in j["nominal"]["errors"]:
-        lines.append(f"| {e['label']} | {e['f_meas']:.1f} | {e['f_model']:.1f} | {_fmt(e['fa_meas'], '.1f')} "
+        lines.append(f"| {escape(e['label'])} | {e['f_meas']:.1f} | {e['f_model']:.1f} | {_fmt(e['fa_meas'], '.1f')} "
                      f"| {_fmt(e['fa_model'], '.1f')} | {_fmt(e['k2_meas'])} | {_fmt(e['k2_model'])} "
                      f"| {_fmt(e['zeta_meas'])} | {_fmt(e['zeta_model'])} | {_fmt(e['dresidue'], '+.2f')} |")
     lines += ["", "Band residuals, model - measured (nominal / corrected):", "",
@@ -196,28 +224,28 @@ def _frf(d, j, out, plots) -> list:
               "Chain candidates on the FRF residual (gap = log-spectral distance, Np/rad):", "",
               *_ranking(j["ranking"], "LSD"), "", "Gap curve (log-spectral distance):", "",
               "| effects | fit | held out |", "|---|---|---|"]
-    lines += [f"| {' + '.join(c['effects']) or 'nominal'} | {_fmt(c['lsd_fit'], '.3f')} | {_fmt(c['lsd_hold'], '.3f')} |"
+    lines += [f"| {_join(c['effects']) or 'nominal'} | {_fmt(c['lsd_fit'], '.3f')} | {_fmt(c['lsd_hold'], '.3f')} |"
               for c in j["curve"]]
     lines.append("")
     if plots:
         from avc.plots.gap import plot_frfs, plot_gap_curve
         H = d.frf["_H"]
-        name = f"{d.prototype}_frf.png"
+        name = f"{stem}_frf.png"
         plot_frfs(j["freq_hz"], {"measured": H["measured"], "nominal": H["nominal"], "corrected": H["corrected"]},
-                  out / name, f"{d.prototype}: {j['input']} -> {j['output']}")
-        curve = f"{d.prototype}_frf_gap_curve.png"
+                  out / name, _title(f"{d.prototype}: {j['input']} -> {j['output']}"))
+        curve = f"{stem}_frf_gap_curve.png"
         plot_gap_curve([" + ".join(c["effects"]) or "nominal" for c in j["curve"]], [c["lsd_fit"] for c in j["curve"]],
                        [c["lsd_hold"] for c in j["curve"]], out / curve, "log-spectral distance",
-                       f"{d.prototype}: FRF gap as effects are added")
+                       _title(f"{d.prototype}: FRF gap as effects are added"))
         lines += [f"![FRF]({name})", "", f"![FRF gap curve]({curve})", ""]
     return lines
 
 
-def _prototype(d, j, out, plots) -> list:
-    lines = [f"## Prototype {d.prototype}", "", f"Held-out modes: {d.holdout or 'none'}.", ""]
+def _prototype(d, j, out, plots, stem) -> list:
+    lines = [f"## Prototype {escape(d.prototype)}", "", f"Held-out modes: {d.holdout or 'none'}.", ""]
     if j["modal"]:
-        lines += _modal(d, j["modal"], out, plots)
+        lines += _modal(d, j["modal"], out, plots, stem)
     if j["frf"]:
-        lines += _frf(d, j["frf"], out, plots)
-    lines += [f"Note: {_escape(n)}" for n in d.notes]
+        lines += _frf(d, j["frf"], out, plots, stem)
+    lines += [f"Note: {escape(n)}" for n in d.notes]
     return lines + [""]
