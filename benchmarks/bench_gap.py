@@ -7,6 +7,10 @@ fitted by :func:`avc.gap.sweep.rank_parallel` directly on the FEM (no surrogate)
 against the 5733-DOF ``thesis_plate`` is measured in the same run: nominal frequencies and the
 relative change of each candidate at 3/4 of its box (unit value 0.75 of every parameter).  The baseline is the 1-worker run; the speed-up is
 its time over the 2-worker time; each is the best of two interleaved runs.
+
+The section ends with the independent-truth suite of issue 15 (tests/data/solid_truth): its time on the
+cached surrogates against one case diagnosed on the FEM, its scores per set and every case
+(``python -m benchmarks.bench_gap --solid`` prints those tables alone, for docs/gap-blind.md).
 """
 
 from __future__ import annotations
@@ -70,8 +74,9 @@ def reference_scaling() -> tuple[float, float]:
     return tuple(times)
 
 
-def solid_suite() -> str:
-    """The independent-truth suite (issue 15): its diagnoses on cached surrogates against one case on the FEM."""
+def solid_runs():
+    """The independent-truth suite (issue 15) on the cached surrogates: ``(fem, form, surrogate, runs, t_load)``
+    with one :class:`~avc.gap.sweep.BlindRun` per set (dev, holdout) and the wall time of each in ``runs[set][1]``."""
     import json
 
     from avc.gap import blind, modelform
@@ -85,24 +90,76 @@ def solid_suite() -> str:
     form = modelform.cached(fem, data_dir / f"model_form_{cond}.json")
     sur = surrogates.cached(fem, list(blind.SOLID_EFFECTS), data_dir / f"surrogates_{cond}.npz")
     t_load = time.perf_counter() - t0
-    cases = blind.solid_cases(data)
-    names = [(n,) for n in blind.SOLID_EFFECTS]
-    t0 = time.perf_counter()
-    run = run_cases(sur, cases, blind.solid_splits(), names, form.sigma, n_workers=0, progress=False)
-    t_suite = time.perf_counter() - t0
+    runs = {}
+    for s in ("dev", "holdout"):
+        t0 = time.perf_counter()
+        runs[s] = (run_cases(sur, blind.solid_cases(data, sets=[s]), blind.solid_splits(),
+                             [(n,) for n in blind.SOLID_EFFECTS], form.sigma, n_workers=0, progress=False),
+                   time.perf_counter() - t0)
+    return fem, form, sur, runs, t_load
+
+
+def _truth(hidden: dict) -> str:
+    units = {"thickness": (1e6, "um"), "offset": (1e3, "mm"), "length": (1e3, "mm"), "half_width": (1e3, "mm"),
+             "mass": (1e3, "g"), "E": (1e-9, "GPa"), "scale": (1.0, "")}
+    parts = []
+    for e, values in hidden.items():
+        vals = ", ".join(f"{p} {v * units[p][0]:.3g}{(' ' + units[p][1]) if units[p][1] else ''}"
+                         for p, v in values.items())
+        parts.append(f"{e} ({vals})")
+    return "; ".join(parts) or "none"
+
+
+def solid_tables(runs) -> str:
+    """Markdown: the scores per set and together, then one row per case (docs/gap-blind.md)."""
+    def rows_of(sets):
+        return [x for s in sets for x in zip(runs[s][0].cases, runs[s][0].diagnoses, runs[s][0].scores)]
+
+    def frac(rows, kind, key="hit"):
+        s = [sc for c, _d, sc in rows if c.kind == kind]
+        return f"{sum(bool(x.get(key, x['hit'])) for x in s)} / {len(s)}" if s else "-"
+
+    out = ["| set | single: first | (own-named candidate first) | median held-out shrink | pairs: both in top 3 "
+           "| (own-named) | nominal + noise: nothing claimed | wrong claims |", "|" + "---|" * 8]
+    for label, sets in (("development", ["dev"]), ("held out", ["holdout"]), ("together", ["dev", "holdout"])):
+        rows = rows_of(sets)
+        shrink = np.median([sc["shrink"] for c, _d, sc in rows if c.kind == "single"])
+        quiet = [sc for c, _d, sc in rows if c.kind in ("nominal", "noise")]
+        wrong = sum(sc["claim"] == "wrong" for _c, _d, sc in rows)
+        out.append(f"| {label} | {frac(rows, 'single')} | {frac(rows, 'single', 'exact')} | {shrink:.2f} | "
+                   f"{frac(rows, 'pair')} | {frac(rows, 'pair', 'exact')} | "
+                   f"{sum(x['hit'] for x in quiet)} / {len(quiet)} | {wrong} |")
+    out += ["", "| case | kind | hidden (truth) | visibility | diagnosis: first three | claimed | hit | shrink |",
+            "|" + "---|" * 8]
+    for c, d, sc in rows_of(["dev", "holdout"]):
+        shrink = "-" if sc["shrink"] is None or c.kind == "pair" else f"{sc['shrink']:.2f}"
+        hit = ("yes" if sc["hit"] else "**no**") + ("" if sc.get("exact", True) else " (other clamp)")
+        out.append(f"| {c.name} | {c.kind} | {_truth(c.hidden)} | {c.visibility:.1f} | {', '.join(d.ranking[:3])} | "
+                   f"{', '.join(d.claimed) or 'nothing'} ({sc['claim']}) | {hit} | {shrink} |")
+    return "\n".join(out)
+
+
+def solid_suite() -> str:
+    """The independent-truth suite (issue 15): its diagnoses on cached surrogates against one case on the FEM."""
+    from avc.gap import blind
+    fem, form, sur, runs, t_load = solid_runs()
+    cases = runs["dev"][0].cases + runs["holdout"][0].cases
+    t_suite = runs["dev"][1] + runs["holdout"][1]
     one = next(c for c in cases if c.kind == "single")
     fit, hold = blind.solid_splits()["single"]
+    names = [(n,) for n in blind.SOLID_EFFECTS]
     t0 = time.perf_counter()
     fem_diag = blind.diagnose(fem, one.measured, fit, hold, names)
     t_fem = time.perf_counter() - t0
-    sur_diag = run.diagnoses[cases.index(one)]
+    sur_diag = runs["dev"][0].diagnoses[runs["dev"][0].cases.index(one)]
     per_case = t_suite / len(cases)
     return ("Independent-truth suite (tests/data/solid_truth, both sets): "
             f"{len(cases)} cases diagnosed on the cached surrogates of `thesis_plate` in {t_suite:.1f} s "
             f"({per_case:.2f} s per case; cache load {t_load:.1f} s). Baseline in the same run: case "
             f"{one.name} diagnosed on the FEM itself in {t_fem:.1f} s ({fem.evaluations} FEM solves): the "
             f"surrogates are {t_fem / per_case:.0f} x faster per case; same first candidate on both: "
-            f"{'yes' if fem_diag.ranking[0] == sur_diag.ranking[0] else 'NO'} ({fem_diag.ranking[0]}).")
+            f"{'yes' if fem_diag.ranking[0] == sur_diag.ranking[0] else 'NO'} ({fem_diag.ranking[0]}).\n\n"
+            + solid_tables(runs))
 
 
 def main():
@@ -150,5 +207,9 @@ def main():
 
 
 if __name__ == "__main__":
+    import sys
     with limited():             # avc's thread count (one by default) in this process; dask workers wear it too
-        main()
+        if sys.argv[1:] == ["--solid"]:          # only the independent-truth suite's tables, printed
+            print(solid_tables(solid_runs()[3]))
+        else:
+            main()

@@ -47,8 +47,8 @@ def test_blind_single_effect_is_found(effect, values):
     best = results[0]
     assert best.candidate == (effect,) and best.significant
     assert best.f_error_hold < 0.3 * base.f_error_hold           # the held-out gap shrinks by > 70 %
-    (name, fitted), = best.values[effect].items()
-    assert abs(np.log(fitted / values[name])) < np.log(1.5)       # within a factor 1.5 of the hidden value
+    (name, value), = values.items()                                 # the tip mass's inset is fitted too
+    assert abs(np.log(best.values[effect][name] / value)) < np.log(1.5)     # within a factor 1.5 of the hidden value
 
 
 class AnalyticPredictor:

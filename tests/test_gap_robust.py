@@ -75,7 +75,8 @@ def test_modes_swapped_in_order_and_a_missing_mode(tmp_path):
     manifest.write_text(text)
     d, _out = _run(tmp_path, manifest, "3", "tip_mass,clamp_compliance")
     assert [r["label"] for r in d["modal"]["errors_nominal"]] == labels
-    assert d["modal"]["ranking"][0]["candidate"] == ["tip_mass"]
+    assert d["modal"]["ranking"][0]["candidate"] == ["tip_mass"], [(r["candidate"], r["chi2_fit"], r["chi2_hold"],
+                                                                    r["bic"], r["values"]) for r in d["modal"]["ranking"]]
     assert d["modal"]["ranking"][0]["values"]["tip_mass"]["mass"] == pytest.approx(2e-3, rel=0.02)
 
 

@@ -131,7 +131,8 @@ def report(result: dict) -> str:
     for c in result["cases"]:
         d, sc = c["diagnosis"], c["score"]
         shrink = "-" if sc["shrink"] is None else f"{sc['shrink']:.2f}"
-        cells = [c.get("name") or c["index"], c["kind"], _fmt_truth(c["truth"]), ", ".join(c.get("expected", [])) or "-",
+        expected = ", ".join(" or ".join(r) if isinstance(r, (list, tuple)) else r for r in c.get("expected", []))
+        cells = [c.get("name") or c["index"], c["kind"], _fmt_truth(c["truth"]), expected or "-",
                  ", ".join(d["ranking"][:3]), ", ".join(d["claimed"]) or "nothing"]
         lines.append("| " + " | ".join(escape(x) for x in cells) + f" | {'yes' if sc['hit'] else 'no'} | {shrink} |")
     return "\n".join(lines) + "\n"

@@ -34,7 +34,15 @@ says so.
 The reasons a candidate fails are kept (``FitResult.verdict``).  Held-out modes
 measure how far the gap shrinks on data the fit did not see.  A parameter set
 for which the model loses a requested mode (:class:`~avc.gap.predict.MissingModeError`)
-is infeasible: its residuals are a large penalty.
+or cannot be solved accurately (:class:`~avc.errors.SingularMatrixError`: e.g. a
+clamp so soft that the coupled plant's factorisation fails its residual check) is
+infeasible: its residuals are a large penalty.
+
+A candidate with as many parameters as fitted residuals would fit them exactly,
+whatever its values mean (a tip mass and its inset on two modes).  Its secondary
+parameters (all but the first of each effect) are then held at their nominal
+values and only the first ones fitted (``FitResult.held`` names them; the report
+flags them).
 """
 
 from __future__ import annotations
@@ -45,8 +53,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize, stats
 
+from avc.errors import SingularMatrixError
 from avc.gap.effects import REGISTRY, compatible
 from avc.gap.predict import MissingModeError
+
+#: what makes a parameter set infeasible in a fit (a lost mode, an unsolvable model)
+INFEASIBLE = (MissingModeError, SingularMatrixError)
 
 #: residual given to every datum of an infeasible parameter set (a lost mode)
 PENALTY = 1e3
@@ -97,6 +109,7 @@ class FitResult:
     n_hold: int = 0
     verdict: list = field(default_factory=list)     # why it is not claimed (empty when significant)
     adequate: bool = False                          # leaves no gap beyond the uncertainty (fit and held out)
+    held: list = field(default_factory=list)        # parameters held at their nominal values (too few residuals)
 
     @property
     def score(self) -> float:
@@ -157,8 +170,12 @@ def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int
     """Fit the parameters of the effects ``names`` together; see the module docstring."""
     effects = [REGISTRY[n] for n in names]
     params = [(e, p) for e in effects for p in e.params]
-    k = len(params)
     n_fit = _n_residuals(meas, fit_idx)
+    held = []
+    if len(params) >= n_fit:            # an exact fit decides nothing: the secondary parameters keep their nominal
+        held = [f"{e.name}.{p.name}" for e, p in params if p is not e.params[0]]
+        params = [(e, e.params[0]) for e in effects]
+    k = len(params)
     if not compatible(names):
         r = _infeasible(names, params, np.full(k, 0.5), n_fit, len(hold_idx))
         r.verdict = ["effects that replace the same part of the model"]
@@ -168,12 +185,13 @@ def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int
         values = {e.name: {} for e in effects}
         for (e, p), ui in zip(params, np.clip(u, 0, 1)):
             values[e.name][p.name] = p.from_unit(float(ui))
+        values = {e.name: e.complete(values[e.name]) for e in effects}
         return predictor.predict([(e, values[e.name]) for e in effects]), values
 
     def res(u):
         try:
             return _residuals(table(u)[0], meas, fit_idx)
-        except MissingModeError:
+        except INFEASIBLE:
             return np.full(n_fit, PENALTY)
 
     # coarse scan of the unit box (fewer points per axis for more parameters), then least squares
@@ -184,7 +202,7 @@ def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int
     sol = optimize.least_squares(res, best, bounds=(0.0, 1.0), diff_step=1e-3, x_scale=1.0, max_nfev=40)
     try:
         pred, values = table(sol.x)
-    except MissingModeError:
+    except INFEASIBLE:
         return _infeasible(names, params, sol.x, n_fit, len(hold_idx))
     r_fit = _residuals(pred, meas, fit_idx)
     r_hold = _residuals(pred, meas, hold_idx) if len(hold_idx) else np.zeros(0)
@@ -202,7 +220,7 @@ def fit_candidate(predictor, names, meas: Measured, fit_idx, hold_idx, scan: int
     at_bound = [f"{e.name}.{p.name}" for (e, p), u in zip(params, sol.x) if u < 1e-3 or u > 1 - 1e-3]
     return FitResult(tuple(names), values, chi2, float(np.sum(r_hold ** 2)), k, n, chi2 + 2 * k,
                      chi2 + k * np.log(max(n, 1)), _ferr(pred, meas, fit_idx), _ferr(pred, meas, hold_idx),
-                     uncertainty=unc, at_bound=at_bound, n_hold=len(hold_idx))
+                     uncertainty=unc, at_bound=at_bound, n_hold=len(hold_idx), held=held)
 
 
 def _infeasible(names, params, u, n, n_hold) -> FitResult:

@@ -521,6 +521,7 @@ def _measures(table, meas, fit, hold) -> dict:
 def _row(r) -> dict:
     """A ranking row: the fit, its uncertainty and flags for implausible values."""
     flags = [f"{p} at its physical bound" for p in r.at_bound]
+    flags += [f"{p} held at its nominal value (too few residuals to fit it)" for p in r.held]
     for key, (lo, hi) in r.uncertainty.items():
         if lo > 0 and hi / lo > 10:
             flags.append(f"{key} undetermined (1-sigma range spans a factor {hi / lo:.0f})")

@@ -349,7 +349,9 @@ register(Effect("partial_clamp", (Param("stiffness", 1e10, 1e17, 1e17, log=True,
 register(Effect("soft_root", (Param("scale", 0.01, 1.0, 1.0, log=True),), _soft_root,
                 "soft root: the first 2 mm of the substrate at a fraction of its moduli (a damaged, annealed or "
                 "shimmed root; a zone of length l at scale s is about a 2 mm zone at 2 / (2 + l (1/s - 1)))"))
-register(Effect("bond_layer", (Param("thickness", 0.01e-3, 0.2e-3, 0.07e-3, unit="m"),
+# thickness box: below about 30 um the layered section's thin bond is numerically erratic (bending 1 of
+# thesis_plate -20 % at 10 um and 3 GPa, +6 % at 20 um; negative eigenvalues at 10 GPa), docs/gap.md
+register(Effect("bond_layer", (Param("thickness", 0.03e-3, 0.15e-3, 0.07e-3, unit="m"),
                                Param("E", 0.5e9, 10e9, 3e9, log=True, unit="Pa")),
                 _bond_layer, "epoxy bond between each patch and the substrate (Table 5: 0.06-0.08 mm)"))
 register(Effect("tip_mass", (Param("mass", 1e-5, 5e-3, 1e-5, log=True, unit="kg"),

@@ -25,7 +25,7 @@ import itertools
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
 
-from avc.errors import NumericalError
+from avc.errors import NumericalError, SingularMatrixError
 from avc.gap.effects import REGISTRY
 from avc.gap.predict import MissingModeError, ModalTable
 
@@ -60,7 +60,8 @@ class SurrogatePredictor:
             ratios = np.array([next(solved) / self.f_base for _ in grid])
             ok = np.all(np.isfinite(ratios), axis=1)          # nodes where the model lost a mode: left out
             if ok.sum() < 0.75 * len(grid):
-                raise NumericalError(f"surrogate of {name}: the model loses a requested mode at {np.sum(~ok)} of "
+                raise NumericalError(f"surrogate of {name}: the model loses a requested mode (or cannot be solved) at "
+                                     f"{np.sum(~ok)} of "
                                      f"{len(grid)} nodes of the candidate's box; diagnose on the FEM instead")
             V = self._vander(grid[ok], q, grid.shape[1])
             coef, *_ = np.linalg.lstsq(V, np.log(ratios[ok]), rcond=None)
@@ -114,13 +115,13 @@ def _serial(fn, items):
 
 def _solve(base, task):
     """The FEM frequencies with effect ``name`` at unit-box point ``u`` (picklable for parallel sweeps);
-    NaN where the model loses a requested mode."""
+    NaN where the model loses a requested mode or cannot be solved accurately."""
     name, u = task
     e = REGISTRY[name]
     values = {p.name: p.from_unit(float(ui)) for p, ui in zip(e.params, u)}
     try:
         return base.predict([(e, values)]).f_hz
-    except MissingModeError:
+    except (MissingModeError, SingularMatrixError):
         return np.full(len(base.labels), np.nan)
 
 

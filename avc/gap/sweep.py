@@ -64,7 +64,7 @@ class BlindRun:
     def to_dict(self) -> dict:
         rows = []
         for c, d, s in zip(self.cases, self.diagnoses, self.scores):
-            rows.append({"index": c.index, "name": c.name, "kind": c.kind, "truth": c.hidden, "expected": c.expected,
+            rows.append({"index": c.index, "name": c.name, "kind": c.kind, "truth": c.hidden, "expected": [list(r) for r in c.expected],
                          "visibility": c.visibility,
                          "measured_hz": c.measured.f_hz.tolist(), "sigma_f": c.measured.sigma_f,
                          "diagnosis": d.to_dict(), "score": s})
