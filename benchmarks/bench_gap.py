@@ -100,12 +100,14 @@ def solid_runs():
 
 
 def _truth(hidden: dict) -> str:
-    units = {"thickness": (1e6, "um"), "offset": (1e3, "mm"), "length": (1e3, "mm"), "half_width": (1e3, "mm"),
-             "mass": (1e3, "g"), "E": (1e-9, "GPa"), "scale": (1.0, "")}
+    units = {"offset": (1e3, "mm"), "length": (1e3, "mm"), "half_width": (1e3, "mm"), "mass": (1e3, "g"),
+             "E": (1e-9, "GPa"), "scale": (1.0, "")}
     parts = []
     for e, values in hidden.items():
-        vals = ", ".join(f"{p} {v * units[p][0]:.3g}{(' ' + units[p][1]) if units[p][1] else ''}"
-                         for p, v in values.items())
+        def fmt(p, v):
+            k, u = units.get(p, (1e6, "um") if v < 3e-4 else (1e3, "mm"))
+            return f"{p} {v * k:.4g}" + (f" {u}" if u else "")
+        vals = ", ".join(fmt(p, v) for p, v in values.items())
         parts.append(f"{e} ({vals})")
     return "; ".join(parts) or "none"
 
@@ -119,21 +121,23 @@ def solid_tables(runs) -> str:
         s = [sc for c, _d, sc in rows if c.kind == kind]
         return f"{sum(bool(x.get(key, x['hit'])) for x in s)} / {len(s)}" if s else "-"
 
-    out = ["| set | single: first | (own-named candidate first) | median held-out shrink | pairs: both in top 3 "
-           "| (own-named) | nominal + noise: nothing claimed | wrong claims |", "|" + "---|" * 8]
+    out = ["| set | single: first | (own-named candidate first) | (in the first group) | median held-out shrink "
+           "| pairs: both in top 3 | (own-named) | (in the first three groups) | nominal + noise: nothing claimed "
+           "| wrong claims |", "|" + "---|" * 10]
     for label, sets in (("development", ["dev"]), ("held out", ["holdout"]), ("together", ["dev", "holdout"])):
         rows = rows_of(sets)
         shrink = np.median([sc["shrink"] for c, _d, sc in rows if c.kind == "single"])
         quiet = [sc for c, _d, sc in rows if c.kind in ("nominal", "noise")]
         wrong = sum(sc["claim"] == "wrong" for _c, _d, sc in rows)
-        out.append(f"| {label} | {frac(rows, 'single')} | {frac(rows, 'single', 'exact')} | {shrink:.2f} | "
-                   f"{frac(rows, 'pair')} | {frac(rows, 'pair', 'exact')} | "
+        out.append(f"| {label} | {frac(rows, 'single')} | {frac(rows, 'single', 'exact')} | "
+                   f"{frac(rows, 'single', 'first_or_confounded')} | {shrink:.2f} | {frac(rows, 'pair')} | "
+                   f"{frac(rows, 'pair', 'exact')} | {frac(rows, 'pair', 'top3_groups')} | "
                    f"{sum(x['hit'] for x in quiet)} / {len(quiet)} | {wrong} |")
     out += ["", "| case | kind | hidden (truth) | visibility | diagnosis: first three | claimed | hit | shrink |",
             "|" + "---|" * 8]
     for c, d, sc in rows_of(["dev", "holdout"]):
         shrink = "-" if sc["shrink"] is None or c.kind == "pair" else f"{sc['shrink']:.2f}"
-        hit = ("yes" if sc["hit"] else "**no**") + ("" if sc.get("exact", True) else " (other clamp)")
+        hit = "**no**" if not sc["hit"] else ("yes" if sc.get("exact", True) else "yes (the other clamp)")
         out.append(f"| {c.name} | {c.kind} | {_truth(c.hidden)} | {c.visibility:.1f} | {', '.join(d.ranking[:3])} | "
                    f"{', '.join(d.claimed) or 'nothing'} ({sc['claim']}) | {hit} | {shrink} |")
     return "\n".join(out)

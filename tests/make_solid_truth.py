@@ -9,7 +9,7 @@ frequencies corrected, mode by mode, by the nominal plate's extrapolated discret
 (levels 1, 1.5, 2 and 2.5, Richardson); a few cases are re-solved at level 2 to measure what that
 correction leaves (``accuracy`` in the output).
 
-Usage (about an hour on one core; run it with ``nice -n 10``)::
+Usage (about four hours on one core; run it with ``nice -n 10``)::
 
     python tests/make_solid_truth.py --all          # convergence, both sets, the accuracy check
     python tests/make_solid_truth.py --convergence  # only the nominal convergence study

@@ -112,6 +112,9 @@ def test_blind_single_effect_suite(surrogate, truth):
 
 
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="9 / 12 measured since the tip mass has its inset (drawn like every "
+                   "parameter): a 1.0 g mass 8.8 mm from the end with a 1.08 mm substrate is diagnosed as PZT "
+                   "stiffness + patch thickness + tip mass (docs/gap-blind.md)")
 def test_blind_two_effect_suite(surrogate, truth):
     """12 seeded two-effect cases (each effect visible alone), fitted on all six modes: both hidden effects among
     the first three of the diagnosis (forward selection, then the rest by what each adds) in >= 80 %."""

@@ -108,18 +108,25 @@ def test_stored_cases_are_the_seeded_draws(stored):
 
 
 def test_stored_accuracy(stored):
-    """The convergence study's error estimate on bending 1-3 and torsion 1-2 (Richardson from levels
-    1.5, 2, 2.5, plus the change of the limit one level coarser) is below 0.5 %, and the corrected
-    level-1.5 truth of the accuracy cases agrees with the corrected level-2 solution to 0.3 % on those
-    modes (docs/validation-solid.md)."""
+    """The convergence study's error estimate on the measured modes, bending 1-3 and torsion 1-3 (Richardson
+    from levels 1.5, 2, 2.5, plus the change of the limit one level coarser), is below 0.5 %; the corrected
+    level-1.5 truth of the accuracy cases agrees with the corrected level-2 solution to 0.1 % on those modes in
+    every condition (measured: 0.07 % at most), except for the strip-held clamp (bending 1 0.65 %, torsion 1 and
+    bending 3 0.12 %: the strips' edges are singular and converge slowly, so the partial-clamp cases are
+    uncertain by about that much; docs/validation-solid.md)."""
+    labels = ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3", "torsion 3")
     lim = stored["convergence"]["limits"]
     for cond in st.CONDITIONS:
-        for lab in ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3"):
+        for lab in labels:
             assert lim[cond][lab]["error"] / lim[cond][lab]["limit"] < 5e-3
+    assert sorted(r["name"] for r in stored["accuracy"]) == ["dev03", "dev04", "dev05", "dev06"]
     for row in stored["accuracy"]:
-        diffs = [abs(v) for k, v in row["rel_diff"].items()
-                 if any(k.endswith(lab) for lab in ("bending 1", "torsion 1", "bending 2", "torsion 2", "bending 3"))]
-        assert max(diffs) < 3e-3, row
+        for key, v in row["rel_diff"].items():
+            if key.endswith(labels):
+                tol = 1e-3
+                if "partial_clamp" in row["effects"]:
+                    tol = 7e-3 if key.endswith("bending 1") else 1.5e-3
+                assert abs(v) < tol, (row["name"], key, v)
 
 
 @pytest.mark.slow

@@ -7,8 +7,6 @@ import sys
 
 from avc.errors import InvalidRequestError, NumericalError, UserError
 from avc.parallel import SweepError
-from avc.report.document import code_span, escape
-
 
 DEFAULT_MODEL = "models/thesis_plate.toml"
 
@@ -116,6 +114,7 @@ def _fmt_truth(hidden: dict) -> str:
 
 def report(result: dict) -> str:
     """The Markdown report of a blind run (summary, then one row per case)."""
+    from avc.report.document import code_span, escape
     s = result["setting"]
     head = [f"# Blind suite, seed {s['seed']}", "",
             (f"Truth: {code_span(s['model'])} with {escape(s['truth_mesh'])}; diagnosis: surrogates of "
