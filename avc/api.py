@@ -241,6 +241,221 @@ def tune(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=
                    delay=delay, weight=weight, band=band, **options)
 
 
+#: The prototypes as the diagnosis sees them (fitted clamp and damping), written by
+#: ``models/prototypes/make_diagnosed.py`` for ``models/thesis_plate.toml``.
+PROTOTYPES = Path(__file__).resolve().parents[1] / "models" / "prototypes" / "diagnosed.toml"
+#: The analog loop of Figure 73: the sensor drives U1 through R_in = 10 kOhm (Section 3.6.1); the
+#: op-amp stages' noise gains as the control-gap study takes them (U1 at Kp = 2.5, adders U3, U4).
+ANALOG_R_IN = 10e3
+ANALOG_NOISE_GAINS = (1 + 2.5, 3.0, 3.0)
+#: Table 24 (mesh 5): the thesis model's static tip displacement for 1 V on the actuator (m).
+THESIS_TIP_1V = -2.62e-7
+#: The thesis's PDs of eqs. 3.18 (designed) and 3.19 (experimental), printed gains (Kp, Kd in s),
+#: run with the 2 kHz sensor filter of eq. 3.15.
+THESIS_PDS = {"eq. 3.18 PD": (29.22, 1.25e-3), "eq. 3.19 PD": (1.0, 6.6e-4)}
+THESIS_FILTER_HZ = 2000.0
+
+
+def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH):
+    """The full model's loop plant: ``n_modes`` modes (default
+    :data:`avc.tuning.defaults.FULL_MODEL_MODES`) with the static correction of the truncated ones
+    (exact at s = 0), actuator -> sensor, times the sign of its static gain (:func:`loop_plant`).
+
+    References
+    ----------
+    Thesis eq. 2.72; ``docs/systems.md`` (modal truncation with static correction).
+    """
+    from avc.systems.plant import PiezoPlant
+    from avc.tuning.defaults import FULL_MODEL_MODES
+    plant = PiezoPlant(model.structure, rayleigh=rayleigh)
+    if not plant.part.inputs or not plant.sensors:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
+    system = plant.select(plant.part.inputs[:1], plant.sensors[:1])
+    return loop_plant(system.to_statespace(n_modes=n_modes or FULL_MODEL_MODES))
+
+
+def prototypes(path=PROTOTYPES) -> list:
+    """The diagnosed prototypes of ``path``: ``[{name, clamp_stiffness_N_m3, rayleigh_alpha, ...}]``
+    and the model they were diagnosed for (``model`` key of each)."""
+    import tomllib
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        from avc.errors import DataFileError
+        raise DataFileError(f"cannot read the diagnosed prototypes: {exc}", file=path) from None
+    model = (path.parent / data["diagnosis"]["model"]).resolve()
+    return [dict(p, model=model) for p in data.get("prototype", [])]
+
+
+def prototype_plant(model: Model, proto: dict, n_modes=None):
+    """The loop plant of ``model`` with a diagnosed prototype's clamp and Rayleigh damping."""
+    from avc.gap.control import FemPlant
+    from avc.gap.effects import REGISTRY
+    from avc.tuning.defaults import FULL_MODEL_MODES
+    fem = FemPlant(model.path, n_modes or FULL_MODEL_MODES, (proto["rayleigh_alpha"], proto["rayleigh_beta"]),
+                   overrides=model.overrides,
+                   effects=[(REGISTRY["clamp_compliance"], {"stiffness": proto["clamp_stiffness_N_m3"]})])
+    return fem.statespace(static=True)
+
+
+def analog_factor(model: Model, noise_gains=ANALOG_NOISE_GAINS, r_in=ANALOG_R_IN):
+    """The analog loop's factor (Section 3.6.1, the control-gap study's analog loop): one pole at
+    ``GBW / noise gain`` per TL074 stage and the sensing high-pass ``s R C_p / (1 + s R C_p)`` of the
+    sensor patch (its blocked capacitance from the model) loaded by ``R_in``; a ``control.StateSpace``.
+
+    References
+    ----------
+    Thesis Section 3.6.1, Figure 73; ``avc.gap.control`` (op-amp poles, sensing chain).
+    """
+    import control
+
+    from avc.gap.control import TL07X_GBW_HZ
+    from avc.gap.frf import blocked_capacitance
+    from avc.systems.plant import PiezoPlant
+    plant = PiezoPlant(model.structure)
+    if not plant.sensors:
+        raise InvalidRequestError("the model needs a sensor electrode", file=model.path)
+    tau = abs(blocked_capacitance(plant, plant.sensors[0])) * r_in
+    poles = [2 * np.pi * TL07X_GBW_HZ / g for g in noise_gains]
+    # the chain u -> high-pass -> stage poles, one state each: x0' = (u - x0) / tau, y0 = u - x0;
+    # x_i' = p_i (y_{i-1} - x_i), y = x_last
+    n = 1 + len(poles)
+    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    A[0, 0], B[0, 0] = -1 / tau, 1 / tau
+    for i, p in enumerate(poles, 1):
+        A[i, i] = -p
+        if i == 1:
+            A[1, 0], B[1, 0] = -p, p
+        else:
+            A[i, i - 1] = p
+    C[0, -1] = 1.0
+    return control.ss(A, B, C, 0.0)
+
+
+@dataclass
+class DesignPlants:
+    """The plants one controller is designed for, their names, and the analog loop's factor."""
+
+    plants: list
+    names: list
+    analog: object = None
+    sources: dict = field(default_factory=dict)
+
+
+def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None) -> DesignPlants:
+    """The ROM (when given), the full model and, for the model the prototypes were diagnosed for
+    (``use_prototypes="auto"``; ``True`` forces them, ``False`` leaves them out), the three
+    prototypes' diagnosed models (:data:`PROTOTYPES`); the analog factor of :func:`analog_factor`.
+    """
+    plants, names, sources = [], [], {}
+    if rom is not None:
+        plants.append(rom)
+        names.append("ROM")
+        sources["ROM"] = "the fitted reduced-order model"
+    plants.append(full_plant(model, n_modes))
+    names.append("full model")
+    sources["full model"] = f"{model.path.name}: modes + static correction, Rayleigh {RAYLEIGH}"
+    protos = prototypes() if use_prototypes else []
+    if use_prototypes == "auto":
+        protos = [p for p in protos if p["model"] == model.path.resolve()]
+    for p in protos:
+        plants.append(prototype_plant(model, p, n_modes))
+        names.append(p["name"])
+        sources[p["name"]] = (f"clamp {p['clamp_stiffness_N_m3']:.3g} N/m^3, Rayleigh ({p['rayleigh_alpha']:.3g}, "
+                              f"{p['rayleigh_beta']:.3g}) from avc diagnose ({PROTOTYPES.name})")
+    return DesignPlants(plants, names, analog_factor(model) if analog else None, sources)
+
+
+def design(plants, names=None, analog=None, **options):
+    """Design a controller for every plant at once (:func:`avc.tuning.design.design`; defaults
+    :data:`avc.tuning.defaults.DESIGN`). ``plants`` may be a :class:`DesignPlants`.
+
+    References
+    ----------
+    ``docs/control.md`` (the design on the full model).
+    """
+    from avc.tuning.design import design as run
+    if isinstance(plants, DesignPlants):
+        plants, names, analog = plants.plants, plants.names, plants.analog if analog is None else analog
+    return run(plants, names=names, analog=analog, **options)
+
+
+def h2_design(plants, names=None, analog=None, **options):
+    """The H2 (LQG) sweep on the modal model (:func:`avc.tuning.lqg.lqg_designs`) under the design's
+    limits: a ``DesignResult`` (family ``"H2 (LQG)"``; ``settings["sweep"]`` holds every design of the
+    sweep with its worst Ms and damping), or ``None`` when no design meets the limits."""
+    import time
+
+    from avc.threads import one_blas_thread
+    from avc.tuning.design import DesignProblem, DesignResult
+    from avc.tuning.lqg import lqg_designs
+    if isinstance(plants, DesignPlants):
+        plants, names, analog = plants.plants, plants.names, plants.analog if analog is None else analog
+    t0 = time.perf_counter()
+    with one_blas_thread():
+        prob = DesignProblem(plants, names=names, analog=analog, **{**options, "controller": "pd"})
+        best, table = lqg_designs(prob, f_max_hz=BAND_HZ[1])
+    if best is None:
+        return None
+    c, checks = best
+    return DesignResult(c, "H2 (LQG)", "damping", min(min(ch.target_zeta) for ch in checks), checks, [],
+                        "sweep", 1, time.perf_counter() - t0, [],
+                        prob._settings() | {"controller": "H2 (LQG)", "sweep": [list(t) for t in table]})
+
+
+def tradeoff(plants, ms_limits, names=None, analog=None, **options):
+    """Designs at each Ms limit (:func:`avc.tuning.search.tradeoff`)."""
+    from avc.threads import one_blas_thread
+    from avc.tuning.search import tradeoff as run
+    with one_blas_thread():
+        return run(plants, ms_limits, names=names, analog=analog, **options)
+
+
+def evaluate(plants, controller, names=None, analog=None, **options):
+    """Per-mode closed-loop frequency and damping (continuous, sampled, analog), peak attenuation, Ms
+    and stability of ``controller`` on every plant (:func:`avc.tuning.evaluate.evaluate`), with the
+    design defaults' delay, sampling time, limits and target modes."""
+    from avc.threads import one_blas_thread
+    from avc.tuning.defaults import DESIGN
+    from avc.tuning.evaluate import evaluate as run
+    if isinstance(plants, DesignPlants):
+        plants, names, analog = plants.plants, plants.names, plants.analog if analog is None else analog
+    opt = {k: DESIGN[k] for k in ("delay", "pade_order", "ts", "ms_max", "disturbance", "rails")}
+    opt["targets"] = DESIGN["target_modes"]
+    opt.update(options)
+    with one_blas_thread():
+        return run(plants, controller, names=names, analog=analog, band_hz=BAND_HZ, **opt)
+
+
+def plant_gain_ratio(model: Model) -> float:
+    """Table 24's static tip displacement for 1 V over this model's: the factor that maps the thesis's
+    gains to the same loop gain here (``docs/simulate.md``; 0.2240 on thesis_plate)."""
+    from avc.simulate import loop_system
+    from avc.simulate.piezo import static_gain
+    from avc.systems.plant import PiezoPlant
+    ls = loop_system(PiezoPlant(model.structure))
+    return THESIS_TIP_1V / static_gain(ls.system, ls.system.outputs.index("tip"))
+
+
+def thesis_controllers(model: Model, delay=None):
+    """The thesis's PDs (eqs. 3.18, 3.19) mapped by :func:`plant_gain_ratio`, in this sign convention
+    (the printed law with the raw sensor acts as ``-Kp + Kd s``, ``docs/simulate.md``), with their
+    2 kHz sensor filter: ``C(s) = (-r Kp + r Kd s) w_c / (s + w_c)``. Returns ``({label: controller},
+    ratio)``."""
+    from avc.tuning.controllers import SectionController
+    from avc.tuning.defaults import DESIGN
+    ratio = plant_gain_ratio(model)
+    wc = 2 * np.pi * THESIS_FILTER_HZ
+    out = {}
+    for label, (kp, kd) in THESIS_PDS.items():
+        kp, kd = ratio * kp, ratio * kd
+        out[f"{label} (mapped)"] = SectionController(
+            "thesis PD", (("kp", -kp), ("kd", kd), ("filter_hz", THESIS_FILTER_HZ)), kd * wc,
+            ((-(kp + kd * wc) * wc, wc),), (), DESIGN["delay"] if delay is None else delay, DESIGN["pade_order"])
+    return out, ratio
+
+
 @dataclass
 class StepResponse:
     """Response of the loop to a step disturbance on the actuator (eq. 3.9)."""
@@ -271,10 +486,14 @@ def step_response(system, controller, duration=0.1, amplitude=8.0, points=20001)
 
 
 def _controller_dict(c):
-    if c is None:
-        return None
-    return {"kp": float(c.kp), "kd": float(c.kd), "tau": None if c.tau is None else float(c.tau),
-            "delay": float(c.delay)}
+    from avc.tuning.controllers import controller_dict
+    return controller_dict(c)
+
+
+def describe_controller(c) -> str:
+    """One line: the law and its parameters (``avc.tuning.controllers.describe``)."""
+    from avc.tuning.controllers import describe
+    return describe(c)
 
 
 @dataclass
@@ -305,18 +524,17 @@ class Simulation:
 
 
 def discrete_controller(controller, dt=20e-6):
-    """The sampled loop's PD for a continuous ``PDController``: the textbook (backward) law,
-    the sensor low-pass at the derivative filter's corner ``1/(2 pi tau)`` when that lies below
-    the Nyquist frequency (eq. 3.15; none otherwise).
+    """The sampled loop's controller for a continuous one (any ``C(s)`` with sections, a
+    ``PDController`` included): its realisation discretised by Tustin's rule, the command computed
+    from the samples up to the previous one, +-12 V rails (:class:`avc.tuning.sampled.SampledController`,
+    the loop the design constrains).
 
     References
     ----------
-    Thesis eqs. 3.15-3.17 (``avc.simulate.DiscretePD``).
+    Thesis Section 3.6.3 (the 20 us loop); Franklin, Powell & Workman (1998), Section 6.3.
     """
-    from avc.simulate import DiscretePD
-    corner = None if controller.tau is None else 1.0 / (2 * np.pi * controller.tau)
-    cutoff = corner if corner is not None and corner < 0.45 / dt else None
-    return DiscretePD(controller.kp, controller.kd, dt, "backward", cutoff_hz=cutoff)
+    from avc.tuning.sampled import SampledController
+    return SampledController(controller, dt)
 
 
 @dataclass
@@ -350,30 +568,35 @@ def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=R
 
 
 def sampled_stability(sampled: SampledPlant, controller) -> dict:
-    """Largest closed-loop ``|z|`` of the linear sampled loop (modal plant) under ``controller``,
-    its frequency, and whether the loop is stable (``|z| < 1``)."""
-    from avc.simulate import closed_loop_poles
-    pd = discrete_controller(controller, sampled.plant.ts)
-    z = closed_loop_poles(sampled.plant, pd, sampled.sensor, sampled.actuator)
-    worst = z[np.argmax(np.abs(z))]
-    return {"max_abs_z": float(abs(worst)), "stable": bool(abs(worst) < 1),
-            "f_hz": float(abs(np.angle(worst)) / (2 * np.pi * pd.ts))}
+    """Largest closed-loop ``|z|`` of the linear sampled loop (the ZOH modal plant of
+    :func:`sampled_plant`) under :func:`discrete_controller`, its frequency, and whether the loop is
+    stable (``|z| < 1``); the loop as ``avc.simulate.simulate_loop`` runs it."""
+    from avc.tuning.sampled import sampled_radius
+    lin = sampled.plant.linear_model()
+    i, j = lin.ports.sensor_index(sampled.sensor), lin.ports.input_index(sampled.actuator)
+    radius, f = sampled_radius(lin.Ad, lin.Bd[:, j], lin.C[i], lin.D[i, j], controller, lin.ts)
+    return {"max_abs_z": radius, "stable": bool(radius < 1), "f_hz": f}
 
 
 def simulate(sampled: SampledPlant, controller, n_steps=10_000, step_volts=8.0) -> Simulation:
-    """Step disturbance of ``step_volts`` on the actuator, the model in the sampled PD loop
-    (:func:`discrete_controller`). An unstable sampled loop raises
+    """Step disturbance of ``step_volts`` on the actuator, the model in the sampled loop
+    (:func:`discrete_controller`). An unstable sampled loop (:func:`sampled_stability`) raises
     :class:`~avc.errors.UnstableError` before the run.
 
     References
     ----------
     Thesis Section 3.6.3, Figure 92 (8 V step, 10,000 steps of 20 us).
     """
+    from avc.errors import UnstableError
     from avc.simulate import simulate_loop
     from avc.simulate.post import loop_metrics
     pd = discrete_controller(controller, sampled.plant.ts)
+    check = sampled_stability(sampled, controller)
+    if not check["stable"]:
+        raise UnstableError(f"the sampled loop is unstable at Ts = {pd.ts:g} s ({describe_controller(controller)}): "
+                            f"closed-loop pole |z| = {check['max_abs_z']:.6f} near {check['f_hz']:.0f} Hz")
     r = simulate_loop(sampled.plant, pd, n_steps, step_volts, sensor=sampled.sensor,
-                      actuator=sampled.actuator)
+                      actuator=sampled.actuator, check=False)
     metrics = loop_metrics(r, signals=(sampled.sensor, "tip")) if n_steps * pd.ts >= 0.05 else {}
     return Simulation(r, sampled.method, pd, sampled.sensor, sampled.sensor_sign, metrics)
 
@@ -388,7 +611,8 @@ def compare_simulations(reference: Simulation, test: Simulation) -> dict:
 
 @dataclass
 class Netlists:
-    """The op-amp PD (Figure 73) and the RLC equivalent of the ROM (Section 3.4.2)."""
+    """The op-amp PD (Figure 73) and the RLC equivalent of the ROM (Section 3.4.2). ``pd`` is
+    ``None`` when Figure 73 cannot realise the controller (``pd_note`` says why)."""
 
     pd: object
     rlc: object
@@ -396,11 +620,13 @@ class Netlists:
     rlc_design: object
     controller: object
     plant: object
+    pd_note: str = ""
 
     def decks(self) -> dict:
-        """``{"pd.cir": text, "rlc.cir": text}`` (no analyses)."""
+        """``{"pd.cir": text, "rlc.cir": text}`` (no analyses; no PD deck when ``pd`` is None)."""
         from avc.circuits.spice import write_spice
-        return {"pd.cir": write_spice(self.pd), "rlc.cir": write_spice(self.rlc)}
+        out = {} if self.pd is None else {"pd.cir": write_spice(self.pd)}
+        return out | {"rlc.cir": write_spice(self.rlc)}
 
 
 def netlists(plant_tf, controller, opamp="tl07x") -> Netlists:
@@ -416,10 +642,14 @@ def netlists(plant_tf, controller, opamp="tl07x") -> Netlists:
     from avc.tuning import PDController
     amp = tl07x() if opamp == "tl07x" else IdealOpAmp()
     analog = PDController(controller.kp, controller.kd, controller.tau)
-    values = pd_values_for(analog)
     design = rlc_design(plant_tf)
-    return Netlists(pd_netlist(values, amp), rlc_netlist(design, amp, source="ROM"), values,
-                    design, analog, plant_tf)
+    rlc = rlc_netlist(design, amp, source="ROM")
+    if controller.kp < 0 or controller.kd < 0:
+        return Netlists(None, rlc, None, design, analog, plant_tf,
+                        f"Figure 73 realises Kp = R_p / R_in >= 0 and Kd = R_d C_d >= 0 (eq. 3.14); the PD "
+                        f"{describe_controller(analog)} needs another sign in a path, which its stages do not have")
+    values = pd_values_for(analog)
+    return Netlists(pd_netlist(values, amp), rlc, values, design, analog, plant_tf)
 
 
 def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
@@ -436,16 +666,20 @@ def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
     from avc.circuits.ngspice import AC, Tran
     from avc.circuits.ngspice import simulate as spice
     ac = AC(f_hz[0], f_hz[1], 100)
-    f, v = spice(nets.pd, [ac]).ac("out")
-    pd_err = peak_relative_error(tf_response(nets.pd_values.transfer_function(), f), v)
+    pd, curves = None, {}
+    if nets.pd is not None:
+        f, v = spice(nets.pd, [ac]).ac("out")
+        pd = {"ac_peak_relative_error": peak_relative_error(tf_response(nets.pd_values.transfer_function(), f), v),
+              "points": int(f.size)}
+        curves["pd"] = (f, v)
     run = spice(nets.rlc, [Tran(t_step, t_end), ac])
     f2, v2 = run.ac("out")
     t, y = run.tran("out", t_step)
-    return {"pd": {"ac_peak_relative_error": pd_err, "points": int(f.size)},
+    return {"pd": pd,
             "rlc": {"ac_peak_relative_error": peak_relative_error(tf_response(nets.plant, f2), v2),
                     "step_nrmse": nrmse(tf_step(nets.plant, t), y), "points": int(f2.size),
                     "t_end_s": t_end},
-            "curves": {"pd": (f, v), "rlc_ac": (f2, v2), "rlc_step": (t, y)}}
+            "curves": curves | {"rlc_ac": (f2, v2), "rlc_step": (t, y)}}
 
 
 def run(model=None, out="report", overrides=(), quick=False, progress=True):

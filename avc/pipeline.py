@@ -28,13 +28,18 @@ import numpy as np
 from avc import api
 from avc.errors import InvalidRequestError, NumericalError, UserError
 from avc.io.files import atomic_write
+from avc.tuning.defaults import DESIGN
 
-#: Run options, settable with ``--set run.NAME=VALUE``.
+#: Run options, settable with ``--set run.NAME=VALUE``; the design's come from
+#: :data:`avc.tuning.defaults.DESIGN` (``prototypes``: 1 designs for the diagnosed prototypes too,
+#: 0 for the nominal model only; ``controllers``: 1 designs D, PPF, IRC and the H2 sweep beside the
+#: PD; ``tradeoff_points``: Ms limits of the PD trade-off curve, 0 for none).
 OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "points": 2000,
-           "ms_max": 2.0, "kp_max": 1000.0, "kd_max": 0.1, "dt_s": 20e-6, "steps": 10_000,
-           "sim_modes": 40, "full_steps": 1000, "step_volts": 8.0, "mode_pictures": 3}
+           "ms_max": DESIGN["ms_max"], "starts": DESIGN["starts"], "scan": DESIGN["scan"], "prototypes": 1,
+           "controllers": 1, "tradeoff_points": 9, "dt_s": 20e-6, "steps": 10_000,
+           "sim_modes": 40, "full_steps": 1000, "step_volts": DESIGN["disturbance"], "mode_pictures": 3}
 #: What ``--quick`` changes.
-QUICK = {"points": 400, "steps": 2500, "full_steps": 200}
+QUICK = {"points": 400, "steps": 2500, "full_steps": 200, "starts": 2, "scan": 64, "tradeoff_points": 5}
 
 
 @dataclass
@@ -274,11 +279,110 @@ def _zn(ctx):
     return d.to_dict()
 
 
+def _design_options(ctx) -> dict:
+    o = ctx.opt
+    return {"ms_max": o["ms_max"], "starts": int(o["starts"]), "scan": int(o["scan"]), "ts": o["dt_s"],
+            "disturbance": o["step_volts"]}
+
+
 def _tune(ctx):
-    r = api.tune(ctx.values["plant"], ms_max=ctx.opt["ms_max"], kp_bounds=(0.0, ctx.opt["kp_max"]),
-                 kd_bounds=(0.0, ctx.opt["kd_max"]))
+    plants = api.design_plants(ctx.values["model"], rom=ctx.values["plant"],
+                               use_prototypes="auto" if ctx.opt["prototypes"] else False)
+    ctx.values["design_plants"] = plants
+    r = api.design(plants, controller="pd", **_design_options(ctx))
+    ctx.values["designs"] = {"PD": r}
     ctx.values["tuned"] = r.controller
-    return r.to_dict()
+    return r.to_dict() | {"sources": plants.sources}
+
+
+def _designs(ctx):
+    """D, PPF and IRC designed like the PD, the H2 sweep, and every controller evaluated on every
+    plant: the comparison, the per-mode table and the closed-loop FRF overlay."""
+    from avc.errors import NumericalError, UserError
+    from avc.plots.control import plot_closed_loop_frf
+    plants, designs = ctx.values["design_plants"], dict(ctx.values["designs"])
+    failed = {}
+    if ctx.opt["controllers"]:
+        for name in ("D", "PPF", "IRC"):
+            try:
+                designs[name] = api.design(plants, controller=name.lower(), **_design_options(ctx))
+            except (UserError, NumericalError) as exc:
+                failed[name] = f"{type(exc).__name__}: {exc}"
+        try:
+            h2 = api.h2_design(plants, **_design_options(ctx))
+            if h2 is not None:
+                designs["H2 (LQG)"] = h2
+            else:
+                failed["H2 (LQG)"] = "no design of the sweep meets the limits"
+        except (UserError, NumericalError) as exc:
+            failed["H2 (LQG)"] = f"{type(exc).__name__}: {exc}"
+    ctx.values["designs"] = designs
+    controllers = {name: r.controller for name, r in designs.items()}
+    thesis, ratio = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
+    others = dict(thesis)
+    if ctx.values.get("zn") is not None and ctx.values["zn"].tau is not None:
+        others["Ziegler-Nichols"] = ctx.values["zn"]
+    checks = {name: api.evaluate(plants, c, ms_max=ctx.opt["ms_max"], ts=ctx.opt["dt_s"],
+                                 disturbance=ctx.opt["step_volts"])
+              for name, c in {**controllers, **others}.items()}
+    # the closed-loop FRF of the full model under every designed controller
+    from avc.analysis.response import LoopResponse
+    full = plants.plants[plants.names.index("full model")]
+    w = 2 * np.pi * np.geomspace(ctx.opt["fmin_hz"], ctx.opt["fmax_hz"], 1500)
+    g = LoopResponse(full)(w)
+    closed = {name: g / (1 + c.frequency_response(w) * g) for name, c in controllers.items()
+              if all(ch.stable for ch in checks[name])}
+    plot_closed_loop_frf(w, g, closed, ctx.dir / "closed_loop_frf.png",
+                         "full model: disturbance at the actuator -> sensor, open loop and each design")
+    ctx.write("closed_loop_frf.csv", _csv({"f_hz": w / (2 * np.pi), "open_dB": 20 * np.log10(np.abs(g))}
+                                          | {f"{k.replace(' ', '_')}_dB": 20 * np.log10(np.abs(h))
+                                             for k, h in closed.items()}))
+    ctx.added("closed_loop_frf.png")
+
+    def worst(name):
+        return min(min(ch.target_zeta) for ch in checks[name])
+    pd = worst("PD")
+    ok = [n for n in controllers if all(ch.ok for ch in checks[n])]
+    best = max(ok, key=worst) if ok else None
+    return {"designs": {name: r.to_dict() for name, r in designs.items()}, "failed": failed,
+            "evaluation": {name: [ch.to_dict() for ch in chs] for name, chs in checks.items()},
+            "laws": {name: api.describe_controller(c) for name, c in {**controllers, **others}.items()},
+            "plants": plants.names, "plant_gain_ratio": ratio, "designed": list(controllers),
+            "pd_worst_zeta": pd, "best": best, "best_worst_zeta": None if best is None else worst(best),
+            "goal_met": best is not None and worst(best) >= 2 * pd}
+
+
+def _tradeoff(ctx):
+    """The PD designed on the full model at a sequence of Ms limits, with all the limits and with the
+    Ms limit and stability only; the chosen PD and the thesis's mapped PDs evaluated on the same loop."""
+    from avc.plots.control import plot_tradeoff
+    n = int(ctx.opt["tradeoff_points"])
+    if n <= 0:
+        return {"points": [], "skipped": "run.tradeoff_points = 0"}
+    plants = ctx.values["design_plants"]
+    full = plants.plants[plants.names.index("full model")]
+    limits = [float(x) for x in np.geomspace(1.2, 10.0, n)]
+    opts = _design_options(ctx) | {"starts": 2}
+    opts.pop("ms_max")
+    curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
+                                         controller="pd", **opts),
+              "Ms and stability only": api.tradeoff([full], limits, names=["full model"], controller="pd",
+                                                    **(opts | {"rails": None}))}
+    thesis, ratio = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
+    marks, rows = {}, []
+    for label, c in {"chosen PD (all plants)": ctx.values["tuned"], **thesis}.items():
+        ch = api.evaluate([full], c, names=["full model"], analog=plants.analog, ts=ctx.opt["dt_s"],
+                          disturbance=ctx.opt["step_volts"])[0]
+        if ch.stable_continuous:
+            marks[label] = (ch.Ms, min(ch.target_zeta))
+        rows.append({"label": label, "Ms": ch.Ms, "worst_zeta": min(ch.target_zeta), "stable": ch.stable,
+                     "stable_analog": ch.stable_analog, "peak_actuator": ch.peak_actuator,
+                     "law": api.describe_controller(c)})
+    plot_tradeoff({k: [(ms, z) for _, ms, z, _ in c.points()] for k, c in curves.items()}, marks,
+                  ctx.dir / "tradeoff.png", f"PD on the full model: worst damping of the target modes against Ms "
+                                            f"(thesis gains mapped by {ratio:.4f})")
+    ctx.added("tradeoff.png")
+    return {"curves": {k: c.to_dict() for k, c in curves.items()}, "marks": rows, "plant_gain_ratio": ratio}
 
 
 def _controllers(ctx) -> dict:
@@ -348,11 +452,13 @@ def _netlists(ctx):
     ctx.values["netlists"] = nets
     for name, text in nets.decks().items():
         ctx.write(name, text)
-    ctx.write("pd.bom.csv", bom_csv(bill_of_materials(nets.pd)))
+    if nets.pd is not None:
+        ctx.write("pd.bom.csv", bom_csv(bill_of_materials(nets.pd)))
     ctx.write("rlc.bom.csv", bom_csv(bill_of_materials(nets.rlc)))
     v = nets.pd_values
-    return {"pd": {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f},
-            "rlc_modes": len(nets.rlc_design.modes), "decks": list(nets.decks())}
+    pd = None if v is None else {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f}
+    return {"pd": pd, "pd_note": nets.pd_note, "rlc_modes": len(nets.rlc_design.modes),
+            "decks": list(nets.decks())}
 
 
 def _spice(ctx):
@@ -376,7 +482,9 @@ STEPS = (
     ("fit", "reduced-order model by tfest", ("frf",), _fit),
     ("margins", "margins and sensitivity of the plant", ("fit",), _margins),
     ("ziegler_nichols", "Ziegler-Nichols PD", ("fit",), _zn),
-    ("tune", "CasADi PD tuning", ("fit",), _tune),
+    ("tune", "PD designed for damping on the full model and the prototypes", ("fit",), _tune),
+    ("designs", "D, PPF, IRC and H2 designs; every controller on every plant", ("tune",), _designs),
+    ("tradeoff", "PD trade-off: target-mode damping against Ms", ("tune",), _tradeoff),
     ("loop_margins", "margins of the controlled loops", ("tune",), _loop_margins),
     ("step_reduced", "closed-loop step response of the ROM (python-control)", ("tune",), _step_reduced),
     ("simulate", "full model in the sampled loop (modal path)", ("tune",), _simulate),

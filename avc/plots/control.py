@@ -134,3 +134,42 @@ def plot_closed_loop_bode(plant, controllers, path):
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     return _save(fig, path)
+
+
+def plot_closed_loop_frf(w, open_loop, closed, path, title=""):
+    """``|y/d|`` in dB, open loop against each controller (``closed``: ``{label: complex array}``),
+    on the frequency grid ``w`` (rad/s), plotted in Hz."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    f = w / (2 * np.pi)
+    ax.semilogx(f, 20 * np.log10(np.abs(open_loop)), color="k", lw=1.2, label="open loop")
+    for label, h in closed.items():
+        ax.semilogx(f, 20 * np.log10(np.abs(h)), lw=0.9, label=label)
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("|y/d| (dB)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_tradeoff(curves, marks, path, title=""):
+    """Worst target damping against Ms: designed curves (``{label: [(Ms, zeta)]}``) and marked
+    designs (``{label: (Ms, zeta)}``)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for k, (label, curve) in enumerate(curves.items()):
+        if curve:
+            ms, z = zip(*sorted(curve))
+            ax.plot(ms, 1e3 * np.array(z), "o-" if k == 0 else "o--", color=f"C{k}", lw=1.2, ms=4,
+                    label=f"PD designed at each Ms limit: {label}")
+    styles = iter(["s", "^", "D", "v", "P", "X"])
+    for k, (label, (ms, z)) in enumerate(marks.items()):
+        ax.plot(ms, 1e3 * z, next(styles, "o"), color=f"C{k + len(curves)}", ms=8, label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("Ms")
+    ax.set_ylabel("worst target-mode damping zeta (1e-3)")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=7)
+    ax.grid(True, which="both", alpha=0.3)
+    return _save(fig, path)

@@ -60,19 +60,21 @@ def plot_spice(check, nets, path):
     from avc.circuits.compare import tf_response, tf_step
     plt = pyplot()
     curves = check["curves"]
-    fig, axes = plt.subplots(3, 1, figsize=(7, 8))
-    for ax, key, tf, title in ((axes[0], "pd", nets.pd_values.transfer_function(), "PD controller"),
-                               (axes[1], "rlc_ac", nets.plant, "RLC plant")):
+    panels = [("rlc_ac", nets.plant, "RLC plant")]
+    if "pd" in curves:
+        panels.insert(0, ("pd", nets.pd_values.transfer_function(), "PD controller"))
+    fig, axes = plt.subplots(len(panels) + 1, 1, figsize=(7, 2.7 * (len(panels) + 1)))
+    for ax, (key, tf, title) in zip(axes, panels):
         f, v = curves[key]
         ax.loglog(f, np.abs(v), lw=1.5, label="ngspice")
         ax.loglog(f, np.abs(tf_response(tf, f)), "--", lw=1, label="python-control")
         ax.set_ylabel(f"|{title}|")
         ax.set_xlabel("frequency (Hz)")
     t, y = curves["rlc_step"]
-    axes[2].plot(t * 1e3, y, lw=1.5, label="ngspice")
-    axes[2].plot(t * 1e3, tf_step(nets.plant, t), "--", lw=1, label="python-control")
-    axes[2].set_ylabel("RLC unit step (V)")
-    axes[2].set_xlabel("time (ms)")
+    axes[-1].plot(t * 1e3, y, lw=1.5, label="ngspice")
+    axes[-1].plot(t * 1e3, tf_step(nets.plant, t), "--", lw=1, label="python-control")
+    axes[-1].set_ylabel("RLC unit step (V)")
+    axes[-1].set_xlabel("time (ms)")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=8)

@@ -117,15 +117,123 @@ def _zn(rep, s, ctx):
                   "(ideal derivative).")
 
 
+def _zeta(x):
+    return "-" if x is None else f"{1e3 * x:.2f}"
+
+
+def _hz(x):
+    return "-" if x is None else f"{x:.1f}"
+
+
+def _yes(flag):
+    return "yes" if flag else "**NO**"
+
+
 def _tune(rep, s, ctx):
-    tau = "ideal" if s["tau"] is None else f"tau = {s['tau']:.4g} s"
-    rep.paragraph(f"Kp = {s['kp']:.4g}, Kd = {s['kd']:.4g} s ({tau}), loop delay "
-                  f"{1e6 * s['delay']:.0f} us; IPOPT {s['status']}, {s['rounds']} round(s). Slowest "
-                  f"decay in {s['band_rad_s'][0]:.5g}-{s['band_rad_s'][1]:.5g} rad/s: "
-                  f"{_g(s['decay_rate'])} 1/s; active constraints: {', '.join(s['active']) or 'none'}.")
-    rep.table(["check", "Ms", "w at Ms (rad/s)", "stable"],
-              [[i, _g(c["Ms"]), _g(c["w_ms"], 5), c["stable_nyquist"]]
-               for i, c in enumerate(s["checks"], 1)])
+    st = s["settings"]
+    targets = ", ".join(f"{f:.1f}" for f in st["targets_hz"][st["plants"].index("full model")]) \
+        if "full model" in st["plants"] else ", ".join(f"{f:.1f}" for f in st["targets_hz"][0])
+    rep.paragraph(f"**{s['law']}**, designed for the {s['objective']} of the target modes "
+                  f"(modes {', '.join(str(m) for m in st['target_modes'])} among those the actuator-sensor pair "
+                  f"sees: {targets} Hz on the full model) on every plant at once: Ms <= {st['ms_max']:g}, "
+                  f"closed-loop stability of the continuous loop ({1e6 * st['delay']:g} us delay), of the "
+                  f"sampled loop ({1e6 * st['ts']:g} us, Tustin controller, one sample of computation) and of "
+                  f"the analog loop (op-amp stages, sensing high-pass), |u + d| <= {st['rails']:g} V for a "
+                  f"{st['disturbance']:g} V step on the actuator, gain signs free within "
+                  + ", ".join(f"{k} in [{lo:g}, {hi:g}]" for k, (lo, hi) in st["bounds"].items())
+                  + f". Sign convention: u = -C(s) y around the loop plant (static gain > 0); Kp < 0 is positive "
+                  f"position feedback. Worst target damping {_zeta(s['worst_zeta'])}e-3, worst Ms "
+                  f"{s['worst_ms']:.3f}; IPOPT {s['status']} in round {s['rounds']} from {len(s['starts'])} "
+                  f"solves; active: {', '.join(s['active']) or 'none'}.")
+    _plant_table(rep, s["checks"])
+    rep.table(["plant", "model"], [[k, v] for k, v in s["sources"].items()])
+
+
+def _plant_table(rep, checks):
+    rep.table(["plant", "Ms", "target zeta (1e-3)", "continuous", "sampled max |z|", "analog",
+               "peak |u + d| (V)"],
+              [[c["name"], f"{c['Ms']:.3f}", ", ".join(_zeta(z) for z in c["target_zeta"]),
+                _yes(c["stable_continuous"]), "-" if c["radius"] is None else f"{c['radius']:.6f}",
+                "-" if c["analog_abscissa"] is None else _yes(c["stable_analog"]),
+                _g(c["peak_actuator"])] for c in checks])
+
+
+def _designs(rep, s, ctx):
+    ev, laws = s["evaluation"], s["laws"]
+    rep.paragraph("Every controller on every plant (ROM, full model, prototypes): the worst target-mode "
+                  "damping and Ms over the plants, the worst peak attenuation of the target modes "
+                  "(closed over open-loop peak of |y/d| around the mode), stability in each loop on every "
+                  "plant, and the peak actuator voltage. The designed ones share the limits of the PD; the "
+                  "thesis's PDs (eqs. 3.18, 3.19, mapped by the plant-gain ratio "
+                  f"{s['plant_gain_ratio']:.4f}, with their 2 kHz filter) and Ziegler-Nichols are shown for "
+                  "reference.")
+    rows = []
+    for name, checks in ev.items():
+        rows.append([name, laws[name], _zeta(min(min(c["target_zeta"]) for c in checks)),
+                     f"{max(c['Ms'] for c in checks):.3f}",
+                     f"{max(c['modes'][i]['peak_dB'] for c in checks for i in c['targets']):.1f}",
+                     _yes(all(c["stable_continuous"] for c in checks)), _yes(all(c["stable_sampled"] for c in checks)),
+                     _yes(all(c["stable_analog"] for c in checks)),
+                     _g(max((c["peak_actuator"] or 0.0) for c in checks)),
+                     "yes" if all(c["ok"] for c in checks) else "no"])
+    rep.table(["controller", "law", "worst target zeta (1e-3)", "worst Ms", "worst target peak (dB)",
+               "continuous", "sampled", "analog", "peak |u + d| (V)", "within the limits"], rows)
+    for name, msg in s["failed"].items():
+        rep.paragraph(f"**{name}** was not designed: {msg}")
+    pd, best = s["pd_worst_zeta"], s["best"]
+    if best is not None:
+        ratio = s["best_worst_zeta"] / pd
+        verdict = "meets" if s["goal_met"] else "does not meet"
+        rep.paragraph(f"Best within the limits: **{best}**, worst target damping {_zeta(s['best_worst_zeta'])}e-3, "
+                      f"{ratio:.2f} x the PD's {_zeta(pd)}e-3: it {verdict} the goal of twice the PD's. "
+                      + ("The H2 (LQG) sweep on the modal model, under the same limits, reaches "
+                         f"{_zeta(min(min(c['target_zeta']) for c in ev['H2 (LQG)']))}e-3."
+                         if "H2 (LQG)" in ev else ""))
+    rep.paragraph("Per mode, on the ROM and the full model: open-loop frequency and damping, closed-loop "
+                  "frequency and damping in the continuous loop (with the delay), in the sampled loop and in the "
+                  "analog loop, and the peak of |y/d| around the mode against the open loop's (dB).")
+    rows = []
+    for name, checks in ev.items():
+        for c in checks:
+            if c["name"] not in ("ROM", "full model"):
+                continue
+            for m in c["modes"]:
+                rows.append([name, c["name"], f"{m['f_open']:.1f}", _zeta(m["zeta_open"]), _hz(m["f"]),
+                             _zeta(m["zeta"]), _hz(m["f_sampled"]), _zeta(m["zeta_sampled"]), _hz(m["f_analog"]),
+                             _zeta(m["zeta_analog"]), f"{m['peak_dB']:.1f}"])
+    rep.table(["controller", "plant", "f open (Hz)", "zeta open (1e-3)", "f (Hz)", "zeta (1e-3)",
+               "f sampled", "zeta sampled", "f analog", "zeta analog", "peak (dB)"], rows)
+    rep.figure("closed_loop_frf.png", "Closed-loop |y/d| of the full model, open loop and each design "
+               "(data: closed_loop_frf.csv)")
+
+
+def _tradeoff(rep, s, ctx):
+    if "curves" not in s:
+        rep.paragraph(s.get("skipped", "no point of the curve could be designed"))
+        return
+    rep.paragraph("The PD designed on the full model alone at each Ms limit: with every limit of the design "
+                  "(sampled and analog loops, actuator), and with the Ms limit and closed-loop stability only. "
+                  "The gap between the two curves is what the actuator and the analog loop cost. Marked: the PD "
+                  "chosen for all plants and the thesis's PDs mapped by the plant-gain ratio "
+                  f"{s['plant_gain_ratio']:.4f} (with their 2 kHz filter), evaluated on the same loop.")
+    for label, curve in s["curves"].items():
+        rep.table([f"Ms limit ({label})", "Ms", "worst target zeta (1e-3)", "law"],
+                  [[f"{p['ms_limit']:.3g}", f"{p['ms']:.3f}", _zeta(p["worst_zeta"]), _law(p["controller"])]
+                   for p in curve["points"]])
+        for f in curve.get("failed", []):
+            rep.paragraph(f"{label}, Ms limit {f['ms_limit']:.3g}: {f['message']}")
+    rep.table(["marked", "law", "Ms", "worst target zeta (1e-3)", "stable in every loop", "peak |u + d| (V)"],
+              [[m["label"], m["law"], f"{m['Ms']:.3f}", _zeta(m["worst_zeta"]), _yes(m["stable"]),
+                _g(m["peak_actuator"])] for m in s["marks"]])
+    rep.figure("tradeoff.png", "Worst target-mode damping against Ms for the PD, with the marked designs")
+
+
+def _law(c):
+    if c is None:
+        return "-"
+    if "kp" in c:
+        return f"Kp = {c['kp']:.4g}, Kd = {c['kd']:.4g} s, tau = {_g(c['tau'])} s"
+    return c.get("family", "")
 
 
 def _loop_margins(rep, s, ctx):
@@ -145,14 +253,13 @@ def _step_reduced(rep, s, ctx):
 
 
 def _simulate(rep, s, ctx):
-    c = s["controller"]
-    cut = "no low-pass" if c["cutoff_hz"] is None else f"low-pass at {c['cutoff_hz']:.4g} Hz"
     rep.paragraph(f"The full model's modal path ({ctx.opt['sim_modes']} modes + static "
-                  f"correction, ZOH), {s['steps']} steps of {1e6 * s['dt_s']:g} us, the tuned PD "
-                  f"sampled ({c['law']} law, {cut}), +-12 V rails. Peak actuator "
+                  f"correction, ZOH), {s['steps']} steps of {1e6 * s['dt_s']:g} us, the designed PD "
+                  f"sampled (C(s) by Tustin's rule, the command from the samples up to the previous one, as "
+                  f"the design's sampled loop), +-12 V rails. Peak actuator "
                   f"{s['peak_actuator_V']:.4g} V. Data: `simulation.csv`.")
-    rep.paragraph("Stability of the linear sampled loop (ZOH modal plant, the filter and the PD law) "
-                  "under each controller: largest closed-loop |z|.")
+    rep.paragraph("Stability of the linear sampled loop (ZOH modal plant, the controller by Tustin's rule; "
+                  "an ideal PD by the backward difference) under each controller: largest closed-loop |z|.")
     rep.table(["controller", "max |z|", "near (Hz)", "stable"],
               [[k, f"{v['max_abs_z']:.6f}", f"{v['f_hz']:.0f}", "yes" if v["stable"] else "**NO**"]
                for k, v in s["sampled_stability"].items()])
@@ -172,22 +279,27 @@ def _full_check(rep, s, ctx):
 
 def _netlists(rep, s, ctx):
     p = s["pd"]
-    rep.paragraph(f"PD (Figure 73): R_in = {_g(p['r_in'])} ohm, R_p = {_g(p['r_p'])} ohm, "
-                  f"C_d = {_g(p['c_d'])} F, R_d = {_g(p['r_d'])} ohm, C_f = {_g(p['c_f'])} F. "
-                  f"RLC plant (Section 3.4.2): {s['rlc_modes']} modes. Decks: "
-                  + ", ".join(f"`{d}`" for d in s["decks"]) + "; bills of materials "
-                  "`pd.bom.csv`, `rlc.bom.csv`.")
+    if p is None:
+        pd = (f"PD: not realised here. {s['pd_note']}. The designed controllers' transfer functions are in "
+              "results.json (step designs) for an op-amp realisation by sections.")
+    else:
+        pd = (f"PD (Figure 73): R_in = {_g(p['r_in'])} ohm, R_p = {_g(p['r_p'])} ohm, "
+              f"C_d = {_g(p['c_d'])} F, R_d = {_g(p['r_d'])} ohm, C_f = {_g(p['c_f'])} F.")
+    boms = ", ".join(f"`{d[:-4]}.bom.csv`" for d in s["decks"])
+    rep.paragraph(f"{pd} RLC plant (Section 3.4.2): {s['rlc_modes']} modes. Decks: "
+                  + ", ".join(f"`{d}`" for d in s["decks"]) + f"; bills of materials {boms}.")
 
 
 def _spice(rep, s, ctx):
+    rows = [] if s["pd"] is None else [["PD", f"{s['pd']['ac_peak_relative_error']:.3g}", "-"]]
     rep.table(["circuit", "AC peak relative error", "step NRMSE"],
-              [["PD", f"{s['pd']['ac_peak_relative_error']:.3g}", "-"],
-               ["RLC", f"{s['rlc']['ac_peak_relative_error']:.3g}", f"{s['rlc']['step_nrmse']:.3g}"]])
+              rows + [["RLC", f"{s['rlc']['ac_peak_relative_error']:.3g}", f"{s['rlc']['step_nrmse']:.3g}"]])
     rep.figure("spice.png", "ngspice against python-control")
 
 
 SECTIONS = {"build": _build, "modes": _modes, "frf": _frf, "fit": _fit, "margins": _margins,
-            "ziegler_nichols": _zn, "tune": _tune, "loop_margins": _loop_margins,
+            "ziegler_nichols": _zn, "tune": _tune, "designs": _designs, "tradeoff": _tradeoff,
+            "loop_margins": _loop_margins,
             "step_reduced": _step_reduced, "simulate": _simulate, "full_check": _full_check,
             "netlists": _netlists, "spice": _spice}
 

@@ -79,6 +79,25 @@ class PDController:
             return control.tf([self.kd, self.kp], [1.0])
         return control.tf([self.kp * self.tau + self.kd, self.kp], [self.tau, 1.0])
 
+    @property
+    def tf(self):
+        """``control.TransferFunction`` of ``C(s)`` without the delay (as :meth:`transfer_function`)."""
+        return self.transfer_function()
+
+    def to_tf(self):
+        return self.transfer_function()
+
+    def sections(self):
+        """``(d0, firsts, seconds)`` of :mod:`avc.tuning.controllers`: ``Kp + Kd / tau`` and the
+        first-order section ``-(Kd / tau^2) / (s + 1 / tau)``."""
+        if self.ideal:
+            raise InvalidRequestError("an ideal derivative has no realisation; give a filter time constant tau")
+        return self.kp + self.kd / self.tau, ((-self.kd / self.tau ** 2, 1.0 / self.tau),), ()
+
+    def realisation(self):
+        from avc.tuning.controllers import realisation
+        return realisation(self.sections())
+
     def statespace(self):
         """``control.StateSpace`` of the realisable controller with its Pade delay."""
         import control

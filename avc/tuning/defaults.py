@@ -1,0 +1,29 @@
+"""The design defaults, defined once: :func:`avc.api.design`, ``avc tune --controller`` and
+``avc run`` read them from here.
+
+References
+----------
+Thesis Sections 3.6.1 (+-12 V supplies, R_in = 10 kOhm), 3.6.2.2 (8 V step disturbance), 3.6.3
+(Ts = 20 us); ``docs/control.md`` (the design and its defaults).
+"""
+
+from __future__ import annotations
+
+#: Keyword defaults of :func:`avc.tuning.design.design` (and so of the API, the CLI and the run).
+DESIGN = {
+    "controller": "pd",          # pd, d, ppf, irc
+    "objective": "damping",      # damping, peak (attenuation in dB), decay (modal settling)
+    "target_modes": (2, 3),      # among the modes the actuator-sensor pair sees, by frequency
+    "ms_max": 2.0,               # on every plant, continuous loop with the delay
+    "delay": 20e-6,              # loop delay of the continuous loop (one sample)
+    "pade_order": 2,
+    "ts": 20e-6,                 # the sampled loop (Tustin controller, ZOH plant)
+    "disturbance": 8.0,          # step on the actuator (V), Section 3.6.2.2
+    "rails": 12.0,               # |u + d| <= rails (V), the TL074 supplies
+    "starts": 4,                 # local solves from the best points of a space-filling scan
+    "scan": 256,                 # points of that scan
+    "bounds": {},                # per-parameter (lo, hi) overrides, e.g. {"kp": (0, 1000)}
+}
+
+#: The full model as the design sees it: modes of the modal state space (static correction on).
+FULL_MODEL_MODES = 40

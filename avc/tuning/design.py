@@ -1,0 +1,690 @@
+"""Controller design for damping: the target modes' worst closed-loop damping, on every plant.
+
+Decision variables: the parameters of a controller family (:mod:`avc.tuning.controllers`: PD, D,
+PPF, IRC), scaled (``p / ref`` or ``ln(p / ref)``), and the epigraph variable ``t``.
+
+Objectives (``objective=``):
+
+* ``"damping"`` (default): maximise ``t <= zeta_i`` over the closed-loop eigenvalues of the target
+  modes on every plant, and over the controller's own resonances (a PPF filter's pole); an
+  eigenvalue belongs to a mode by its participation factors in the mode's two states
+  (:func:`avc.tuning.loops.modes_of`), so a torsion mode the patches cannot see is never a target
+  and a PPF pair that shares a mode counts twice;
+* ``"peak"``: minimise the worst peak of ``|G / (1 + C G)|`` around each target mode relative to
+  the open loop's (the attenuation in dB is ``-10 log10`` of it);
+* ``"decay"``: maximise the slowest decay rate ``-Re lambda`` of the target modes (the modal 2 %
+  settling time is ``ln 50`` over it).
+
+Constraints, on every plant given (the nominal full model, the prototypes' diagnosed models, ...):
+
+* ``|S(j w)| <= ms_max`` on a resonance-refined grid, the loop delay as its exact phase;
+* closed-loop stability of the continuous loop (delay as Pade), of the **sampled loop** at ``ts``
+  (spectral radius < 1) and, when an analog factor is given, of the **analog loop** (op-amp stages
+  and sensing chain), by CasADi callbacks on the eigenvalues with exact derivatives
+  (:mod:`avc.tuning.spectrum`); the full model's modes above the fitted band are in every one of
+  them, so the margins hold against them, not against a weight;
+* the parameter bounds (potentiometer and op-amp ranges; gain signs are free unless bounded);
+* the actuator: ``|u + d| <= rails`` for a step disturbance ``d`` in the sampled loop (a linear
+  simulation over three periods of the lowest mode, with its forward sensitivities).
+
+The continuous loops' constraints are always in the NLP; the sampled-loop, analog-loop and actuator
+limits enter it for a plant once a candidate violates them (constraint generation: a solve that
+meets the NLP's constraints but not these is solved again with them), since on the thesis plate
+they are rarely active and each costs an eigen-decomposition or a simulation per evaluation.
+
+Every solution is verified independently (:mod:`avc.tuning.evaluate`: a denser grid through
+``avc.analysis``, the Nyquist count with the exact delay, a higher Pade order); frequencies where
+the check finds ``|S|`` above the limit are added to the grid and the problem is solved again.
+The NLP is non-convex: it is solved from the default start (gains near zero, stable) and from the
+best feasible points of a space-filling scan of the parameter box (``starts``, ``scan``), and the
+best verified solution is kept.
+
+References
+----------
+Thesis Sections 3.5-3.6 (the loop, the 20 us sampled loop, the analog circuit); Preumont (2011),
+Vibration Control of Active Structures, Chapters 13-14; Astrom, Panagopoulos, Hagglund (1998),
+Automatica 34(5) (Ms-constrained design); Andersson et al. (2019), CasADi, Math. Prog. Comp. 11.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avc.errors import ConvergenceError, InvalidRequestError, UnstableError
+from avc.tuning.controllers import describe, family as make_family
+from avc.tuning.defaults import DESIGN
+from avc.tuning.loops import Loops, ModalPlant
+from avc.tuning.spectrum import Spectrum, spectrum_callback, value_callback
+
+#: Closed-loop poles must decay at least this fast (1/s): continuous Re(lambda) <= -EPS_DECAY,
+#: sampled |z| <= exp(-EPS_DECAY ts).
+EPS_DECAY = 1e-3
+#: The NLP keeps |S| this much (relative) below ms_max on its grid, so that a peak between its
+#: points passes the verification (which allows RTOL above ms_max).
+MS_MARGIN = 2e-3
+#: Grid points per frequency-grid constraint (its largest point).
+SEGMENT = 20
+#: Scale of the epigraph variable for the damping objective.
+ZETA_SCALE = 1e-2
+
+
+@dataclass
+class DesignResult:
+    """The designed controller, its worst-case objective, the verification of every plant."""
+
+    controller: object
+    family: str
+    objective: str
+    value: float
+    checks: list
+    active: list
+    status: str
+    rounds: int
+    solve_time: float
+    starts: list = field(default_factory=list)
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def worst_zeta(self) -> float:
+        return min(z for c in self.checks for z in c.target_zeta)
+
+    @property
+    def worst_ms(self) -> float:
+        return max(c.Ms for c in self.checks)
+
+    def to_dict(self) -> dict:
+        from avc.tuning.controllers import controller_dict
+        return {"controller": controller_dict(self.controller), "law": describe(self.controller),
+                "family": self.family, "objective": self.objective, "value": self.value,
+                "worst_zeta": self.worst_zeta, "worst_ms": self.worst_ms,
+                "active": self.active, "status": self.status, "rounds": self.rounds,
+                "solve_time": self.solve_time, "starts": self.starts, "settings": self.settings,
+                "checks": [c.to_dict() for c in self.checks]}
+
+
+def design(plants, **options) -> DesignResult:
+    """Design a controller for one plant or several at once (module docstring).
+
+    Parameters
+    ----------
+    plants : control.StateSpace or TransferFunction, or a list of them
+        Stable SISO loop plants (actuator -> sensor, static gain > 0; feedthrough allowed).
+    names : list of str, optional
+        Names of the plants in the checks and messages.
+    controller : {"pd", "d", "ppf", "irc"}
+    objective : {"damping", "peak", "decay"}
+    target_modes : sequence of int
+        The target modes, numbered among the modes the actuator-sensor pair sees (by frequency,
+        1-based; default 2 and 3, the thesis's aim).
+    ms_max, delay, pade_order, ts, disturbance, rails, starts, scan, bounds
+        See :data:`avc.tuning.defaults.DESIGN`; ``ts=None`` drops the sampled loop.
+    analog : (A, B, C, D), optional
+        The analog loop's factor in series with each plant (:func:`avc.api.analog_factor`).
+    x0 : sequence, optional
+        A start (the family's parameters), used first.
+    max_rounds : int
+        Grid refinements after a failed verification.
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    InvalidRequestError
+        Bad options, an unstable plant, target modes the plant does not have, or limits no
+        start can meet (the message names the constraint).
+    UnstableError, ConvergenceError
+        The verification still fails after ``max_rounds`` refinements.
+    """
+    from avc.threads import one_blas_thread
+    with one_blas_thread():
+        return DesignProblem(plants, **options).solve()
+
+
+class DesignProblem:
+    """The NLP of :func:`design`; :meth:`functions` exposes it for derivative checks."""
+
+    def __init__(self, plants, *, names=None, analog=None, x0=None, max_rounds=4, **options):
+        unknown = set(options) - set(DESIGN)
+        if unknown:
+            raise InvalidRequestError(f"unknown design option(s) {', '.join(sorted(unknown))}; expected "
+                                      f"{', '.join(DESIGN)}", key=sorted(unknown)[0])
+        opt = {**DESIGN, **options}
+        self.opt = opt
+        plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
+        names = list(names) if names is not None else [f"plant {j}" for j in range(len(plants))]
+        if len(names) != len(plants):
+            raise InvalidRequestError(f"{len(names)} names for {len(plants)} plants", key="names")
+        if opt["objective"] not in ("damping", "peak", "decay"):
+            raise InvalidRequestError(f"unknown objective {opt['objective']!r}; expected damping, peak or "
+                                      "decay", key="objective")
+        if not opt["ms_max"] > 1:
+            raise InvalidRequestError(f"Ms_max must exceed 1, got {opt['ms_max']}", key="ms_max")
+        if opt["delay"] < 0 or (opt["ts"] is not None and not opt["ts"] > 0):
+            raise InvalidRequestError("the delay must be >= 0 and the sample time > 0", key="ts")
+        self.names = names
+        self.loops = [Loops(ModalPlant(p, n), float(opt["delay"]), int(opt["pade_order"]), opt["ts"],
+                            analog) for p, n in zip(plants, names)]
+        self.targets = [lp.plant.targets(opt["target_modes"]) for lp in self.loops]
+        w_targets = self.loops[0].plant.wn[self.targets[0]]
+        self.family = make_family(opt["controller"], w_targets, opt["bounds"])
+        self.x0, self.max_rounds = x0, max_rounds
+        self.iterations, self._callbacks = [], []
+        self.lazy = set()          # (plant, "sampled" | "analog" | "actuator") constraints in the NLP
+        self._symbolic()
+        self.grids = [_nlp_grid(lp) for lp in self.loops]
+        self.windows = [_windows(lp.plant, t) for lp, t in zip(self.loops, self.targets)]
+
+    # -- the controller as CasADi expressions -------------------------------------------------------
+    def _symbolic(self):
+        import casadi as ca
+        fam = self.family
+        z = ca.SX.sym("z", len(fam.params))
+        self._z = z
+        secs = fam.sections(fam.values(z, ca), ca)
+        self._secs = secs
+        Ak, Bk, Ck, Dk = _realisation_sx(secs)
+        self.nk = Ak.shape[0]
+        kv = ca.vertcat(ca.vec(Ak), ca.vec(Bk), ca.vec(Ck), Dk)
+        self._kfun = ca.Function("k", [z], [kv, ca.jacobian(kv, z)])
+        ts = self.opt["ts"]
+        if ts:
+            Ad, Bd, Cd, Dd = _tustin_sx(Ak, Bk, Ck, Dk, ts)
+            dv = ca.vertcat(ca.vec(Ad), ca.vec(Bd), ca.vec(Cd), Dd)
+            self._dfun = ca.Function("kd", [z], [dv, ca.jacobian(dv, z)])
+        n2 = len(secs[2])
+        self.controller_blocks = [(len(secs[1]) + 2 * k, len(secs[1]) + 2 * k + 2) for k in range(n2)]
+
+    def _unpack(self, v):
+        n = self.nk
+        A = v[:n * n].reshape((n, n), order="F")
+        B = v[n * n:n * n + n].reshape((n, 1), order="F")
+        C = v[n * n + n:n * n + 2 * n].reshape((1, n), order="F")
+        return A, B, C, float(v[-1])
+
+    def _k(self, z, fun):
+        v, J = fun(z)
+        v, J = np.asarray(v, float).ravel(), np.asarray(J, float)
+        return self._unpack(v), [self._unpack(J[:, i]) for i in range(J.shape[1])]
+
+    def controller(self, z):
+        return self.family.controller(self.family.values(np.asarray(z, float)), self.opt["delay"],
+                                      self.opt["pade_order"])
+
+    # -- closed-loop matrices and their derivatives --------------------------------------------------
+    def _matrix(self, j, kind):
+        lp = self.loops[j]
+
+        def fn(z):
+            if kind == "sampled":
+                K, dK = self._k(z, self._dfun)
+                return _sampled_and_derivatives(lp.discrete, K, dK)
+            K, dK = self._k(z, self._kfun)
+            P = lp.continuous if kind == "continuous" else lp.analog_plant
+            return _closed_and_derivatives(P, K, dK)
+        return fn
+
+    def spectra(self, j):
+        """The :class:`Spectrum` objects of plant ``j``: continuous (targets + stability), sampled, analog."""
+        lp, obj = self.loops[j], self.opt["objective"]
+        n = lp.continuous[0].shape[0]
+        kind = "decay" if obj == "decay" else "zeta"
+        scale = self.t_unit
+        outs = []
+        if obj != "peak":
+            outs = [(("block",) + lp.plant.blocks[b], kind, scale) for b in self.targets[j]]
+            outs += [(("block", n + a, n + b), kind, scale) for a, b in self.controller_blocks]
+        out = {"continuous": Spectrum(self._matrix(j, "continuous"), outs + [(("rightmost",), "real", 1e3)])}
+        if self.opt["ts"]:
+            out["sampled"] = Spectrum(self._matrix(j, "sampled"), [(("largest",), "logmod", 1e3)],
+                                      ts=self.opt["ts"])
+        if lp.analog_plant is not None:
+            out["analog"] = Spectrum(self._matrix(j, "analog"), [(("rightmost",), "real", 1e3)])
+        return out
+
+    def _actuator(self, j):
+        """``z -> (max_k |u(k) + d| / rails, gradient)`` of plant ``j``'s sampled loop after a step
+        ``d`` (the verification's horizon): the linear simulation and its forward sensitivities
+        ``S_i+ = M S_i + dM_i x``."""
+        lp, o = self.loops[j], self.opt
+        matrix = self._matrix(j, "sampled")
+        from avc.tuning.evaluate import actuator_steps
+        steps = actuator_steps(lp)
+        n = lp.discrete[0].shape[0]
+        cache = {}
+
+        def evaluate(z):
+            key = np.asarray(z, float).tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = simulate(np.asarray(z, float).ravel())
+            return cache[key]
+
+        def simulate(z):
+            M, dMs = matrix(z)
+            N, m = M.shape[0], len(dMs)
+            b = np.zeros(N)
+            b[:n], b[n] = lp.discrete[1][:, 0] * o["disturbance"], o["disturbance"]
+            dstack = np.vstack(dMs)                      # (m N, N)
+            x, S = np.zeros(N), np.zeros((N, m))
+            best, sign, grad = -1.0, 1.0, np.zeros(m)
+            for _ in range(steps + 1):
+                wk = x[-1] + o["disturbance"]
+                if abs(wk) > best:
+                    best, sign, grad = abs(wk), np.sign(wk), S[-1].copy()
+                S = M @ S + (dstack @ x).reshape(m, N).T
+                x = M @ x + b
+            return np.array([best / o["rails"]]), (sign * grad / o["rails"])[None, :]
+        return evaluate
+
+    @property
+    def t_unit(self):
+        """Unit of the epigraph variable: 0.01 of damping, the nominal plant's slowest target decay
+        rate (1/s), or 1 (the log of the squared peak ratio)."""
+        obj = self.opt["objective"]
+        if obj == "damping":
+            return ZETA_SCALE
+        if obj == "decay":
+            p = self.loops[0].plant
+            return float(min(p.wn[b] * p.zeta[b] for b in self.targets[0]))
+        return 1.0
+
+    def grid_response(self, j):
+        """``G_j(j w) exp(-j w T)`` on plant ``j``'s NLP grid (cached until the grid changes)."""
+        w = self.grids[j]
+        cache = self.__dict__.setdefault("_gw", {})
+        if j not in cache or cache[j][0] is not w:
+            cache[j] = (w, self.loops[j].plant.response(w) * np.exp(-1j * w * self.opt["delay"]))
+        return cache[j][1]
+
+    # -- the NLP ------------------------------------------------------------------------------------
+    def build(self):
+        """``(nlp, lbx, ubx, lbg, ubg, tags)`` for the current grids."""
+        import casadi as ca
+        fam = self.family
+        nz = len(fam.params)
+        x = ca.MX.sym("x", nz + 1)
+        z, t = x[:nz], x[nz]
+        gs, lbg, ubg, tags = [], [], [], []
+
+        def add(target, expr, lo, hi, tag):
+            target.append(expr)
+            k = expr.shape[0]
+            lbg.extend([lo] * k)
+            ubg.extend([hi] * k)
+            tags.extend([tag] * k)
+
+        grid = _GridConstraints(self)
+        cb = value_callback("grid", grid.evaluate, grid.size, nz + 1)
+        out = cb(x)
+        for tag, (a, b) in grid.tags:
+            add(gs, out[a:b], -np.inf, 0.0, tag)
+        self._callbacks.append(cb)        # kept alive as long as the problem: the NLPs call them
+        for j in range(len(self.loops)):
+            for kind, spec in self.spectra(j).items():
+                if kind != "continuous" and (j, kind) not in self.lazy:
+                    continue
+                cb = spectrum_callback(f"{kind}{j}", spec, nz)
+                self._callbacks.append(cb)
+                out = cb(z)
+                k = len(spec.outputs)
+                if kind == "continuous":
+                    if k > 1:
+                        add(gs, t - out[:k - 1], -np.inf, 0.0, f"target damping ({self.names[j]})")
+                    add(gs, out[k - 1], -np.inf, -EPS_DECAY / 1e3, f"continuous-loop stability ({self.names[j]})")
+                else:
+                    add(gs, out, -np.inf, -EPS_DECAY / 1e3, f"{kind}-loop stability ({self.names[j]})")
+            if (j, "actuator") in self.lazy:
+                cb = value_callback(f"actuator{j}", self._actuator(j), 1, nz)
+                self._callbacks.append(cb)
+                add(gs, cb(z), -np.inf, 1.0, f"|u + d| <= {self.opt['rails']:g} V ({self.names[j]})")
+        f = t if self.opt["objective"] == "peak" else -t
+        lo, hi = fam.z_bounds()
+        nlp = {"x": x, "f": f, "g": ca.vertcat(*gs)}
+        return nlp, np.r_[lo, -np.inf], np.r_[hi, np.inf], np.array(lbg), np.array(ubg), tags
+
+    def functions(self):
+        """CasADi ``(f, g)`` Function of ``[z, t]`` and the tags of the rows of ``g`` (for derivative
+        checks)."""
+        import casadi as ca
+        nlp, *_, tags = self.build()
+        return ca.Function("fg", [nlp["x"]], [nlp["f"], nlp["g"]]), tags
+
+    # -- starts ---------------------------------------------------------------------------------------
+    def merit(self, z):
+        """``(feasible, objective, stable)`` of a point by direct evaluation (no NLP): what the scan ranks."""
+        from avc.tuning.evaluate import quick_merit
+        return quick_merit(self, np.asarray(z, float))
+
+    def starts(self):
+        fam = self.family
+        first = [fam.z_of(self.x0)] if self.x0 is not None else []
+        default = fam.z_of(fam.start_values)
+        n_scan, n_starts = int(self.opt["scan"]), int(self.opt["starts"])
+        found = []
+        if n_scan > 0 and n_starts > 1:
+            from scipy.stats import qmc
+            m = int(np.ceil(np.log2(n_scan)))
+            u = qmc.Sobol(len(fam.params), scramble=True, seed=17).random_base2(m)[:n_scan]
+            pts = [fam.z_of([p.sample(x) for p, x in zip(fam.params, row)]) for row in u]
+            for p in pts:
+                ok, val, _ = self.merit(p)
+                if ok:
+                    found.append((val, p))
+            sign = 1 if self.opt["objective"] == "peak" else -1
+            found.sort(key=lambda vp: sign * vp[0])
+        return first + [default] + [p for _, p in found[:max(0, n_starts - 1)]]
+
+    # -- solve ---------------------------------------------------------------------------------------
+    def _solve_from(self, solver_parts, z0):
+        nlp, lbx, ubx, lbg, ubg, tags, solver = solver_parts
+        _, val, stable = self.merit(z0)
+        if not stable:
+            return None
+        t0 = val if self.opt["objective"] == "peak" else val * (0.999 if val > 0 else 1.001) / self.t_unit
+        x0 = np.r_[np.clip(z0, lbx[:-1], ubx[:-1]), t0]
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+        x = np.asarray(sol["x"]).ravel()
+        g = np.asarray(sol["g"]).ravel()
+        self.iterations.append(solver.stats()["iter_count"])
+        return x[:-1], g, solver.stats()["return_status"]
+
+    def solve(self) -> DesignResult:
+        """Solve from every start; while the best candidate fails the verification, refine the grids
+        where it failed and solve again from every candidate; keep the best verified one."""
+        from avc.tuning.evaluate import verify
+        t_start = time.perf_counter()
+        starts = self.starts()
+        if not any(self.merit(z)[0] for z in starts):
+            raise InvalidRequestError("no start meets the limits (the default start has small gains: the "
+                                      "open loop itself must meet them): " + self._why(starts))
+        sign = 1 if self.opt["objective"] == "peak" else -1
+        tried, verified, results = [], [], []
+        for rnd in range(1, self.max_rounds + 1):
+            parts = self._solver()
+            results = []
+            for z0 in starts:
+                r = self._solve_from(parts, z0)
+                if r is None:
+                    continue
+                z, g, status = r
+                c = self.controller(z)
+                checks = verify(self, c)
+                value = self._value(checks)
+                ok = all(ch.ok for ch in checks)
+                tried.append({"round": rnd, "start": [float(v) for v in self.family.values(z0)],
+                              "params": [float(v) for v in self.family.values(z)], "status": status,
+                              "value": value, "ok": ok,
+                              "violations": [v for ch in checks for v in ch.violations]})
+                results.append((value, z, g, status, checks, c, parts))
+                if ok:
+                    verified.append((value, z, g, status, checks, c, parts, rnd))
+            if not results:
+                break
+            leader = min(results, key=lambda r: sign * r[0])
+            if all(ch.ok for ch in leader[4]):
+                break
+            self._add_lazy(leader[4])
+            for r in results:
+                self._refine(r[4])
+            starts = [r[1] for r in results if all(ch.stable for ch in r[4])] or starts
+        if not verified:
+            bad = "; ".join(v for r in results for ch in r[4] for v in ch.violations) or "no start converged"
+            err = UnstableError if any(not ch.stable for r in results for ch in r[4]) else ConvergenceError
+            raise err(f"design: the verification still fails after {self.max_rounds} rounds: {bad}")
+        value, z, g, status, checks, c, parts, rnd = min(verified, key=lambda r: sign * r[0])
+        return DesignResult(c, self.family.name, self.opt["objective"], value, checks,
+                            _active(g, parts, z, self.family), status, rnd, time.perf_counter() - t_start,
+                            tried, self._settings())
+
+    def _add_lazy(self, checks):
+        """Put into the NLP the sampled-loop, analog-loop and actuator limits a candidate violates."""
+        rails = self.opt["rails"]
+        for j, c in enumerate(checks):
+            if not c.stable_sampled:
+                self.lazy.add((j, "sampled"))
+            if not c.stable_analog:
+                self.lazy.add((j, "analog"))
+            if rails is not None and c.peak_actuator is not None and c.peak_actuator > rails:
+                self.lazy.add((j, "actuator"))
+
+    def _solver(self):
+        import casadi as ca
+        parts = self.build()
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 150,
+                "ipopt.tol": 1e-5, "ipopt.acceptable_tol": 1e-3, "ipopt.acceptable_iter": 5, "ipopt.hessian_approximation": "limited-memory",
+                "ipopt.bound_push": 1e-9, "ipopt.bound_frac": 1e-9}
+        return parts + (ca.nlpsol("design", "ipopt", parts[0], opts),)
+
+    def _value(self, checks):
+        obj = self.opt["objective"]
+        if obj == "damping":
+            return min(z for c in checks for z in c.target_zeta + c.controller_zeta)
+        if obj == "decay":
+            return min(d for c in checks for d in c.target_decay)
+        return max(c.worst_peak_ratio for c in checks)
+
+    def _refine(self, checks):
+        for j, c in enumerate(checks):
+            extra = [w * (1 + np.linspace(-0.03, 0.03, 31)) for w in c.w_worst]
+            self.grids[j] = np.unique(np.concatenate([self.grids[j], *extra]))
+
+    def _why(self, starts):
+        from avc.tuning.evaluate import quick_merit
+        return quick_merit(self, starts, explain=True)
+
+    def _settings(self):
+        s = {k: v for k, v in self.opt.items()}
+        s["controller"] = self.family.name
+        s["bounds"] = {p.name: [p.lo, p.hi] for p in self.family.params}
+        s["plants"] = self.names
+        s["targets_hz"] = [[float(lp.plant.wn[b] / 2 / np.pi) for b in t] for lp, t in zip(self.loops, self.targets)]
+        s["analog"] = self.loops[0].analog is not None
+        return s
+
+
+class _GridConstraints:
+    """The frequency-grid constraints of a :class:`DesignProblem` and their exact Jacobian, with numpy:
+    ``1 - ms^2 |1 + L|^2 <= 0`` on every plant's grid and, for ``objective="peak"``,
+    ``|G|^2 / peak0^2 - exp(t) |1 + L|^2 <= 0`` around each target mode, ``L = C(j w) G(j w) e^{-j w T}``.
+    ``C`` and its derivatives along the section coefficients are closed form; the coefficients'
+    derivatives along the variables come from CasADi. Each run of :data:`SEGMENT` consecutive grid
+    points gives one constraint, the largest of its points (with the gradient of that point): the
+    local maxima of the semi-infinite constraint, a few hundred rows instead of thousands."""
+
+    def __init__(self, problem):
+        import casadi as ca
+        fam, o = problem.family, problem.opt
+        nz = len(fam.params)
+        zs = ca.SX.sym("z", nz)
+        d0, firsts, seconds = fam.sections(fam.values(zs, ca), ca)
+        coef = ca.vertcat(d0, *[c for f in firsts for c in f], *[c for sec in seconds for c in sec])
+        self.nf, self.ns, self.nz = len(firsts), len(seconds), nz
+        self.coef = ca.Function("coef", [zs], [coef, ca.jacobian(coef, zs)])
+        ms = o["ms_max"] * (1 - MS_MARGIN)
+        self.parts, self.tags, n = [], [], 0
+        for j, lp in enumerate(problem.loops):
+            w, g = problem.grids[j], problem.grid_response(j)
+            self.parts.append((w, g, None, ms))
+            k = -(-w.size // SEGMENT)
+            self.tags.append((f"Ms <= {ms:g} ({problem.names[j]})", (n, n + k)))
+            n += k
+            if o["objective"] == "peak":
+                for (ww, peak0), b in zip(problem.windows[j], problem.targets[j]):
+                    g0 = lp.plant.response(ww)
+                    self.parts.append((ww, g0 * np.exp(-1j * ww * o["delay"]), np.abs(g0) ** 2 / peak0 ** 2, None))
+                    k = -(-ww.size // SEGMENT)
+                    self.tags.append((f"peak of mode at {lp.plant.wn[b] / 2 / np.pi:.0f} Hz ({problem.names[j]})",
+                                      (n, n + k)))
+                    n += k
+        self.size = n
+        self._key = None
+
+    def response(self, coef, s):
+        """``C(s)`` and ``dC/dcoef`` (columns) at the points ``s``."""
+        cols = [np.ones_like(s)]
+        h = np.full(s.shape, coef[0], complex)
+        i = 1
+        for _ in range(self.nf):
+            b, a = coef[i], coef[i + 1]
+            q = 1 / (s + a)
+            h = h + b * q
+            cols += [q, -b * q ** 2]
+            i += 2
+        for _ in range(self.ns):
+            n2, n1, n0, w, z = coef[i:i + 5]
+            num, den = n2 * s ** 2 + n1 * s + n0, s ** 2 + 2 * z * w * s + w ** 2
+            h = h + num / den
+            r = num / den ** 2
+            cols += [s ** 2 / den, s / den, 1 / den, -r * (2 * z * s + 2 * w), -r * 2 * w * s]
+            i += 5
+        return h, np.column_stack(cols)
+
+    def evaluate(self, x):
+        x = np.asarray(x, float).ravel()
+        key = x.tobytes()
+        if key == self._key:
+            return self._out
+        z, t = x[:self.nz], x[self.nz]
+        cv, cj = self.coef(z)
+        coef, dcoef = np.asarray(cv, float).ravel(), np.asarray(cj, float)
+        vals, jac = np.empty(self.size), np.empty((self.size, self.nz + 1))
+        n = 0
+        for w, g, g2, ms in self.parts:
+            h, dh = self.response(coef, 1j * w)
+            one = 1 + h * g
+            a2 = np.abs(one) ** 2
+            d = 2 * np.real(np.conj(one)[:, None] * g[:, None] * dh) @ dcoef        # d|1 + L|^2 / dz
+            J = np.zeros((w.size, self.nz + 1))
+            if ms is not None:
+                v, J[:, :self.nz] = 1 - ms ** 2 * a2, -ms ** 2 * d
+            else:
+                e = np.exp(t)
+                v, J[:, :self.nz], J[:, self.nz] = g2 - e * a2, -e * d, -e * a2
+            k = -(-w.size // SEGMENT)
+            pad = np.full(k * SEGMENT, -np.inf)
+            pad[:w.size] = v
+            i = np.argmax(pad.reshape(k, SEGMENT), axis=1) + SEGMENT * np.arange(k)
+            vals[n:n + k], jac[n:n + k] = v[i], J[i]
+            n += k
+        self._key, self._out = key, (vals, jac)
+        return vals, jac
+
+
+# -- helpers ---------------------------------------------------------------------------------------
+def _realisation_sx(secs):
+    """:func:`avc.tuning.controllers.realisation` on CasADi symbols."""
+    import casadi as ca
+    d0, firsts, seconds = secs
+    n = len(firsts) + 2 * len(seconds)
+    A, B, C = ca.SX.zeros(n, n), ca.SX.zeros(n, 1), ca.SX.zeros(1, n)
+    D = d0 + 0 * ca.SX.zeros(1, 1)
+    i = 0
+    for b, a in firsts:
+        A[i, i], B[i, 0], C[0, i] = -a, 1.0, b
+        i += 1
+    for n2, n1, n0, w, z in seconds:
+        A[i, i + 1], A[i + 1, i], A[i + 1, i + 1] = w, -w, -2 * z * w
+        B[i + 1, 0] = w
+        C[0, i], C[0, i + 1] = (n0 - n2 * w ** 2) / w ** 2, (n1 - 2 * z * w * n2) / w
+        D = D + n2
+        i += 2
+    return A, B, C, D
+
+
+def _tustin_sx(A, B, C, D, ts):
+    import casadi as ca
+    n = A.shape[0]
+    if n == 0:
+        return A, B, C, D
+    Minv = ca.inv(ca.SX.eye(n) - 0.5 * ts * A)
+    return Minv @ (ca.SX.eye(n) + 0.5 * ts * A), ts * Minv @ B, C @ Minv, D + 0.5 * ts * C @ Minv @ B
+
+
+def _response_sx(secs, w):
+    """Real and imaginary parts of ``C(j w)`` on the grid ``w`` (CasADi)."""
+    import casadi as ca
+    d0, firsts, seconds = secs
+    wd = w if isinstance(w, (ca.SX, ca.MX)) else ca.DM(w)
+    re, im = d0 + 0 * wd, 0 * wd
+    for b, a in firsts:                 # b / (a + j w) = b (a - j w) / (a^2 + w^2)
+        den = a ** 2 + wd ** 2
+        re, im = re + b * a / den, im - b * wd / den
+    for n2, n1, n0, wn, z in seconds:
+        xr, xi = n0 - n2 * wd ** 2, n1 * wd
+        ur, ui = wn ** 2 - wd ** 2, 2 * z * wn * wd
+        den = ur ** 2 + ui ** 2
+        re, im = re + (xr * ur + xi * ui) / den, im + (xi * ur - xr * ui) / den
+    return re, im
+
+
+def _closed_and_derivatives(P, K, dK):
+    from avc.tuning.loops import closed_loop
+    Ap, Bp, Cp, Dp = P
+    Ak, Bk, Ck, Dk = K
+    E = 1.0 / (1.0 + Dp * Dk)
+    M = closed_loop(P, K)
+    BC = Bp @ Cp
+    out = []
+    for dA, dB, dC, dD in dK:
+        dE = -E ** 2 * Dp * dD
+        out.append(np.block([[-(E ** 2) * dD * BC, -(dE * (Bp @ Ck) + E * (Bp @ dC))],
+                             [(dE * Bk + E * dB) @ Cp,
+                              dA - Dp * (dE * (Bk @ Ck) + E * (dB @ Ck) + E * (Bk @ dC))]]))
+    return M, out
+
+
+def _sampled_and_derivatives(Pd, K, dK):
+    from avc.tuning.loops import sampled_matrix
+    Phi, _, C, D = Pd
+    M = sampled_matrix(Pd, K)
+    n, m = Phi.shape[0], K[0].shape[0]
+    out = []
+    for dA, dB, dC, dD in dK:
+        dM = np.zeros_like(M)
+        dM[n + 1:n + 1 + m, :n], dM[n + 1:n + 1 + m, n] = dB @ C, dB[:, 0] * D
+        dM[n + 1:n + 1 + m, n + 1:n + 1 + m] = dA
+        dM[-1, :n], dM[-1, n], dM[-1, n + 1:n + 1 + m] = -dD * C[0], -dD * D, -dC[0]
+        out.append(dM)
+    return M, out
+
+
+def _nlp_grid(lp):
+    """Resonance-refined grid of the plant (61 points across +-50 half-power bandwidths of every mode:
+    a closed-loop |S| peak moves with the mode it belongs to)."""
+    from avc.analysis.response import LoopResponse
+    w = LoopResponse(lp.plant.ss).grid(points_per_decade=40, per_resonance=61)
+    return w[w > 0]
+
+
+def _windows(plant, targets):
+    """Frequencies and open-loop peak around each target mode (between its seen neighbours)."""
+    from avc.analysis.response import LoopResponse
+    seen = sorted(plant.wn[plant.seen_modes()])
+    w = LoopResponse(plant.ss).grid(points_per_decade=60, per_resonance=61)
+    out = []
+    for b in targets:
+        wb = plant.wn[b]
+        below = [x for x in seen if x < wb * 0.999]
+        above = [x for x in seen if x > wb * 1.001]
+        lo = max(np.sqrt(below[-1] * wb) if below else wb / 1.5, wb / 1.5)
+        hi = min(np.sqrt(above[0] * wb) if above else wb * 1.5, wb * 1.5)
+        ww = w[(w >= lo) & (w <= hi)]
+        out.append((ww, float(np.max(np.abs(plant.response(ww))))))
+    return out
+
+
+def _active(g, parts, z, fam):
+    _, lbx, ubx, lbg, ubg, tags, _ = parts
+    act = sorted({t for v, lo, hi, t in zip(g, lbg, ubg, tags)
+                  if np.isfinite(hi) and abs(v - hi) <= 1e-4 * max(1.0, abs(hi))})
+    for p, zi, lo, hi in zip(fam.params, z, lbx, ubx):
+        if np.isclose(zi, hi, rtol=1e-6, atol=1e-9):
+            act.append(f"{p.name} <= {p.hi:g}")
+        elif np.isclose(zi, lo, rtol=1e-6, atol=1e-9):
+            act.append(f"{p.name} >= {p.lo:g}")
+    return act
