@@ -286,6 +286,8 @@ def _design_options(ctx) -> dict:
 
 
 def _tune(ctx):
+    from avc.tuning.design import check_options
+    check_options(**_design_options(ctx))          # refused before the plants are built
     plants = api.design_plants(ctx.values["model"], rom=ctx.values["plant"],
                                use_prototypes="auto" if ctx.opt["prototypes"] else False)
     ctx.values["design_plants"] = plants
@@ -361,7 +363,7 @@ def _tradeoff(ctx):
         return {"points": [], "skipped": "run.tradeoff_points = 0"}
     plants = ctx.values["design_plants"]
     full = plants.plants[plants.names.index("full model")]
-    limits = [float(x) for x in np.geomspace(1.2, 10.0, n)]
+    limits = sorted({float(np.round(x, 2)) for x in np.geomspace(1.2, 12.0, n)} | {float(ctx.opt["ms_max"])})
     opts = _design_options(ctx) | {"starts": 2}
     opts.pop("ms_max")
     curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
@@ -379,8 +381,7 @@ def _tradeoff(ctx):
                      "stable_analog": ch.stable_analog, "peak_actuator": ch.peak_actuator,
                      "law": api.describe_controller(c)})
     plot_tradeoff({k: [(ms, z) for _, ms, z, _ in c.points()] for k, c in curves.items()}, marks,
-                  ctx.dir / "tradeoff.png", f"PD on the full model: worst damping of the target modes against Ms "
-                                            f"(thesis gains mapped by {ratio:.4f})")
+                  ctx.dir / "tradeoff.png", f"PD on the full model (thesis gains mapped by {ratio:.4f})")
     ctx.added("tradeoff.png")
     return {"curves": {k: c.to_dict() for k, c in curves.items()}, "marks": rows, "plant_gain_ratio": ratio}
 

@@ -10,6 +10,11 @@ a brute-force evaluation of the modal sum on a 10^6-point grid; for
 ``tune_pd``, a 40 x 40 grid search over (Kp, Kd) with the same Ms grid and
 eigenvalue decay rate.
 
+Damping design (issue 17) on ``thesis_plate``'s full model (40 modes + static correction, the
+20 us loop): the designed PD against a lattice search of PDs under the same limits (the
+acceptance: within 10 %), and every controller type designed for the nominal model and for the
+nominal and the three diagnosed prototypes at once, with its time.
+
 Run: ``python -m benchmarks.bench_control``.
 """
 
@@ -147,13 +152,63 @@ def bench_tune():
                   "tau (s)", "slowest band decay (1/s)", "dense-grid Ms"], rows)
 
 
+def bench_design():
+    import time
+
+    from avc import api
+    from avc.threads import one_blas_thread
+    from avc.tuning.design import DesignProblem
+    from avc.tuning.search import grid_search
+    model = api.build("models/thesis_plate.toml")
+    G = api.full_plant(model)
+    t0 = time.perf_counter()
+    pd = api.design([G], names=["full model"], controller="pd")
+    t_pd = time.perf_counter() - t0
+    axes = [np.linspace(-4, 1, 26), np.geomspace(3e-5, 3e-3, 24), np.geomspace(1e-5, 2e-3, 16)]
+    t0 = time.perf_counter()
+    with one_blas_thread():
+        best = grid_search(DesignProblem([G], names=["full model"], controller="pd"), axes)
+    t_grid = time.perf_counter() - t0
+    rows = [["designed PD (CasADi, 4 starts)", f"{t_pd:.1f} s", api.describe_controller(pd.controller),
+             f"{1e3 * pd.value:.2f}", f"{pd.worst_ms:.3f}"],
+            [f"baseline: lattice search, {best.evaluated} points ({t_grid / t_pd:.1f}x the design's time)",
+             f"{t_grid:.1f} s", api.describe_controller(best.controller), f"{1e3 * best.value:.2f}",
+             f"{max(c.Ms for c in best.checks):.3f}"]]
+    acceptance = table(["PD on the full model (nominal)", "time", "law", "min(zeta2, zeta3) (1e-3)", "Ms"], rows)
+    acceptance += (f"\n\nThe design reaches {100 * pd.value / best.value:.1f} % of the lattice's best "
+                   "(acceptance: at least 90 %).\n")
+    plants = api.design_plants(model)
+    rows = []
+    for name in ("pd", "d", "ppf", "irc", "h2"):
+        for label, ps in (("nominal", [G]), ("nominal + 3 prototypes", plants)):
+            names = ["full model"] if label == "nominal" else None
+            t0 = time.perf_counter()
+            r = api.h2_design(ps, names=names) if name == "h2" else api.design(ps, names=names, controller=name)
+            dt = time.perf_counter() - t0
+            if r is None:
+                rows.append([name.upper(), label, f"{dt:.1f} s", "no design meets the limits", "-", "-"])
+                continue
+            z = [round(1e3 * min(c.target_zeta[k] for c in r.checks), 2) for k in range(2)]
+            rows.append([r.family, label, f"{dt:.1f} s", api.describe_controller(r.controller),
+                         f"{z[0]:.2f}, {z[1]:.2f}", f"{r.worst_ms:.3f}"])
+    families = table(["controller", "plants", "time", "law", "worst zeta2, zeta3 (1e-3)", "worst Ms"], rows)
+    return acceptance, families
+
+
 def main():
+    acceptance, families = bench_design()
     body = ("### allmargin and sensitivity_peaks\n\n" + bench_margins()
             + "\n\nTimes are the best of 3 runs.  `control.stability_margins` converts the state "
               "space to polynomials, which overflows for the lightly damped high-order loops.\n\n"
             + "### tune_pd (CasADi/IPOPT)\n\n" + bench_tune()
             + "\n\nThe grid search only sees gains on its 40 x 40 lattice; tune_pd includes the "
-              "independent dense-grid verification in its time.\n")
+              "independent dense-grid verification in its time.\n"
+            + "\n### Damping design on the full model (issue 17)\n\n" + acceptance
+            + "\nEvery controller type, designed for the nominal full model alone and for it and the three "
+              "diagnosed prototypes at once (Ms <= 2 on each, the 20 us sampled loop, the analog loop for the "
+              "robust set, |u + d| <= 12 V for an 8 V step):\n\n" + families
+            + "\nTimes include the scan of starts, every solve and the independent verification of each "
+              "candidate; one BLAS thread.\n")
     write_section("bench_control", "Control: margins, sensitivity peaks, PD tuning", body)
     print(body)
 

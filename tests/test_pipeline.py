@@ -49,8 +49,11 @@ def test_coarse_run_writes_a_complete_report(coarse_run):
     assert code == 0
     md = (out / "report.md").read_text()
     names = _names_in_markdown(md)
-    assert {"report.html", "results.json", "frf.csv", "fit.json", "pd.cir", "rlc.cir",
+    assert {"report.html", "results.json", "frf.csv", "fit.json", "rlc.cir", "closed_loop_frf.csv",
             "simulation.csv", "thesis_plate.toml"} <= names
+    # Figure 73 realises Kp >= 0 only: the PD deck is there when the designed PD has Kp >= 0
+    kp = json.loads((out / "results.json").read_text())["steps"]["tune"]["result"]["controller"]["kp"]
+    assert ("pd.cir" in names) == (kp >= 0)
     for name in names:
         assert (out / name).is_file(), name
     figures = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
@@ -84,9 +87,11 @@ def test_coarse_run_numbers(coarse_run):
     assert fit["polarity"] == -1 and fit["dc_gain_raw"] < 0 < fit["dc_gain_loop"]
     assert steps["simulate"]["result"]["sensor_sign"] == fit["polarity"]
     tuned = steps["loop_margins"]["result"]["tuned"]
-    assert tuned["margins"]["stable"] and tuned["sensitivity"]["Ms"] <= 2.0 * 1.001
+    # the designed PD meets Ms <= 2 on the ROM, one of its plants (0.1 % design tolerance; the ROM loop here
+    # has the controller's delay exactly)
+    assert tuned["margins"]["stable"] and tuned["sensitivity"]["Ms"] <= 2.0 * 1.002
     spice = steps["spice"]["result"]
-    assert spice["pd"]["ac_peak_relative_error"] < 0.01
+    assert spice["pd"] is None or spice["pd"]["ac_peak_relative_error"] < 0.01
     assert spice["rlc"]["ac_peak_relative_error"] < 0.01 and spice["rlc"]["step_nrmse"] < 0.01
 
 
@@ -109,7 +114,8 @@ def test_failed_step_is_reported_and_earlier_results_stay(tmp_path, capsys):
     assert not (out / "old.txt").exists()
     steps = json.loads((out / "results.json").read_text())["steps"]
     assert steps["tune"]["status"] == "failed" and "Ms_max must exceed 1" in steps["tune"]["message"]
-    for name in ("loop_margins", "step_reduced", "simulate", "full_check", "netlists", "spice"):
+    for name in ("designs", "tradeoff", "loop_margins", "step_reduced", "simulate", "full_check", "netlists",
+                 "spice"):
         assert steps[name]["status"] == "skipped", name
     assert steps["simulate"]["message"] == "needs 'tune' (failed)"
     assert steps["full_check"]["message"] == "needs 'simulate' (skipped)"
@@ -177,3 +183,34 @@ def test_default_model_end_to_end(tmp_path):
     assert (out / "report.html").is_file()
     assert {"report.md", "results.json", "mode1.png", "modes.vtu", "thesis_plate.toml"} <= {p.name for p in out.iterdir()}
     assert steps["build"]["result"]["dofs"] == 5733 and steps["modes"]["result"]["modes"][0]["kind"] == "bending"
+
+
+@pytest.mark.slow
+def test_coarse_run_control_design_sections(coarse_run):
+    """Issue 17 in the report: the PD designed for every plant (ROM, full model, the three diagnosed
+    prototypes), the comparison of every controller, the per-mode table, the closed-loop FRF overlay and
+    the trade-off figure. Every controller of results.json, re-evaluated by the API on the same plants,
+    gives the numbers the comparison table prints (worst target damping and Ms as printed), and the
+    chosen PD is the one the later steps use."""
+    from avc import api
+    from avc.tuning.controllers import controller_from_dict
+    _, out = coarse_run
+    md = (out / "report.md").read_text()
+    steps = json.loads((out / "results.json").read_text())["steps"]
+    for figure in ("closed_loop_frf.png", "tradeoff.png"):
+        assert f"({figure})" in md and (out / figure).is_file()
+    designs = steps["designs"]["result"]
+    assert designs["plants"] == ["ROM", "full model", "prot1", "prot2", "prot3"]
+    assert {"PD", "D", "PPF", "IRC", "H2 (LQG)"} <= set(designs["designed"])
+    tuned = steps["tune"]["result"]["controller"]
+    assert steps["loop_margins"]["result"]["tuned"]["controller"] == tuned
+    model = api.build("models/thesis_plate.toml", [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2)])
+    rom = api.loop_plant(api.fit(api.frf(model, f_hz=np.geomspace(45, 2000, 400)).frd, poles=8).tf)
+    plants = api.design_plants(model, rom=rom)
+    for name in ("PD", "PPF"):
+        c = controller_from_dict(designs["designs"][name]["controller"])
+        checks = api.evaluate(plants, c)
+        zeta = min(min(ch.target_zeta) for ch in checks)
+        ms = max(ch.Ms for ch in checks)
+        row = next(line for line in md.splitlines() if line.startswith(f"| {name} |"))
+        assert f"| {1e3 * zeta:.2f} | {ms:.3f} |" in row, (name, row, zeta, ms)

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from avc.errors import InvalidRequestError
+from avc.tuning.controllers import FAMILIES
+from avc.tuning.defaults import DESIGN
 
 
 def register(subparsers, common):
@@ -39,19 +41,32 @@ def register(subparsers, common):
     _model_options(t)
     t.add_argument("--gain", type=float, default=1.0,
                    help="tune the plant K G (default 1; -1 for a plant whose static gain is negative)")
-    t.add_argument("--objective", choices=("decay", "peak"), default="decay",
-                   help="slowest band decay rate (rational plants) or band peak of y/d")
-    t.add_argument("--ms-max", type=float, default=2.0, help="sensitivity limit (default 2)")
-    t.add_argument("--kp-min", type=float, default=0.0)
-    t.add_argument("--kp-max", type=float, default=1000.0)
-    t.add_argument("--kd-min", type=float, default=0.0)
-    t.add_argument("--kd-max", type=float, default=1.0)
+    t.add_argument("--controller", choices=FAMILIES, default=None,
+                   help="design this controller for the damping of the target modes on the plant "
+                        "(docs/control.md: continuous, sampled and actuator limits; the defaults of "
+                        "avc.tuning.defaults.DESIGN, as avc run); without it: the PD settling tuning")
+    t.add_argument("--target-modes", default=None, metavar="2,3",
+                   help="with --controller: target modes, numbered among the modes the actuator-sensor "
+                        f"pair sees (default {','.join(map(str, DESIGN['target_modes']))})")
+    t.add_argument("--ts", type=float, default=DESIGN["ts"],
+                   help=f"with --controller: sampled-loop time step (s, default {DESIGN['ts']:g}; 0: none)")
+    t.add_argument("--objective", choices=("decay", "peak", "damping"), default=None,
+                   help="slowest band decay rate (rational plants) or band peak of y/d; with "
+                        f"--controller also damping (its default: {DESIGN['objective']})")
+    t.add_argument("--ms-max", type=float, default=DESIGN["ms_max"],
+                   help=f"sensitivity limit (default {DESIGN['ms_max']:g})")
+    t.add_argument("--kp-min", type=float, default=None, help="default 0; with --controller: free sign")
+    t.add_argument("--kp-max", type=float, default=None, help="default 1000")
+    t.add_argument("--kd-min", type=float, default=None, help="default 0; with --controller: free sign")
+    t.add_argument("--kd-max", type=float, default=None, help="default 1; with --controller: 0.1")
     t.add_argument("--tau", type=float, default=None, help="fixed derivative filter (s)")
     t.add_argument("--tau-min", type=float, default=None, help="tune tau within [min, max] (s)")
     t.add_argument("--tau-max", type=float, default=None)
-    t.add_argument("--delay", type=float, default=0.0, help="loop delay (s)")
+    t.add_argument("--delay", type=float, default=None,
+                   help=f"loop delay (s; default 0, with --controller {DESIGN['delay']:g})")
     t.add_argument("--v-max", type=float, default=None, help="peak actuator voltage (V)")
-    t.add_argument("--disturbance", type=float, default=1.0, help="step disturbance (V)")
+    t.add_argument("--disturbance", type=float, default=None,
+                   help=f"step disturbance (V; default 1, with --controller {DESIGN['disturbance']:g})")
     t.add_argument("--wc-max", type=float, default=None, help="crossover limit (rad/s)")
     t.add_argument("--band-min", type=float, default=None, help="settling band (rad/s)")
     t.add_argument("--band-max", type=float, default=None)
@@ -190,6 +205,14 @@ def run_tune(args) -> int:
     from avc.tuning import tune_pd
 
     _apply_overrides(args)
+    if args.controller is not None:
+        return _run_design(args)
+    if args.objective == "damping" or args.target_modes is not None:
+        raise InvalidRequestError("the damping objective and target modes need --controller", key="--controller")
+    for name, default in (("kp_min", 0.0), ("kp_max", 1000.0), ("kd_min", 0.0), ("kd_max", 1.0),
+                          ("delay", 0.0), ("disturbance", 1.0), ("objective", "decay")):
+        if getattr(args, name) is None:
+            setattr(args, name, default)
     system = args.gain * load_system(args.system, args)
     tau = args.tau
     if args.tau_min is not None or args.tau_max is not None:
@@ -220,6 +243,79 @@ def run_tune(args) -> int:
             print(f"note: the plant's static gain is {dc:.4g}: the loop u = -C y is positive feedback "
                   "at low frequency (pass --gain -1 to tune the other polarity)")
     return 0
+
+
+def _target_modes(text):
+    try:
+        modes = tuple(int(x) for x in str(text).split(","))
+    except ValueError:
+        raise InvalidRequestError(f"expected mode numbers like 2,3, got {text!r}", key="--target-modes") from None
+    if not modes or min(modes) < 1:
+        raise InvalidRequestError(f"mode numbers start at 1, got {text!r}", key="--target-modes")
+    return modes
+
+
+def _run_design(args) -> int:
+    """``avc tune --controller``: :func:`avc.api.design` on the plant, the design defaults otherwise."""
+    import control
+
+    from avc import api
+    if args.v_max is not None or args.wc_max is not None or args.band_min is not None or args.band_max is not None:
+        raise InvalidRequestError("--v-max, --wc-max and --band-* belong to the PD settling tuning; the design "
+                                  "limits the actuator with the rails (12 V) and targets modes", key="--controller")
+    system = load_system(args.system, args)
+    if isinstance(system, control.FrequencyResponseData):
+        raise InvalidRequestError("the damping design needs a rational plant (its closed-loop eigenvalues): fit the "
+                                  "FRF first (avc fit) or give the model file", file=args.system)
+    options = {"controller": args.controller, "ms_max": args.ms_max, "ts": args.ts or None}
+    for name, key in (("objective", "objective"), ("delay", "delay"), ("disturbance", "disturbance")):
+        if getattr(args, name) is not None:
+            options[key] = getattr(args, name)
+    if args.target_modes is not None:
+        options["target_modes"] = _target_modes(args.target_modes)
+    bounds = {}
+    if args.controller in ("pd", "d"):
+        for name, lo, hi, default in (("kp", args.kp_min, args.kp_max, 1e3), ("kd", args.kd_min, args.kd_max, 0.1)):
+            if lo is not None or hi is not None:
+                bounds[name] = (-default if lo is None else lo, default if hi is None else hi)
+        if args.tau is not None or args.tau_min is not None or args.tau_max is not None:
+            lo = args.tau_min if args.tau_min is not None else args.tau
+            hi = args.tau_max if args.tau_max is not None else args.tau
+            if lo is None or hi is None:
+                raise InvalidRequestError("give --tau-min and --tau-max (or --tau)", key="--tau")
+            bounds["tau"] = (lo, hi * (1 + 1e-9) if hi == lo else hi)
+        if args.controller == "d":
+            bounds.pop("kp", None)
+    elif any(x is not None for x in (args.kp_min, args.kp_max, args.kd_min, args.kd_max, args.tau)):
+        raise InvalidRequestError(f"gain bounds --kp/--kd/--tau are for the pd and d controllers, not "
+                                  f"{args.controller}", key="--controller")
+    options["bounds"] = bounds
+    r = api.design(args.gain * system, names=[Path(args.system).name], **options)
+    if args.plot:
+        from avc.plots.control import plot_closed_loop_bode
+        plot_closed_loop_bode(args.gain * system, {r.to_dict()["law"]: r.controller}, args.plot)
+    if args.json:
+        print(json.dumps(r.to_dict(), indent=2, default=float))
+    else:
+        print(_design_text(args.system, r))
+    return 0
+
+
+def _design_text(source, r) -> str:
+    d = r.to_dict()
+    c = r.checks[0]
+    lines = [f"{source}: {d['law']}",
+             f"{r.objective} design: worst target damping {1e3 * r.worst_zeta:.3f}e-3, Ms {r.worst_ms:.4g}; "
+             f"IPOPT {r.status}; active: {', '.join(r.active) or 'none'}",
+             f"{'mode (Hz)':>10} {'zeta open':>10} {'zeta':>10} {'f (Hz)':>10} {'zeta sampled':>13} {'peak (dB)':>10}"]
+    for m in c.modes:
+        sampled = "-" if m.zeta_sampled is None else f"{1e3 * m.zeta_sampled:.3f}e-3"
+        lines.append(f"{m.f_open:>10.1f} {1e3 * m.zeta_open:>8.3f}e-3 {1e3 * m.zeta:>8.3f}e-3 {m.f:>10.1f} "
+                     f"{sampled:>13} {m.peak_dB:>10.2f}")
+    lines.append(f"stable: continuous {c.stable_continuous}, sampled {c.stable_sampled}"
+                 + ("" if c.radius is None else f" (largest |z| {c.radius:.6f})")
+                 + ("" if c.peak_actuator is None else f"; peak |u + d| {c.peak_actuator:.3g} V"))
+    return "\n".join(lines)
 
 
 def _static_gain(system) -> float:

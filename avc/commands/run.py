@@ -10,18 +10,21 @@ def register(subparsers, common):
     p = subparsers.add_parser(
         "run", parents=[common], help="the main job: model -> ROM -> tuned PD -> circuits, a report folder",
         description="Build the model (default models/thesis_plate.toml), modal analysis, the actuator -> "
-                    "sensor FRF with Rayleigh damping, an 8-pole ROM, margins, Ziegler-Nichols and CasADi "
-                    "PD, the closed-loop step response (ROM and full model), PD and RLC netlists run in "
+                    "sensor FRF with Rayleigh damping, an 8-pole ROM, margins, Ziegler-Nichols, the PD, D, PPF, "
+                    "IRC and H2 controllers designed for damping on the full model and the prototypes, the "
+                    "PD trade-off, the closed-loop step response (ROM and full model), PD and RLC netlists run in "
                     "ngspice; writes report.md, report.html, results.json and every data file into DIR. "
                     "DIR is replaced only when the report is complete. --set KEY=VALUE overrides a model "
                     "key; --set run.NAME=VALUE a run option (poles, zeros, fmin_hz, fmax_hz, points, "
-                    "ms_max, kp_max, kd_max, dt_s, steps, sim_modes, full_steps, step_volts, "
+                    "ms_max, starts, scan, prototypes, controllers, tradeoff_points, dt_s, steps, sim_modes, "
+                    "full_steps, step_volts, "
                     "mode_pictures). Exit status 2 or 3 when a step failed (the report says which).")
     p.add_argument("model", metavar="MODEL", nargs="?", default=None,
                    help="model file (default: models/thesis_plate.toml)")
     p.add_argument("--out", metavar="DIR", default="report", help="report folder (default: report)")
     p.add_argument("--quick", action="store_true",
-                   help="fewer FRF points (400) and shorter simulations (2500 and 200 steps)")
+                   help="fewer FRF points (400), shorter simulations (2500 and 200 steps), fewer design starts "
+                        "(2, a 64-point scan) and trade-off points (5)")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     p.add_argument("--json", action="store_true", help="print results.json on stdout")
     p.set_defaults(func=run_main)

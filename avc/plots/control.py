@@ -166,7 +166,11 @@ def plot_tradeoff(curves, marks, path, title=""):
     styles = iter(["s", "^", "D", "v", "P", "X"])
     for k, (label, (ms, z)) in enumerate(marks.items()):
         ax.plot(ms, 1e3 * z, next(styles, "o"), color=f"C{k + len(curves)}", ms=8, label=label)
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
     ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xticks([1, 1.5, 2, 3, 5, 8, 12])
     ax.set_xlabel("Ms")
     ax.set_ylabel("worst target-mode damping zeta (1e-3)")
     ax.set_title(title, fontsize=9)

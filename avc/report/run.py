@@ -184,11 +184,16 @@ def _designs(rep, s, ctx):
     if best is not None:
         ratio = s["best_worst_zeta"] / pd
         verdict = "meets" if s["goal_met"] else "does not meet"
-        rep.paragraph(f"Best within the limits: **{best}**, worst target damping {_zeta(s['best_worst_zeta'])}e-3, "
-                      f"{ratio:.2f} x the PD's {_zeta(pd)}e-3: it {verdict} the goal of twice the PD's. "
-                      + ("The H2 (LQG) sweep on the modal model, under the same limits, reaches "
-                         f"{_zeta(min(min(c['target_zeta']) for c in ev['H2 (LQG)']))}e-3."
-                         if "H2 (LQG)" in ev else ""))
+        text = (f"Best within the limits: **{best}**, worst target damping {_zeta(s['best_worst_zeta'])}e-3, "
+                f"{ratio:.2f} x the PD's {_zeta(pd)}e-3: it {verdict} the goal of twice the PD's.")
+        if "H2 (LQG)" in ev and not s["goal_met"]:
+            h2 = min(min(c["target_zeta"]) for c in ev["H2 (LQG)"])
+            text += (f" Why: the H2 (LQG) designs of the modal model (its modes in the band, the static remainder "
+                     f"and the delay), swept over their weights under the same limits, reach {_zeta(h2)}e-3 "
+                     f"({h2 / pd:.2f} x the PD's); what holds them all is Ms <= "
+                     f"{ctx.opt['ms_max']:g} against the loop delay and the modes above the band, and beyond it the "
+                     "actuator and the analog loop (the trade-off below: the PD's damping where Ms may grow).")
+        rep.paragraph(text)
     rep.paragraph("Per mode, on the ROM and the full model: open-loop frequency and damping, closed-loop "
                   "frequency and damping in the continuous loop (with the delay), in the sampled loop and in the "
                   "analog loop, and the peak of |y/d| around the mode against the open loop's (dB).")
@@ -220,7 +225,7 @@ def _tradeoff(rep, s, ctx):
         rep.table([f"Ms limit ({label})", "Ms", "worst target zeta (1e-3)", "law"],
                   [[f"{p['ms_limit']:.3g}", f"{p['ms']:.3f}", _zeta(p["worst_zeta"]), _law(p["controller"])]
                    for p in curve["points"]])
-        for f in curve.get("failed", []):
+        for f in curve.get("notes", []):
             rep.paragraph(f"{label}, Ms limit {f['ms_limit']:.3g}: {f['message']}")
     rep.table(["marked", "law", "Ms", "worst target zeta (1e-3)", "stable in every loop", "peak |u + d| (V)"],
               [[m["label"], m["law"], f"{m['Ms']:.3f}", _zeta(m["worst_zeta"]), _yes(m["stable"]),

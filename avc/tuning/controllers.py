@@ -178,6 +178,15 @@ def controller_dict(c) -> dict:
     return c.to_dict()
 
 
+def controller_from_dict(d):
+    """The controller of :func:`controller_dict` (the JSON of a design)."""
+    from avc.tuning.pd import PDController
+    if "kp" in d:
+        return PDController(d["kp"], d["kd"], d["tau"], d["delay"])
+    return SectionController(d["family"], tuple(d["params"].items()), d["d0"], tuple(map(tuple, d["firsts"])),
+                             tuple(map(tuple, d["seconds"])), d["delay"])
+
+
 def describe(c) -> str:
     """One line: the law and its parameters."""
     if hasattr(c, "kp"):
@@ -308,7 +317,7 @@ class PPFFamily(Family):
         for i, w in enumerate(targets_w, 1):
             params += [Param(f"g{i}", *g, ref=1.0), Param(f"w{i}", w / span, w * span, ref=w, log=True, unit="rad/s"),
                        Param(f"zeta{i}", *zeta, ref=0.1, log=True)]
-            start += [_inside(1e-4, g), w, _inside(0.3, zeta, log=True)]
+            start += [_inside(0.1, g), w, _inside(0.1, zeta, log=True)]
         super().__init__(params, start)
 
     def sections(self, v, m=np):

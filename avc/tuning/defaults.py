@@ -20,6 +20,7 @@ DESIGN = {
     "ts": 20e-6,                 # the sampled loop (Tustin controller, ZOH plant)
     "disturbance": 8.0,          # step on the actuator (V), Section 3.6.2.2
     "rails": 12.0,               # |u + d| <= rails (V), the TL074 supplies
+    "settling_max": None,        # s: modal 2 % settling time of the target modes, ln(50) / decay
     "starts": 4,                 # local solves from the best points of a space-filling scan
     "scan": 256,                 # points of that scan
     "bounds": {},                # per-parameter (lo, hi) overrides, e.g. {"kp": (0, 1000)}

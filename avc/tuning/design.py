@@ -13,7 +13,8 @@ Objectives (``objective=``):
 * ``"peak"``: minimise the worst peak of ``|G / (1 + C G)|`` around each target mode relative to
   the open loop's (the attenuation in dB is ``-10 log10`` of it);
 * ``"decay"``: maximise the slowest decay rate ``-Re lambda`` of the target modes (the modal 2 %
-  settling time is ``ln 50`` over it).
+  settling time is ``ln 50`` over it); ``settling_max`` bounds that settling time under any
+  objective.
 
 Constraints, on every plant given (the nominal full model, the prototypes' diagnosed models, ...):
 
@@ -36,8 +37,10 @@ Every solution is verified independently (:mod:`avc.tuning.evaluate`: a denser g
 ``avc.analysis``, the Nyquist count with the exact delay, a higher Pade order); frequencies where
 the check finds ``|S|`` above the limit are added to the grid and the problem is solved again.
 The NLP is non-convex: it is solved from the default start (gains near zero, stable) and from the
-best feasible points of a space-filling scan of the parameter box (``starts``, ``scan``), and the
-best verified solution is kept.
+best feasible points of a space-filling scan of the parameter box (``starts``, ``scan``); the
+feasible starts are candidates too; the best verified candidate is polished by Nelder-Mead on the
+same limits (where a PPF pair's damping peaks its two poles meet and the eigenvalues are not
+differentiable) and kept if it verifies and improves.
 
 References
 ----------
@@ -64,9 +67,13 @@ from avc.tuning.spectrum import Spectrum, spectrum_callback, value_callback
 EPS_DECAY = 1e-3
 #: The NLP keeps |S| this much (relative) below ms_max on its grid, so that a peak between its
 #: points passes the verification (which allows RTOL above ms_max).
-MS_MARGIN = 2e-3
-#: Grid points per frequency-grid constraint (its largest point).
+MS_MARGIN = 0.0
+#: Grid points per frequency-grid constraint, and the sharpness of their smooth maximum: the
+#: Kreisselmeier-Steinhauser function exceeds the largest point by at most ln(SEGMENT) / KS_RHO.
 SEGMENT = 20
+KS_RHO = 500.0
+#: Nelder-Mead evaluations per parameter of the final polish.
+POLISH_EVALS = 50
 #: Scale of the epigraph variable for the damping objective.
 ZETA_SCALE = 1e-2
 
@@ -145,27 +152,41 @@ def design(plants, **options) -> DesignResult:
         return DesignProblem(plants, **options).solve()
 
 
+def check_options(**options) -> dict:
+    """The design options with :data:`~avc.tuning.defaults.DESIGN`'s defaults, refused when they cannot
+    be met as stated (before any work)."""
+    unknown = set(options) - set(DESIGN)
+    if unknown:
+        raise InvalidRequestError(f"unknown design option(s) {', '.join(sorted(unknown))}; expected "
+                                  f"{', '.join(DESIGN)}", key=sorted(unknown)[0])
+    opt = {**DESIGN, **options}
+    if opt["objective"] not in ("damping", "peak", "decay"):
+        raise InvalidRequestError(f"unknown objective {opt['objective']!r}; expected damping, peak or decay",
+                                  key="objective")
+    if not opt["ms_max"] > 1:
+        raise InvalidRequestError(f"Ms_max must exceed 1, got {opt['ms_max']}", key="ms_max")
+    if opt["delay"] < 0 or (opt["ts"] is not None and not opt["ts"] > 0):
+        raise InvalidRequestError("the delay must be >= 0 and the sample time > 0", key="ts")
+    for key in ("disturbance", "rails"):
+        if opt[key] is not None and not (np.isfinite(opt[key]) and opt[key] > 0):
+            raise InvalidRequestError(f"expected a positive voltage, got {opt[key]!r}", key=key)
+    if opt["settling_max"] is not None and not opt["settling_max"] > 0:
+        raise InvalidRequestError(f"a settling time must be > 0 s, got {opt['settling_max']!r}", key="settling_max")
+    if opt["rails"] is not None and opt["disturbance"] is not None and opt["disturbance"] >= opt["rails"]:
+        raise InvalidRequestError(f"a {opt['disturbance']:g} V step already reaches the {opt['rails']:g} V rails",
+                                  key="disturbance")
+    return opt
+
+
 class DesignProblem:
     """The NLP of :func:`design`; :meth:`functions` exposes it for derivative checks."""
 
     def __init__(self, plants, *, names=None, analog=None, x0=None, max_rounds=4, **options):
-        unknown = set(options) - set(DESIGN)
-        if unknown:
-            raise InvalidRequestError(f"unknown design option(s) {', '.join(sorted(unknown))}; expected "
-                                      f"{', '.join(DESIGN)}", key=sorted(unknown)[0])
-        opt = {**DESIGN, **options}
-        self.opt = opt
+        opt = self.opt = check_options(**options)
         plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
         names = list(names) if names is not None else [f"plant {j}" for j in range(len(plants))]
         if len(names) != len(plants):
             raise InvalidRequestError(f"{len(names)} names for {len(plants)} plants", key="names")
-        if opt["objective"] not in ("damping", "peak", "decay"):
-            raise InvalidRequestError(f"unknown objective {opt['objective']!r}; expected damping, peak or "
-                                      "decay", key="objective")
-        if not opt["ms_max"] > 1:
-            raise InvalidRequestError(f"Ms_max must exceed 1, got {opt['ms_max']}", key="ms_max")
-        if opt["delay"] < 0 or (opt["ts"] is not None and not opt["ts"] > 0):
-            raise InvalidRequestError("the delay must be >= 0 and the sample time > 0", key="ts")
         self.names = names
         self.loops = [Loops(ModalPlant(p, n), float(opt["delay"]), int(opt["pade_order"]), opt["ts"],
                             analog) for p, n in zip(plants, names)]
@@ -234,10 +255,12 @@ class DesignProblem:
         n = lp.continuous[0].shape[0]
         kind = "decay" if obj == "decay" else "zeta"
         scale = self.t_unit
-        outs = []
-        if obj != "peak":
-            outs = [(("block",) + lp.plant.blocks[b], kind, scale) for b in self.targets[j]]
-            outs += [(("block", n + a, n + b), kind, scale) for a, b in self.controller_blocks]
+        targets = [(("block",) + lp.plant.blocks[b], kind, scale) for b in self.targets[j]]
+        outs = [] if obj == "peak" else \
+            targets + [(("block", n + a, n + b), kind, scale) for a, b in self.controller_blocks]
+        if self.opt["settling_max"] is not None:     # the decay of the target modes' own eigenvalues
+            outs += [(("same", k) if obj != "peak" else rule, "decay", 1e3)
+                     for k, (rule, _, _) in enumerate(targets)]
         out = {"continuous": Spectrum(self._matrix(j, "continuous"), outs + [(("rightmost",), "real", 1e3)])}
         if self.opt["ts"]:
             out["sampled"] = Spectrum(self._matrix(j, "sampled"), [(("largest",), "logmod", 1e3)],
@@ -301,6 +324,13 @@ class DesignProblem:
             cache[j] = (w, self.loops[j].plant.response(w) * np.exp(-1j * w * self.opt["delay"]))
         return cache[j][1]
 
+    def grid_constraints(self):
+        """The frequency-grid constraints on the current grids (cached until a grid changes)."""
+        key = tuple(id(w) for w in self.grids)
+        if getattr(self, "_grid_key", None) != key:
+            self._grid, self._grid_key = _GridConstraints(self), key
+        return self._grid
+
     # -- the NLP ------------------------------------------------------------------------------------
     def build(self):
         """``(nlp, lbx, ubx, lbg, ubg, tags)`` for the current grids."""
@@ -318,7 +348,7 @@ class DesignProblem:
             ubg.extend([hi] * k)
             tags.extend([tag] * k)
 
-        grid = _GridConstraints(self)
+        grid = self.grid_constraints()
         cb = value_callback("grid", grid.evaluate, grid.size, nz + 1)
         out = cb(x)
         for tag, (a, b) in grid.tags:
@@ -333,8 +363,13 @@ class DesignProblem:
                 out = cb(z)
                 k = len(spec.outputs)
                 if kind == "continuous":
-                    if k > 1:
-                        add(gs, t - out[:k - 1], -np.inf, 0.0, f"target damping ({self.names[j]})")
+                    ns = len(self.targets[j]) if self.opt["settling_max"] is not None else 0
+                    if k - 1 - ns > 0:
+                        add(gs, t - out[:k - 1 - ns], -np.inf, 0.0, f"target {self.opt['objective']} "
+                                                                       f"({self.names[j]})")
+                    if ns:
+                        add(gs, -out[k - 1 - ns:k - 1], -np.inf, -np.log(50) / self.opt["settling_max"] / 1e3,
+                            f"settling <= {self.opt['settling_max']:g} s ({self.names[j]})")
                     add(gs, out[k - 1], -np.inf, -EPS_DECAY / 1e3, f"continuous-loop stability ({self.names[j]})")
                 else:
                     add(gs, out, -np.inf, -EPS_DECAY / 1e3, f"{kind}-loop stability ({self.names[j]})")
@@ -404,6 +439,18 @@ class DesignProblem:
                                       "open loop itself must meet them): " + self._why(starts))
         sign = 1 if self.opt["objective"] == "peak" else -1
         tried, verified, results = [], [], []
+        # a feasible start is a candidate too: the NLP is non-convex (a PPF pair's damping peaks where
+        # its two poles meet, where eigenvalues are not differentiable) and a solve may end below it
+        for z0 in starts:
+            if self.merit(z0)[0]:
+                c = self.controller(z0)
+                checks = verify(self, c)
+                if all(ch.ok for ch in checks):
+                    tried.append({"round": 0, "start": [float(v) for v in self.family.values(z0)],
+                                  "params": [float(v) for v in self.family.values(z0)], "status": "start",
+                                  "value": self._value(checks), "ok": True, "violations": []})
+                    verified.append((self._value(checks), z0, None, "start (no solve improved on it)", checks, c,
+                                     None, 0))
         for rnd in range(1, self.max_rounds + 1):
             parts = self._solver()
             results = []
@@ -437,9 +484,44 @@ class DesignProblem:
             err = UnstableError if any(not ch.stable for r in results for ch in r[4]) else ConvergenceError
             raise err(f"design: the verification still fails after {self.max_rounds} rounds: {bad}")
         value, z, g, status, checks, c, parts, rnd = min(verified, key=lambda r: sign * r[0])
-        return DesignResult(c, self.family.name, self.opt["objective"], value, checks,
-                            _active(g, parts, z, self.family), status, rnd, time.perf_counter() - t_start,
-                            tried, self._settings())
+        polished = self._polish(z, value)
+        if polished is not None:
+            value, z, checks, c = polished
+            status, g = status + "; polished (Nelder-Mead)", None
+            tried.append({"round": rnd, "start": None, "params": [float(v) for v in self.family.values(z)],
+                          "status": "polished", "value": value, "ok": True, "violations": []})
+        active = [] if g is None else _active(g, parts, z, self.family)
+        return DesignResult(c, self.family.name, self.opt["objective"], value, checks, active, status, rnd,
+                            time.perf_counter() - t_start, tried, self._settings())
+
+    def _polish(self, z, value):
+        """Nelder-Mead from the best verified point on the screening function (the NLP's limits), for
+        ``POLISH_EVALS`` evaluations per parameter; the result if it verifies and improves, else None.
+        The damping of a PPF pair is largest where its two poles meet, where the eigenvalues (and the
+        NLP's derivatives) are not differentiable: a derivative-free step gains there."""
+        from scipy.optimize import minimize
+
+        from avc.tuning.evaluate import verify
+        sign = 1 if self.opt["objective"] == "peak" else -1
+        lo, hi = self.family.z_bounds()
+
+        def f(x):                 # infeasible points: a finite penalty above any objective
+            if np.any(x < lo) or np.any(x > hi):
+                return 1e3
+            ok, val, _ = self.merit(x)
+            return sign * val if ok else 1e3
+        z = np.asarray(z, float)
+        simplex = np.vstack([z] + [z + 0.02 * np.eye(z.size)[i] for i in range(z.size)])
+        r = minimize(f, z, method="Nelder-Mead", options={"maxfev": POLISH_EVALS * len(lo), "xatol": 1e-5,
+                                                           "fatol": 1e-7, "initial_simplex": simplex})
+        if r.fun >= 1e3 or r.fun >= sign * value:
+            return None
+        c = self.controller(r.x)
+        checks = verify(self, c)
+        v = self._value(checks)
+        if all(ch.ok for ch in checks) and sign * v < sign * value:
+            return v, r.x, checks, c
+        return None
 
     def _add_lazy(self, checks):
         """Put into the NLP the sampled-loop, analog-loop and actuator limits a candidate violates."""
@@ -475,7 +557,7 @@ class DesignProblem:
 
     def _why(self, starts):
         from avc.tuning.evaluate import quick_merit
-        return quick_merit(self, starts, explain=True)
+        return quick_merit(self, starts, explain=True) or "none violated at the start"
 
     def _settings(self):
         s = {k: v for k, v in self.opt.items()}
@@ -493,8 +575,9 @@ class _GridConstraints:
     ``|G|^2 / peak0^2 - exp(t) |1 + L|^2 <= 0`` around each target mode, ``L = C(j w) G(j w) e^{-j w T}``.
     ``C`` and its derivatives along the section coefficients are closed form; the coefficients'
     derivatives along the variables come from CasADi. Each run of :data:`SEGMENT` consecutive grid
-    points gives one constraint, the largest of its points (with the gradient of that point): the
-    local maxima of the semi-infinite constraint, a few hundred rows instead of thousands."""
+    points gives one constraint, the smooth maximum of its points (Kreisselmeier-Steinhauser,
+    :data:`KS_RHO`, above the largest point, so feasibility holds at every point): a few hundred
+    smooth rows instead of thousands."""
 
     def __init__(self, problem):
         import casadi as ca
@@ -565,11 +648,18 @@ class _GridConstraints:
             else:
                 e = np.exp(t)
                 v, J[:, :self.nz], J[:, self.nz] = g2 - e * a2, -e * d, -e * a2
+            # each segment's smooth maximum (Kreisselmeier-Steinhauser): KS = m + ln(sum e^{rho (v - m)}) / rho
             k = -(-w.size // SEGMENT)
             pad = np.full(k * SEGMENT, -np.inf)
             pad[:w.size] = v
-            i = np.argmax(pad.reshape(k, SEGMENT), axis=1) + SEGMENT * np.arange(k)
-            vals[n:n + k], jac[n:n + k] = v[i], J[i]
+            seg = pad.reshape(k, SEGMENT)
+            m = seg.max(axis=1)
+            e = np.exp(KS_RHO * (seg - m[:, None]))
+            wts = e / e.sum(axis=1, keepdims=True)
+            Jp = np.zeros((k * SEGMENT, self.nz + 1))
+            Jp[:w.size] = J
+            vals[n:n + k] = m + np.log(e.sum(axis=1)) / KS_RHO
+            jac[n:n + k] = np.einsum("ks,ksj->kj", wts, Jp.reshape(k, SEGMENT, -1))
             n += k
         self._key, self._out = key, (vals, jac)
         return vals, jac

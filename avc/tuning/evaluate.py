@@ -281,11 +281,18 @@ def evaluate(plants, controller, *, names=None, modes=None, targets=(2, 3), dela
 
 
 def verify(problem, controller):
-    """The checks of a :class:`~avc.tuning.design.DesignProblem`'s plants and limits."""
+    """The checks of a :class:`~avc.tuning.design.DesignProblem`'s plants and limits (the modal
+    settling time of the targets, ``ln 50`` over their slowest decay, within 1 % of ``settling_max``)."""
     o = problem.opt
-    return [check_loop(lp, controller, modes=t, targets=list(range(len(t))), ms_max=o["ms_max"],
-                       disturbance=o["disturbance"], rails=o["rails"])
-            for lp, t in zip(problem.loops, problem.targets)]
+    checks = [check_loop(lp, controller, modes=t, targets=list(range(len(t))), ms_max=o["ms_max"],
+                         disturbance=o["disturbance"], rails=o["rails"])
+              for lp, t in zip(problem.loops, problem.targets)]
+    if o["settling_max"] is not None:
+        for c in checks:
+            ts = np.log(50) / min(c.target_decay)
+            if ts > o["settling_max"] * 1.01:
+                c.violations.append(f"modal settling {ts:.4g} s > {o['settling_max']:g} s ({c.name})")
+    return checks
 
 
 def quick_merit(problem, z, explain=False):
@@ -295,11 +302,18 @@ def quick_merit(problem, z, explain=False):
     if explain:
         z = np.asarray(z[0] if isinstance(z, list) else z, float)
     fam, o = problem.family, problem.opt
-    out = quick_check(problem, fam.controller(fam.values(z), o["delay"], o["pade_order"]), explain)
-    return out if explain else out[:3]
+    # the Ms rows exactly as the NLP has them, so that a feasible start is feasible for the NLP
+    grid = problem.grid_constraints()
+    vals = grid.evaluate(np.r_[z, 0.0])[0]
+    ms_bad = [tag for tag, (a, b) in grid.tags if tag.startswith("Ms") and np.max(vals[a:b]) > 0]
+    out = quick_check(problem, fam.controller(fam.values(z), o["delay"], o["pade_order"]), explain,
+                      ms_check=False)
+    if explain:
+        return "; ".join([f"|S| above the limit ({t})" for t in ms_bad] + ([out] if out else []))
+    return (out[0] and not ms_bad), out[1], out[2]
 
 
-def quick_check(problem, controller, explain=False, controller_modes=True):
+def quick_check(problem, controller, explain=False, controller_modes=True, ms_check=True):
     """:func:`quick_merit` for any controller (with ``sections()``), and the worst Ms on the grids:
     ``(feasible, objective, stable, Ms)``; ``controller_modes=False`` leaves the controller's own
     resonances out of the damping objective."""
@@ -312,7 +326,7 @@ def quick_check(problem, controller, explain=False, controller_modes=True):
         h = section_response(secs, problem.grids[j]) * problem.grid_response(j)
         ms = float(np.max(1 / np.abs(1 + h)))
         worst_ms = max(worst_ms, ms)
-        if ms > o["ms_max"]:
+        if ms_check and ms > o["ms_max"]:
             bad.append(f"Ms = {ms:.3g} > {o['ms_max']:g} ({problem.names[j]})")
         n = lp.continuous[0].shape[0]
         lam, W, V = sla.eig(lp.matrix(K), left=True, right=True)
@@ -342,5 +356,5 @@ def quick_check(problem, controller, explain=False, controller_modes=True):
                 ratios.append(float(np.max(np.abs(gg / (1 + hh))) / peak0))
             vals.append(2 * np.log(max(ratios)))
     if explain:
-        return "; ".join(bad) or "none violated at the start"
+        return "; ".join(bad)
     return not bad, (max(vals) if o["objective"] == "peak" else min(vals)), True, worst_ms

@@ -63,6 +63,11 @@ class ModalPlant:
         A, B, C, D = (np.asarray(m, float) for m in (p.A, p.B, p.C, p.D))
         if np.any(np.linalg.eigvals(A).real >= 0):
             raise InvalidRequestError(f"the plant {name} is not stable; the design needs stable plants")
+        dc = float(D[0, 0] - (C @ np.linalg.solve(A, B))[0, 0])
+        if not dc > 0:
+            raise InvalidRequestError(f"the plant {name} has the static gain {dc:.4g}: the loop u = -C y needs "
+                                      "the loop plant, whose static gain is positive (multiply by -1: avc tune "
+                                      "--gain -1, avc.api.loop_plant)")
         self.A, self.B, self.C = real_modal_form(A, B, C)
         self.D = float(D[0, 0])
         self.name = name

@@ -93,30 +93,38 @@ class TradeOff:
         return [(m, r.worst_ms, r.worst_zeta, r.controller) for m, r in zip(self.ms_limits, self.results)
                 if r is not None]
 
+    def notes(self):
+        return [(m, msg) for m, msg in zip(self.ms_limits, self.messages) if msg]
+
     def to_dict(self):
         from avc.tuning.controllers import controller_dict
         return {"points": [{"ms_limit": m, "ms": ms, "worst_zeta": z, "controller": controller_dict(c)}
                            for m, ms, z, c in self.points()],
-                "failed": [{"ms_limit": m, "message": msg} for m, r, msg in
-                           zip(self.ms_limits, self.results, self.messages) if r is None]}
+                "notes": [{"ms_limit": m, "message": msg} for m, msg in self.notes()]}
 
 
 def tradeoff(plants, ms_limits, **options) -> TradeOff:
     """:func:`~avc.tuning.design.design` at each ``Ms`` limit (increasing), warm-started from the
-    previous design; a limit that cannot be met is recorded with its message."""
+    previous design; a limit that cannot be met is recorded with its message. A design worse than
+    the previous limit's (a local optimum: the previous design meets the larger limit too) is
+    replaced by that one, so the curve does not fall."""
     from avc.errors import NumericalError, UserError
     from avc.tuning.design import design
-    results, messages, x0 = [], [], None
+    results, messages, x0, prev = [], [], None, None
     for ms in sorted(ms_limits):
         try:
             r = design(plants, ms_max=ms, x0=x0, **options)
         except (UserError, NumericalError) as exc:
-            results.append(None)
-            messages.append(f"{type(exc).__name__}: {exc}")
-            continue
+            r, msg = None, f"{type(exc).__name__}: {exc}"
+        else:
+            msg = ""
+        if prev is not None and (r is None or r.value < prev.value):
+            # the design at the lower limit meets this one too: a local optimum below it is not the curve
+            r, msg = prev, (msg + "; " if msg else "") + "the design of the lower limit is kept (better)"
         results.append(r)
-        messages.append("")
-        x0 = _params_of(r)
+        messages.append(msg)
+        if r is not None:
+            x0, prev = _params_of(r), r
     return TradeOff(sorted(ms_limits), results, messages)
 
 

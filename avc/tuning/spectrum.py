@@ -59,7 +59,8 @@ class Spectrum:
         ``z -> (M, [dM/dz_1, ...])``.
     outputs : list of (rule, kind, scale)
         ``rule`` is ``("block", start, stop)`` (most participating, assigned one eigenvalue per
-        block, distinct), ``("rightmost",)`` or ``("largest",)``; ``kind`` as :func:`value_and_grad`.
+        block, distinct), ``("rightmost",)``, ``("largest",)`` or ``("same", r)`` (the eigenvalue of
+        output ``r``); ``kind`` as :func:`value_and_grad`.
     ts : float, optional
         Sampling time when ``M`` is a sampled loop's matrix and ``kind`` is ``zeta`` or ``decay``.
     """
@@ -104,6 +105,9 @@ class Spectrum:
                 out[r] = int(np.argmax(lam.real))
             elif rule[0] == "largest":
                 out[r] = int(np.argmax(np.abs(lam)))
+        for r, (rule, _, _) in enumerate(self.outputs):
+            if rule[0] == "same":
+                out[r] = out[rule[1]]
         return out
 
 

@@ -1,0 +1,60 @@
+"""``avc tune --controller``: the damping design from the command line, with the defaults of the API
+and ``avc run`` (avc.tuning.defaults.DESIGN), and its bad input."""
+
+import json
+
+import pytest
+
+from avc.cli import main
+from avc.io.tfjson import write_tf_json
+from test_analysis_plants import rom
+
+
+@pytest.fixture()
+def rom_json(reference, tmp_path):
+    path = tmp_path / "rom.json"
+    write_tf_json(path, rom(reference))
+    return path
+
+
+def test_design_from_the_command_line_is_the_api_design(rom_json, reference, capsys):
+    """`avc tune ROM --controller pd --json` designs what api.design designs from the same plant and
+    the same defaults (the same controller to 1e-9: the design is deterministic)."""
+    from avc import api
+    assert main(["tune", str(rom_json), "--controller", "pd", "--target-modes", "2,3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["family"] == "PD" and out["settings"]["target_modes"] == [2, 3]
+    r = api.design(rom(reference), names=["rom.json"], controller="pd")
+    assert out["controller"]["kp"] == pytest.approx(r.controller.kp, rel=1e-9)
+    assert out["controller"]["kd"] == pytest.approx(r.controller.kd, rel=1e-9)
+    assert all(c["ok"] for c in out["checks"]) and out["worst_ms"] <= 2.0 * 1.001
+
+
+def test_text_output_names_the_modes(rom_json, capsys):
+    assert main(["tune", str(rom_json), "--controller", "d", "--kd-max", "0.01"]) == 0
+    text = capsys.readouterr().out
+    assert "Kp = 0" in text and "mode (Hz)" in text and "stable: continuous True" in text
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--controller", "pd", "--target-modes", "9"], "target modes [9]"),
+    (["--controller", "pd", "--target-modes", "x"], "--target-modes"),
+    (["--controller", "pd", "--v-max", "1"], "--v-max"),
+    (["--controller", "ppf", "--kp-min", "0"], "gain bounds"),
+    (["--objective", "damping"], "need --controller"),
+    (["--controller", "pd", "--ms-max", "0.9"], "Ms_max must exceed 1"),
+])
+def test_bad_design_requests_exit_2_with_one_line(rom_json, capsys, args, expect):
+    assert main(["tune", str(rom_json), *args]) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_frequency_data_cannot_be_designed_for_damping(reference, tmp_path, capsys):
+    import control
+    import numpy as np
+    from avc.io.frf import write_frf
+    w = 2 * np.pi * np.geomspace(45, 2000, 200)
+    write_frf(tmp_path / "g.csv", control.frequency_response(rom(reference), w))
+    assert main(["tune", str(tmp_path / "g.csv"), "--controller", "pd"]) == 2
+    assert "needs a rational plant" in capsys.readouterr().err
