@@ -364,7 +364,8 @@ def _tradeoff(ctx):
     plants = ctx.values["design_plants"]
     full = plants.plants[plants.names.index("full model")]
     limits = sorted({float(np.round(x, 2)) for x in np.geomspace(1.2, 12.0, n)} | {float(ctx.opt["ms_max"])})
-    opts = _design_options(ctx) | {"starts": 2}
+    # each limit's design starts from the previous one and from the default start (no scan)
+    opts = _design_options(ctx) | {"starts": 1, "scan": 0}
     opts.pop("ms_max")
     curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
                                          controller="pd", **opts),

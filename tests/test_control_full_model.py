@@ -127,3 +127,23 @@ def test_designed_pd_within_10_percent_of_a_global_grid_search(plate):
     assert r.value >= 0.9 * best.value
     print(f"\ndesign {r.value:.5g} ({r.to_dict()['law']}) vs grid {best.value:.5g} "
           f"({best.controller}); {best.evaluated} points")
+
+
+@pytest.mark.slow
+def test_h2_design_on_the_full_model(plate, sampled):
+    """The H2 sweep on the full model (its controller models the in-band modes only: spillover into the
+    40-mode plant is checked): Ms <= 2 on 200 000 points (0.2 %), stable by python-control, the target
+    damping python-control gives equals the design's (1e-6), and avc.simulate's sampled loop is stable."""
+    import control
+    import numpy as np
+    from avc import api
+    _, G = plate
+    r = api.h2_design([G], names=["full model"])
+    assert r is not None
+    c = r.controller
+    w = np.logspace(1, 6.5, 200_000)
+    g = control.frequency_response(G, w).complex.ravel()
+    assert np.max(1 / np.abs(1 + c.frequency_response(w) * g)) <= 2.0 * 1.002
+    for m in r.checks[0].modes:
+        assert _closed_zeta(G, c, m.f) == pytest.approx(m.zeta, rel=1e-6)
+    assert api.sampled_stability(sampled, c)["stable"]

@@ -150,3 +150,40 @@ def test_design_on_a_plate_that_is_not_in_the_repository():
             assert stab["stable"] and stab["max_abs_z"] == pytest.approx(r.checks[0].radius, abs=1e-6)
             sim = api.simulate(sampled, r.controller, n_steps=5000, step_volts=1.0)
             assert sim.metrics["sensor"]["settling_s"] < 0.1
+
+
+def test_lqg_controller_obeys_the_separation_principle():
+    """The H2 (LQG) controller of avc.tuning.lqg around its own model (two modes, no delay): the
+    closed-loop poles are those of A - B K and A - L C (the separation principle; python-control's lqr
+    and lqe give K and L independently; 1e-6 relative)."""
+    from avc.tuning.loops import ModalPlant
+    from avc.tuning.lqg import lqg, modal_model
+    s = control.tf("s")
+    G = control.ss(0.08 * 3000 ** 2 / (s ** 2 + 30 * s + 3000 ** 2) + 0.03 * 8000 ** 2 / (s ** 2 + 80 * s + 8000 ** 2))
+    p = ModalPlant(G)
+    model = modal_model(p, 2000.0, 0.0, 2)
+    A, B, C, D, slices = model
+    c = lqg(model, [1], 1e-3, 1e-4)
+    K = control.ss(*c.realisation())
+    loop = control.feedback(control.ss(A, B, C, D), K)
+    Q = np.zeros_like(A)
+    a, b = slices[1]
+    Q[a:b, a:b] = np.eye(b - a)
+    Kr, _, _ = control.lqr(A, B, Q, 1e-3)
+    assert abs(D) < 1e-12                       # no feedthrough: the two noises are uncorrelated
+    L, _, _ = control.lqe(A, B, C, 1.0, 1e-4)
+    expect = np.concatenate([np.linalg.eigvals(A - B @ Kr), np.linalg.eigvals(A - L @ C)])
+    got = control.poles(loop)
+    for e in expect:
+        assert np.min(np.abs(got - e)) < 1e-6 * abs(e)
+
+
+def test_h2_design_on_the_rom_meets_the_limits(G):
+    """The H2 sweep on eq. 3.4: its best design meets Ms <= 2 on the independent grid, its closed loop is
+    stable by python-control, and it damps both target modes beyond the open loop."""
+    from avc import api
+    r = api.h2_design([G], names=["ROM"])
+    assert r is not None and r.family == "H2 (LQG)"
+    assert _ms(G, r.controller) <= 2.0 * 1.002
+    assert np.all(_closed_loop_poles(G, r.controller).real < 0)
+    assert all(m.zeta > 1.5 * m.zeta_open for m in r.checks[0].modes)

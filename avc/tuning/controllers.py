@@ -305,11 +305,13 @@ class PDFamily(Family):
 
 class PPFFamily(Family):
     """One positive-position-feedback filter per target frequency ``w_i`` (rad/s):
-    ``-g_i w_fi^2 / (s^2 + 2 zeta_i w_fi s + w_fi^2)``, ``w_fi`` within ``[w_i / 2, 2 w_i]``."""
+    ``-g_i w_fi^2 / (s^2 + 2 zeta_i w_fi s + w_fi^2)``, ``w_fi`` within ``[w_i / span, span w_i]``.
+    ``g >= 0`` by default: the law's positive feedback is its definition (``g=(-50, 50)`` frees the
+    sign; the design then also finds filters between the modes, a law of another kind)."""
 
     name = "PPF"
 
-    def __init__(self, targets_w, g=(-50.0, 50.0), zeta=(0.01, 1.0), span=1.5):
+    def __init__(self, targets_w, g=(0.0, 50.0), zeta=(0.01, 1.0), span=1.5):
         targets_w = [float(w) for w in targets_w]
         if not targets_w:
             raise InvalidRequestError("PPF needs at least one target mode", key="target_modes")

@@ -65,9 +65,6 @@ from avc.tuning.spectrum import Spectrum, spectrum_callback, value_callback
 #: Closed-loop poles must decay at least this fast (1/s): continuous Re(lambda) <= -EPS_DECAY,
 #: sampled |z| <= exp(-EPS_DECAY ts).
 EPS_DECAY = 1e-3
-#: The NLP keeps |S| this much (relative) below ms_max on its grid, so that a peak between its
-#: points passes the verification (which allows RTOL above ms_max).
-MS_MARGIN = 0.0
 #: Grid points per frequency-grid constraint, and the sharpness of their smooth maximum: the
 #: Kreisselmeier-Steinhauser function exceeds the largest point by at most ln(SEGMENT) / KS_RHO.
 SEGMENT = 20
@@ -205,9 +202,7 @@ class DesignProblem:
         import casadi as ca
         fam = self.family
         z = ca.SX.sym("z", len(fam.params))
-        self._z = z
         secs = fam.sections(fam.values(z, ca), ca)
-        self._secs = secs
         Ak, Bk, Ck, Dk = _realisation_sx(secs)
         self.nk = Ak.shape[0]
         kv = ca.vertcat(ca.vec(Ak), ca.vec(Bk), ca.vec(Ck), Dk)
@@ -588,7 +583,7 @@ class _GridConstraints:
         coef = ca.vertcat(d0, *[c for f in firsts for c in f], *[c for sec in seconds for c in sec])
         self.nf, self.ns, self.nz = len(firsts), len(seconds), nz
         self.coef = ca.Function("coef", [zs], [coef, ca.jacobian(coef, zs)])
-        ms = o["ms_max"] * (1 - MS_MARGIN)
+        ms = o["ms_max"]
         self.parts, self.tags, n = [], [], 0
         for j, lp in enumerate(problem.loops):
             w, g = problem.grids[j], problem.grid_response(j)
@@ -693,23 +688,6 @@ def _tustin_sx(A, B, C, D, ts):
         return A, B, C, D
     Minv = ca.inv(ca.SX.eye(n) - 0.5 * ts * A)
     return Minv @ (ca.SX.eye(n) + 0.5 * ts * A), ts * Minv @ B, C @ Minv, D + 0.5 * ts * C @ Minv @ B
-
-
-def _response_sx(secs, w):
-    """Real and imaginary parts of ``C(j w)`` on the grid ``w`` (CasADi)."""
-    import casadi as ca
-    d0, firsts, seconds = secs
-    wd = w if isinstance(w, (ca.SX, ca.MX)) else ca.DM(w)
-    re, im = d0 + 0 * wd, 0 * wd
-    for b, a in firsts:                 # b / (a + j w) = b (a - j w) / (a^2 + w^2)
-        den = a ** 2 + wd ** 2
-        re, im = re + b * a / den, im - b * wd / den
-    for n2, n1, n0, wn, z in seconds:
-        xr, xi = n0 - n2 * wd ** 2, n1 * wd
-        ur, ui = wn ** 2 - wd ** 2, 2 * z * wn * wd
-        den = ur ** 2 + ui ** 2
-        re, im = re + (xr * ur + xi * ui) / den, im + (xi * ur - xr * ui) / den
-    return re, im
 
 
 def _closed_and_derivatives(P, K, dK):

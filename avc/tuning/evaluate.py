@@ -33,16 +33,14 @@ class ControlledPlant:
     """``C(j w) G(j w)`` with the exact delay of ``C``: the frequency-response protocol of
     :class:`avc.analysis.LoopResponse`, with the open-loop poles of both."""
 
-    def __init__(self, plant_ss, controller, factor=None):
+    def __init__(self, plant_ss, controller):
         from avc.analysis.response import LoopResponse
         self.g = LoopResponse(plant_ss)
         self.c = controller
-        self.factor = factor
 
     def frequency_response(self, omega):
         w = np.asarray(omega, float)
-        h = self.c.frequency_response(w) * self.g(w)
-        return h if self.factor is None else h * self.factor(1j * w)
+        return self.c.frequency_response(w) * self.g(w)
 
     def poles(self):
         A = self.c.realisation()[0]
@@ -145,7 +143,7 @@ def dense_grid(plant: ModalPlant, controller=None):
 
 
 def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturbance=None, rails=None,
-               horizon=None, analog_factor=None) -> LoopCheck:
+               horizon=None) -> LoopCheck:
     """Close ``controller`` around ``loops.plant`` (module docstring).
 
     Parameters
@@ -160,8 +158,8 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
         Limits to check (``violations``).
     disturbance : float, optional
         Step on the actuator (V) for the actuator peak.
-    analog_factor : callable, optional
-        ``F(s)`` of the analog loop for its Nyquist count (the state-space factor is in ``loops``).
+    horizon : float, optional
+        Simulated time (s) of the actuator check (default :func:`actuator_steps`).
     """
     from avc.analysis import allmargin, sensitivity_peaks
     from avc.analysis.response import LoopResponse
