@@ -335,26 +335,31 @@ def analog_factor(model: Model, noise_gains=ANALOG_NOISE_GAINS, r_in=ANALOG_R_IN
 
 @dataclass
 class DesignPlants:
-    """The plants one controller is designed for, their names, and the analog loop's factor."""
+    """The plants one controller is designed for, their names, the analog loop's factor, and the ROM
+    (evaluated beside them, not designed for)."""
 
     plants: list
     names: list
     analog: object = None
     sources: dict = field(default_factory=dict)
+    rom: object = None
+
+    def with_rom(self) -> "DesignPlants":
+        """The same plants with the ROM first (for the evaluation of a controller)."""
+        if self.rom is None:
+            return self
+        return DesignPlants([self.rom] + self.plants, ["ROM"] + self.names, self.analog, self.sources)
 
 
 def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None) -> DesignPlants:
-    """The ROM (when given), the full model and, for the model the prototypes were diagnosed for
-    (``use_prototypes="auto"``; ``True`` forces them, ``False`` leaves them out), the three
-    prototypes' diagnosed models (:data:`PROTOTYPES`); the analog factor of :func:`analog_factor`.
+    """The full model and, for the model the prototypes were diagnosed for (``use_prototypes="auto"``;
+    ``True`` forces them, ``False`` leaves them out), the three prototypes' diagnosed models
+    (:data:`PROTOTYPES`); the analog factor of :func:`analog_factor`; the ROM (when given) kept
+    beside them for evaluation.
     """
-    plants, names, sources = [], [], {}
+    plants, names, sources = [full_plant(model, n_modes)], ["full model"], {}
     if rom is not None:
-        plants.append(rom)
-        names.append("ROM")
-        sources["ROM"] = "the fitted reduced-order model"
-    plants.append(full_plant(model, n_modes))
-    names.append("full model")
+        sources["ROM"] = "the fitted reduced-order model (evaluated, not designed for)"
     sources["full model"] = f"{model.path.name}: modes + static correction, Rayleigh {RAYLEIGH}"
     protos = prototypes() if use_prototypes else []
     if use_prototypes == "auto":
@@ -364,7 +369,7 @@ def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_
         names.append(p["name"])
         sources[p["name"]] = (f"clamp {p['clamp_stiffness_N_m3']:.3g} N/m^3, Rayleigh ({p['rayleigh_alpha']:.3g}, "
                               f"{p['rayleigh_beta']:.3g}) from avc diagnose ({PROTOTYPES.name})")
-    return DesignPlants(plants, names, analog_factor(model) if analog else None, sources)
+    return DesignPlants(plants, names, analog_factor(model) if analog else None, sources, rom)
 
 
 def design(plants, names=None, analog=None, **options):

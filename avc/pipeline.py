@@ -294,7 +294,9 @@ def _tune(ctx):
     r = api.design(plants, controller="pd", **_design_options(ctx))
     ctx.values["designs"] = {"PD": r}
     ctx.values["tuned"] = r.controller
-    return r.to_dict() | {"sources": plants.sources}
+    rom = api.evaluate([plants.rom], r.controller, names=["ROM"], analog=plants.analog, ms_max=ctx.opt["ms_max"],
+                       ts=ctx.opt["dt_s"], disturbance=ctx.opt["step_volts"])[0]
+    return r.to_dict() | {"sources": plants.sources, "rom_check": rom.to_dict()}
 
 
 def _designs(ctx):
@@ -324,7 +326,8 @@ def _designs(ctx):
     others = dict(thesis)
     if ctx.values.get("zn") is not None and ctx.values["zn"].tau is not None:
         others["Ziegler-Nichols"] = ctx.values["zn"]
-    checks = {name: api.evaluate(plants, c, ms_max=ctx.opt["ms_max"], ts=ctx.opt["dt_s"],
+    evaluated = plants.with_rom()
+    checks = {name: api.evaluate(evaluated, c, ms_max=ctx.opt["ms_max"], ts=ctx.opt["dt_s"],
                                  disturbance=ctx.opt["step_volts"])
               for name, c in {**controllers, **others}.items()}
     # the closed-loop FRF of the full model under every designed controller
@@ -341,15 +344,16 @@ def _designs(ctx):
                                              for k, h in closed.items()}))
     ctx.added("closed_loop_frf.png")
 
-    def worst(name):
-        return min(min(ch.target_zeta) for ch in checks[name])
+    def worst(name):          # over the plants designed for (the ROM is evaluated, not designed for)
+        return min(min(ch.target_zeta) for ch in checks[name] if ch.name in plants.names)
     pd = worst("PD")
-    ok = [n for n in controllers if all(ch.ok for ch in checks[n])]
+    ok = [n for n in controllers if all(ch.ok for ch in checks[n] if ch.name in plants.names)]
     best = max(ok, key=worst) if ok else None
     return {"designs": {name: r.to_dict() for name, r in designs.items()}, "failed": failed,
             "evaluation": {name: [ch.to_dict() for ch in chs] for name, chs in checks.items()},
             "laws": {name: api.describe_controller(c) for name, c in {**controllers, **others}.items()},
-            "plants": plants.names, "plant_gain_ratio": ratio, "designed": list(controllers),
+            "plants": evaluated.names, "design_plants": plants.names, "plant_gain_ratio": ratio,
+            "designed": list(controllers),
             "pd_worst_zeta": pd, "best": best, "best_worst_zeta": None if best is None else worst(best),
             "goal_met": best is not None and worst(best) >= 2 * pd}
 

@@ -8,6 +8,7 @@ import json
 import re
 from html.parser import HTMLParser
 
+import numpy as np
 import pytest
 
 from avc.cli import main
@@ -87,9 +88,12 @@ def test_coarse_run_numbers(coarse_run):
     assert fit["polarity"] == -1 and fit["dc_gain_raw"] < 0 < fit["dc_gain_loop"]
     assert steps["simulate"]["result"]["sensor_sign"] == fit["polarity"]
     tuned = steps["loop_margins"]["result"]["tuned"]
-    # the designed PD meets Ms <= 2 on the ROM, one of its plants (0.1 % design tolerance; the ROM loop here
-    # has the controller's delay exactly)
-    assert tuned["margins"]["stable"] and tuned["sensitivity"]["Ms"] <= 2.0 * 1.002
+    # the PD is designed for the full model and the prototypes; the ROM reproduces the full model in the
+    # band to its fit error, so the loop on the ROM is stable with Ms close to the limit (5 %), and the
+    # margins step and the design's own evaluation of the ROM agree on it (0.5 %)
+    assert tuned["margins"]["stable"] and tuned["sensitivity"]["Ms"] <= 2.0 * 1.05
+    rom = steps["tune"]["result"]["rom_check"]
+    assert rom["stable"] and rom["Ms"] == pytest.approx(tuned["sensitivity"]["Ms"], rel=5e-3)
     spice = steps["spice"]["result"]
     assert spice["pd"] is None or spice["pd"]["ac_peak_relative_error"] < 0.01
     assert spice["rlc"]["ac_peak_relative_error"] < 0.01 and spice["rlc"]["step_nrmse"] < 0.01
@@ -187,11 +191,11 @@ def test_default_model_end_to_end(tmp_path):
 
 @pytest.mark.slow
 def test_coarse_run_control_design_sections(coarse_run):
-    """Issue 17 in the report: the PD designed for every plant (ROM, full model, the three diagnosed
-    prototypes), the comparison of every controller, the per-mode table, the closed-loop FRF overlay and
-    the trade-off figure. Every controller of results.json, re-evaluated by the API on the same plants,
-    gives the numbers the comparison table prints (worst target damping and Ms as printed), and the
-    chosen PD is the one the later steps use."""
+    """Issue 17 in the report: the PD designed for the full model and the three diagnosed prototypes
+    (the ROM evaluated beside them), the comparison of every controller, the per-mode table, the
+    closed-loop FRF overlay and the trade-off figure. Every controller of results.json, re-evaluated by
+    the API on the same plants, gives the numbers the comparison table prints (worst target damping and
+    Ms as printed), and the chosen PD is the one the later steps use."""
     from avc import api
     from avc.tuning.controllers import controller_from_dict
     _, out = coarse_run
@@ -201,6 +205,7 @@ def test_coarse_run_control_design_sections(coarse_run):
         assert f"({figure})" in md and (out / figure).is_file()
     designs = steps["designs"]["result"]
     assert designs["plants"] == ["ROM", "full model", "prot1", "prot2", "prot3"]
+    assert designs["design_plants"] == ["full model", "prot1", "prot2", "prot3"]
     assert {"PD", "D", "PPF", "IRC", "H2 (LQG)"} <= set(designs["designed"])
     tuned = steps["tune"]["result"]["controller"]
     assert steps["loop_margins"]["result"]["tuned"]["controller"] == tuned

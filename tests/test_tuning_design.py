@@ -103,6 +103,7 @@ def test_peak_objective_attenuates_more_than_the_damping_objective(G):
     assert worst[0] <= worst[1] + 0.05 and worst[0] < -6
 
 
+@pytest.mark.slow
 def test_non_collocated_plant_of_another_class():
     """A 30-mode non-collocated beam-like loop (modal sum, sensor and actuator at different points,
     residues of both signs; made positive at DC): the PD design meets its limits on it, checked by the

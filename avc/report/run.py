@@ -145,7 +145,7 @@ def _tune(rep, s, ctx):
                   f"position feedback. Worst target damping {_zeta(s['worst_zeta'])}e-3, worst Ms "
                   f"{s['worst_ms']:.3f}; IPOPT {s['status']} in round {s['rounds']} from {len(s['starts'])} "
                   f"solves; active: {', '.join(s['active']) or 'none'}.")
-    _plant_table(rep, s["checks"])
+    _plant_table(rep, s["checks"] + [dict(s["rom_check"], name="ROM (evaluated, not designed for)")])
     rep.table(["plant", "model"], [[k, v] for k, v in s["sources"].items()])
 
 
@@ -160,15 +160,16 @@ def _plant_table(rep, checks):
 
 def _designs(rep, s, ctx):
     ev, laws = s["evaluation"], s["laws"]
-    rep.paragraph("Every controller on every plant (ROM, full model, prototypes): the worst target-mode "
-                  "damping and Ms over the plants, the worst peak attenuation of the target modes "
+    rep.paragraph("Every controller on the plants it is designed for (" + ", ".join(s["design_plants"]) + "): "
+                  "the worst target-mode damping and Ms over them, the worst peak attenuation of the target modes "
                   "(closed over open-loop peak of |y/d| around the mode), stability in each loop on every "
                   "plant, and the peak actuator voltage. The designed ones share the limits of the PD; the "
                   "thesis's PDs (eqs. 3.18, 3.19, mapped by the plant-gain ratio "
                   f"{s['plant_gain_ratio']:.4f}, with their 2 kHz filter) and Ziegler-Nichols are shown for "
                   "reference.")
     rows = []
-    for name, checks in ev.items():
+    for name, every in ev.items():
+        checks = [c for c in every if c["name"] in s["design_plants"]]
         rows.append([name, laws[name], _zeta(min(min(c["target_zeta"]) for c in checks)),
                      f"{max(c['Ms'] for c in checks):.3f}",
                      f"{max(c['modes'][i]['peak_dB'] for c in checks for i in c['targets']):.1f}",
@@ -187,7 +188,7 @@ def _designs(rep, s, ctx):
         text = (f"Best within the limits: **{best}**, worst target damping {_zeta(s['best_worst_zeta'])}e-3, "
                 f"{ratio:.2f} x the PD's {_zeta(pd)}e-3: it {verdict} the goal of twice the PD's.")
         if "H2 (LQG)" in ev and not s["goal_met"]:
-            h2 = min(min(c["target_zeta"]) for c in ev["H2 (LQG)"])
+            h2 = min(min(c["target_zeta"]) for c in ev["H2 (LQG)"] if c["name"] in s["design_plants"])
             text += (f" Why: the H2 (LQG) designs of the modal model (its modes in the band, the static remainder "
                      f"and the delay), swept over their weights under the same limits, reach {_zeta(h2)}e-3 "
                      f"({h2 / pd:.2f} x the PD's); what holds them all is Ms <= "

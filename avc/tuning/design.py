@@ -60,15 +60,13 @@ from avc.errors import ConvergenceError, InvalidRequestError, UnstableError
 from avc.tuning.controllers import describe, family as make_family
 from avc.tuning.defaults import DESIGN
 from avc.tuning.loops import Loops, ModalPlant
+from avc.tuning.nlp import (GridConstraints, closed_and_derivatives, realisation_sx,
+                            sampled_and_derivatives, tustin_sx)
 from avc.tuning.spectrum import Spectrum, spectrum_callback, value_callback
 
 #: Closed-loop poles must decay at least this fast (1/s): continuous Re(lambda) <= -EPS_DECAY,
 #: sampled |z| <= exp(-EPS_DECAY ts).
 EPS_DECAY = 1e-3
-#: Grid points per frequency-grid constraint, and the sharpness of their smooth maximum: the
-#: Kreisselmeier-Steinhauser function exceeds the largest point by at most ln(SEGMENT) / KS_RHO.
-SEGMENT = 20
-KS_RHO = 500.0
 #: Nelder-Mead evaluations per parameter of the final polish.
 POLISH_EVALS = 50
 #: Scale of the epigraph variable for the damping objective.
@@ -203,13 +201,13 @@ class DesignProblem:
         fam = self.family
         z = ca.SX.sym("z", len(fam.params))
         secs = fam.sections(fam.values(z, ca), ca)
-        Ak, Bk, Ck, Dk = _realisation_sx(secs)
+        Ak, Bk, Ck, Dk = realisation_sx(secs)
         self.nk = Ak.shape[0]
         kv = ca.vertcat(ca.vec(Ak), ca.vec(Bk), ca.vec(Ck), Dk)
         self._kfun = ca.Function("k", [z], [kv, ca.jacobian(kv, z)])
         ts = self.opt["ts"]
         if ts:
-            Ad, Bd, Cd, Dd = _tustin_sx(Ak, Bk, Ck, Dk, ts)
+            Ad, Bd, Cd, Dd = tustin_sx(Ak, Bk, Ck, Dk, ts)
             dv = ca.vertcat(ca.vec(Ad), ca.vec(Bd), ca.vec(Cd), Dd)
             self._dfun = ca.Function("kd", [z], [dv, ca.jacobian(dv, z)])
         n2 = len(secs[2])
@@ -238,10 +236,10 @@ class DesignProblem:
         def fn(z):
             if kind == "sampled":
                 K, dK = self._k(z, self._dfun)
-                return _sampled_and_derivatives(lp.discrete, K, dK)
+                return sampled_and_derivatives(lp.discrete, K, dK)
             K, dK = self._k(z, self._kfun)
             P = lp.continuous if kind == "continuous" else lp.analog_plant
-            return _closed_and_derivatives(P, K, dK)
+            return closed_and_derivatives(P, K, dK)
         return fn
 
     def spectra(self, j):
@@ -323,7 +321,7 @@ class DesignProblem:
         """The frequency-grid constraints on the current grids (cached until a grid changes)."""
         key = tuple(id(w) for w in self.grids)
         if getattr(self, "_grid_key", None) != key:
-            self._grid, self._grid_key = _GridConstraints(self), key
+            self._grid, self._grid_key = GridConstraints(self), key
         return self._grid
 
     # -- the NLP ------------------------------------------------------------------------------------
@@ -562,163 +560,6 @@ class DesignProblem:
         s["targets_hz"] = [[float(lp.plant.wn[b] / 2 / np.pi) for b in t] for lp, t in zip(self.loops, self.targets)]
         s["analog"] = self.loops[0].analog is not None
         return s
-
-
-class _GridConstraints:
-    """The frequency-grid constraints of a :class:`DesignProblem` and their exact Jacobian, with numpy:
-    ``1 - ms^2 |1 + L|^2 <= 0`` on every plant's grid and, for ``objective="peak"``,
-    ``|G|^2 / peak0^2 - exp(t) |1 + L|^2 <= 0`` around each target mode, ``L = C(j w) G(j w) e^{-j w T}``.
-    ``C`` and its derivatives along the section coefficients are closed form; the coefficients'
-    derivatives along the variables come from CasADi. Each run of :data:`SEGMENT` consecutive grid
-    points gives one constraint, the smooth maximum of its points (Kreisselmeier-Steinhauser,
-    :data:`KS_RHO`, above the largest point, so feasibility holds at every point): a few hundred
-    smooth rows instead of thousands."""
-
-    def __init__(self, problem):
-        import casadi as ca
-        fam, o = problem.family, problem.opt
-        nz = len(fam.params)
-        zs = ca.SX.sym("z", nz)
-        d0, firsts, seconds = fam.sections(fam.values(zs, ca), ca)
-        coef = ca.vertcat(d0, *[c for f in firsts for c in f], *[c for sec in seconds for c in sec])
-        self.nf, self.ns, self.nz = len(firsts), len(seconds), nz
-        self.coef = ca.Function("coef", [zs], [coef, ca.jacobian(coef, zs)])
-        ms = o["ms_max"]
-        self.parts, self.tags, n = [], [], 0
-        for j, lp in enumerate(problem.loops):
-            w, g = problem.grids[j], problem.grid_response(j)
-            self.parts.append((w, g, None, ms))
-            k = -(-w.size // SEGMENT)
-            self.tags.append((f"Ms <= {ms:g} ({problem.names[j]})", (n, n + k)))
-            n += k
-            if o["objective"] == "peak":
-                for (ww, peak0), b in zip(problem.windows[j], problem.targets[j]):
-                    g0 = lp.plant.response(ww)
-                    self.parts.append((ww, g0 * np.exp(-1j * ww * o["delay"]), np.abs(g0) ** 2 / peak0 ** 2, None))
-                    k = -(-ww.size // SEGMENT)
-                    self.tags.append((f"peak of mode at {lp.plant.wn[b] / 2 / np.pi:.0f} Hz ({problem.names[j]})",
-                                      (n, n + k)))
-                    n += k
-        self.size = n
-        self._key = None
-
-    def response(self, coef, s):
-        """``C(s)`` and ``dC/dcoef`` (columns) at the points ``s``."""
-        cols = [np.ones_like(s)]
-        h = np.full(s.shape, coef[0], complex)
-        i = 1
-        for _ in range(self.nf):
-            b, a = coef[i], coef[i + 1]
-            q = 1 / (s + a)
-            h = h + b * q
-            cols += [q, -b * q ** 2]
-            i += 2
-        for _ in range(self.ns):
-            n2, n1, n0, w, z = coef[i:i + 5]
-            num, den = n2 * s ** 2 + n1 * s + n0, s ** 2 + 2 * z * w * s + w ** 2
-            h = h + num / den
-            r = num / den ** 2
-            cols += [s ** 2 / den, s / den, 1 / den, -r * (2 * z * s + 2 * w), -r * 2 * w * s]
-            i += 5
-        return h, np.column_stack(cols)
-
-    def evaluate(self, x):
-        x = np.asarray(x, float).ravel()
-        key = x.tobytes()
-        if key == self._key:
-            return self._out
-        z, t = x[:self.nz], x[self.nz]
-        cv, cj = self.coef(z)
-        coef, dcoef = np.asarray(cv, float).ravel(), np.asarray(cj, float)
-        vals, jac = np.empty(self.size), np.empty((self.size, self.nz + 1))
-        n = 0
-        for w, g, g2, ms in self.parts:
-            h, dh = self.response(coef, 1j * w)
-            one = 1 + h * g
-            a2 = np.abs(one) ** 2
-            d = 2 * np.real(np.conj(one)[:, None] * g[:, None] * dh) @ dcoef        # d|1 + L|^2 / dz
-            J = np.zeros((w.size, self.nz + 1))
-            if ms is not None:
-                v, J[:, :self.nz] = 1 - ms ** 2 * a2, -ms ** 2 * d
-            else:
-                e = np.exp(t)
-                v, J[:, :self.nz], J[:, self.nz] = g2 - e * a2, -e * d, -e * a2
-            # each segment's smooth maximum (Kreisselmeier-Steinhauser): KS = m + ln(sum e^{rho (v - m)}) / rho
-            k = -(-w.size // SEGMENT)
-            pad = np.full(k * SEGMENT, -np.inf)
-            pad[:w.size] = v
-            seg = pad.reshape(k, SEGMENT)
-            m = seg.max(axis=1)
-            e = np.exp(KS_RHO * (seg - m[:, None]))
-            wts = e / e.sum(axis=1, keepdims=True)
-            Jp = np.zeros((k * SEGMENT, self.nz + 1))
-            Jp[:w.size] = J
-            vals[n:n + k] = m + np.log(e.sum(axis=1)) / KS_RHO
-            jac[n:n + k] = np.einsum("ks,ksj->kj", wts, Jp.reshape(k, SEGMENT, -1))
-            n += k
-        self._key, self._out = key, (vals, jac)
-        return vals, jac
-
-
-# -- helpers ---------------------------------------------------------------------------------------
-def _realisation_sx(secs):
-    """:func:`avc.tuning.controllers.realisation` on CasADi symbols."""
-    import casadi as ca
-    d0, firsts, seconds = secs
-    n = len(firsts) + 2 * len(seconds)
-    A, B, C = ca.SX.zeros(n, n), ca.SX.zeros(n, 1), ca.SX.zeros(1, n)
-    D = d0 + 0 * ca.SX.zeros(1, 1)
-    i = 0
-    for b, a in firsts:
-        A[i, i], B[i, 0], C[0, i] = -a, 1.0, b
-        i += 1
-    for n2, n1, n0, w, z in seconds:
-        A[i, i + 1], A[i + 1, i], A[i + 1, i + 1] = w, -w, -2 * z * w
-        B[i + 1, 0] = w
-        C[0, i], C[0, i + 1] = (n0 - n2 * w ** 2) / w ** 2, (n1 - 2 * z * w * n2) / w
-        D = D + n2
-        i += 2
-    return A, B, C, D
-
-
-def _tustin_sx(A, B, C, D, ts):
-    import casadi as ca
-    n = A.shape[0]
-    if n == 0:
-        return A, B, C, D
-    Minv = ca.inv(ca.SX.eye(n) - 0.5 * ts * A)
-    return Minv @ (ca.SX.eye(n) + 0.5 * ts * A), ts * Minv @ B, C @ Minv, D + 0.5 * ts * C @ Minv @ B
-
-
-def _closed_and_derivatives(P, K, dK):
-    from avc.tuning.loops import closed_loop
-    Ap, Bp, Cp, Dp = P
-    Ak, Bk, Ck, Dk = K
-    E = 1.0 / (1.0 + Dp * Dk)
-    M = closed_loop(P, K)
-    BC = Bp @ Cp
-    out = []
-    for dA, dB, dC, dD in dK:
-        dE = -E ** 2 * Dp * dD
-        out.append(np.block([[-(E ** 2) * dD * BC, -(dE * (Bp @ Ck) + E * (Bp @ dC))],
-                             [(dE * Bk + E * dB) @ Cp,
-                              dA - Dp * (dE * (Bk @ Ck) + E * (dB @ Ck) + E * (Bk @ dC))]]))
-    return M, out
-
-
-def _sampled_and_derivatives(Pd, K, dK):
-    from avc.tuning.loops import sampled_matrix
-    Phi, _, C, D = Pd
-    M = sampled_matrix(Pd, K)
-    n, m = Phi.shape[0], K[0].shape[0]
-    out = []
-    for dA, dB, dC, dD in dK:
-        dM = np.zeros_like(M)
-        dM[n + 1:n + 1 + m, :n], dM[n + 1:n + 1 + m, n] = dB @ C, dB[:, 0] * D
-        dM[n + 1:n + 1 + m, n + 1:n + 1 + m] = dA
-        dM[-1, :n], dM[-1, n], dM[-1, n + 1:n + 1 + m] = -dD * C[0], -dD * D, -dC[0]
-        out.append(dM)
-    return M, out
 
 
 def _nlp_grid(lp):
