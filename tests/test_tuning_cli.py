@@ -42,10 +42,14 @@ def test_text_output_names_the_modes(rom_json, capsys):
     (["--controller", "pd", "--v-max", "1"], "--v-max"),
     (["--controller", "ppf", "--kp-min", "0"], "gain bounds"),
     (["--objective", "damping"], "need --controller"),
-    (["--controller", "pd", "--ms-max", "0.9"], "Ms_max must exceed 1"),
+    (["--controller", "pd", "--ms-max", "0.9"], "expected an Ms limit from 1 to 100"),
 ])
 def test_bad_design_requests_exit_2_with_one_line(rom_json, capsys, args, expect):
-    assert main(["tune", str(rom_json), *args]) == 2
+    try:
+        code = main(["tune", str(rom_json), *args])
+    except SystemExit as exc:                 # argparse's own refusal of the value
+        code = exc.code
+    assert code == 2
     err = capsys.readouterr().err
     assert expect in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 

@@ -10,7 +10,7 @@ from avc.errors import InvalidRequestError
 from avc.tuning import PDController
 from avc.tuning.controllers import (Param, family, realisation, section_response, sections_tf)
 from avc.tuning.evaluate import evaluate
-from avc.tuning.loops import ModalPlant, sampled_matrix, tustin
+from avc.tuning.loops import Loops, ModalPlant, sampled_matrix, tustin
 from avc.tuning.sampled import SampledController, sampled_radius
 
 W = np.logspace(1, 6, 400)
@@ -156,10 +156,19 @@ def test_modal_plant_sees_only_observable_modes():
                              [np.zeros((2, G.A.shape[0])), np.array([[0, 1], [-900.0 ** 2, -8.0]])]]),
                    np.vstack([G.B, [[0.0], [1.0]]]), np.hstack([G.C, [[0.0, 0.0]]]), G.D)
     p = ModalPlant(G)
-    assert len(p.blocks) == 3 and len(p.seen_modes()) == 2
+    assert len(p.blocks) == 2 and len(p.seen_modes()) == 2
     np.testing.assert_allclose(p.wn[p.targets([1, 2])], [600.0, 1500.0], rtol=1e-9)
     with pytest.raises(InvalidRequestError, match="2 modes the actuator-sensor pair sees"):
         p.targets([3])
+    # the decoupled mode is left out exactly: python-control's closed loop of the whole plant has the
+    # reduced loop's poles and the decoupled mode's own (the delay as a Pade approximant, tol 1e-6)
+    pole = -4.0 + 1j * np.sqrt(900.0 ** 2 - 16.0)
+    assert len(p.decoupled) == 1 and abs(p.decoupled[0] - pole) < 1e-6 * 900
+    c = PDController(2.0, 3e-4, 1e-4, 20e-6, 2)
+    whole = np.sort_complex(control.poles(control.feedback(control.series(c.pade(), G), c.tf)))
+    reduced = np.linalg.eigvals(Loops(p, 20e-6, 2, None, None).matrix(c.realisation()))
+    reduced = np.sort_complex(np.concatenate([reduced, [pole, np.conj(pole)]]))
+    np.testing.assert_allclose(reduced, whole, rtol=1e-6)
 
 
 def test_loops_of_an_unstable_plant_are_refused():

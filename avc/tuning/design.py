@@ -193,6 +193,7 @@ class DesignProblem:
         self.lazy = set()          # (plant, "sampled" | "analog" | "actuator") constraints in the NLP
         self._symbolic()
         self.grids = [_nlp_grid(lp) for lp in self.loops]
+        self.grid_version = 0          # counts the refinements: the caches of the grid's functions
         self.windows = [_windows(lp.plant, t) for lp, t in zip(self.loops, self.targets)]
 
     # -- the controller as CasADi expressions -------------------------------------------------------
@@ -319,7 +320,7 @@ class DesignProblem:
 
     def grid_constraints(self):
         """The frequency-grid constraints on the current grids (cached until a grid changes)."""
-        key = tuple(id(w) for w in self.grids)
+        key = self.grid_version
         if getattr(self, "_grid_key", None) != key:
             self._grid, self._grid_key = GridConstraints(self), key
         return self._grid
@@ -383,10 +384,22 @@ class DesignProblem:
         return ca.Function("fg", [nlp["x"]], [nlp["f"], nlp["g"]]), tags
 
     # -- starts ---------------------------------------------------------------------------------------
-    def merit(self, z):
-        """``(feasible, objective, stable)`` of a point by direct evaluation (no NLP): what the scan ranks."""
+    def merit(self, z, unstable=None):
+        """``(feasible, objective, stable)`` of a point by direct evaluation (no NLP): what the scan ranks
+        (cached per point and grids). With a list ``unstable``, the objective is given for an unstable
+        point too and ``(plant, "sampled" | "analog")`` of every unstable lazy loop is appended to it."""
         from avc.tuning.evaluate import quick_merit
-        return quick_merit(self, np.asarray(z, float))
+        z = np.asarray(z, float)
+        key = (z.tobytes(), self.grid_version)
+        cache = self.__dict__.setdefault("_merits", {})
+        if key not in cache:
+            bad = []
+            cache[key] = quick_merit(self, z, unstable=bad), bad
+        out, bad = cache[key]
+        if unstable is not None:
+            unstable.extend(bad)
+            return out
+        return out if out[2] else (False, None, False)
 
     def starts(self):
         fam = self.family
@@ -399,7 +412,11 @@ class DesignProblem:
             m = int(np.ceil(np.log2(n_scan)))
             u = qmc.Sobol(len(fam.params), scramble=True, seed=17).random_base2(m)[:n_scan]
             pts = [fam.z_of([p.sample(x) for p, x in zip(fam.params, row)]) for row in u]
+            grid = self.grid_constraints()
             for p in pts:
+                # the Ms rows first (one vectorised evaluation): most of the box breaks them
+                if np.max(grid.evaluate(np.r_[p, 0.0])[0][grid.ms_rows]) > 0:
+                    continue
                 ok, val, _ = self.merit(p)
                 if ok:
                     found.append((val, p))
@@ -422,8 +439,11 @@ class DesignProblem:
         return x[:-1], g, solver.stats()["return_status"]
 
     def solve(self) -> DesignResult:
-        """Solve from every start; while the best candidate fails the verification, refine the grids
-        where it failed and solve again from every candidate; keep the best verified one."""
+        """Solve from every start; verify the candidates in the order of their screened objective until
+        one passes (a candidate that cannot beat the best verified one is not verified); while the
+        round's best fails, or a better solution breaks a limit the NLP does not hold yet (sampled or
+        analog loop, actuator), put those limits into the NLP, refine the grids where the check failed
+        and solve again from the stable candidates; keep the best verified one."""
         from avc.tuning.evaluate import verify
         t_start = time.perf_counter()
         starts = self.starts()
@@ -431,50 +451,77 @@ class DesignProblem:
             raise InvalidRequestError("no start meets the limits (the default start has small gains: the "
                                       "open loop itself must meet them): " + self._why(starts))
         sign = 1 if self.opt["objective"] == "peak" else -1
-        tried, verified, results = [], [], []
+        tried, verified, failures = [], [], []
         # a feasible start is a candidate too: the NLP is non-convex (a PPF pair's damping peaks where
         # its two poles meet, where eigenvalues are not differentiable) and a solve may end below it
-        for z0 in starts:
-            if self.merit(z0)[0]:
-                c = self.controller(z0)
-                checks = verify(self, c)
-                if all(ch.ok for ch in checks):
-                    tried.append({"round": 0, "start": [float(v) for v in self.family.values(z0)],
-                                  "params": [float(v) for v in self.family.values(z0)], "status": "start",
-                                  "value": self._value(checks), "ok": True, "violations": []})
-                    verified.append((self._value(checks), z0, None, "start (no solve improved on it)", checks, c,
-                                     None, 0))
+        start_candidates = [(self.merit(z0)[1], z0) for z0 in starts if self.merit(z0)[0]]
+
+        def better(value):
+            return not verified or sign * value < sign * max(verified, key=lambda r: -sign * r[0])[0]
+
+        def record(rnd, z0, z, status, value, checks):
+            ok = all(ch.ok for ch in checks)
+            tried.append({"round": rnd, "start": None if z0 is None else [float(v) for v in self.family.values(z0)],
+                          "params": [float(v) for v in self.family.values(z)], "status": status,
+                          "value": value, "ok": ok, "violations": [v for ch in checks for v in ch.violations]})
+            return ok
+
+        rnd = 0
         for rnd in range(1, self.max_rounds + 1):
             parts = self._solver()
             results = []
             for z0 in starts:
                 r = self._solve_from(parts, z0)
-                if r is None:
+                if r is not None:
+                    z, g, status = r
+                    unstable = []
+                    ok, val, stable = self.merit(z, unstable=unstable)
+                    results.append((z0, z, g, status, ok, val, stable, unstable))
+            if not results:
+                break
+            results = _distinct(results)
+            screened = sorted((r for r in results if r[5] is not None), key=lambda r: sign * r[5])
+            new_limits = False
+            leader_ok = False
+            for i, (z0, z, g, status, ok, val, stable, unstable) in enumerate(screened):
+                if not better(val):
+                    break
+                if unstable:            # a better solution that breaks a loop the NLP does not hold yet
+                    for j, kind in unstable:
+                        new_limits |= (j, kind) not in self.lazy
+                        self.lazy.add((j, kind))
                     continue
-                z, g, status = r
+                if not stable:
+                    continue
                 c = self.controller(z)
                 checks = verify(self, c)
                 value = self._value(checks)
-                ok = all(ch.ok for ch in checks)
-                tried.append({"round": rnd, "start": [float(v) for v in self.family.values(z0)],
-                              "params": [float(v) for v in self.family.values(z)], "status": status,
-                              "value": value, "ok": ok,
-                              "violations": [v for ch in checks for v in ch.violations]})
-                results.append((value, z, g, status, checks, c, parts))
-                if ok:
+                if record(rnd, z0, z, status, value, checks):
                     verified.append((value, z, g, status, checks, c, parts, rnd))
-            if not results:
+                    leader_ok = i == 0
+                    break
+                n_lazy = len(self.lazy)
+                self._add_lazy(checks)
+                new_limits |= len(self.lazy) > n_lazy
+                self._refine(checks)
+                failures.append(checks)
+            if leader_ok and not new_limits:
                 break
-            leader = min(results, key=lambda r: sign * r[0])
-            if all(ch.ok for ch in leader[4]):
+            starts = [r[1] for r in results if r[6]] or starts
+        # the feasible starts that could still beat the best verified solution
+        for val, z0 in sorted(start_candidates, key=lambda vz: sign * vz[0]):
+            if not better(val):
                 break
-            self._add_lazy(leader[4])
-            for r in results:
-                self._refine(r[4])
-            starts = [r[1] for r in results if all(ch.stable for ch in r[4])] or starts
+            c = self.controller(z0)
+            checks = verify(self, c)
+            value = self._value(checks)
+            if record(0, None, z0, "start", value, checks):
+                verified.append((value, z0, None, "start (no solve improved on it)", checks, c, None, 0))
+                break
         if not verified:
-            bad = "; ".join(v for r in results for ch in r[4] for v in ch.violations) or "no start converged"
-            err = UnstableError if any(not ch.stable for r in results for ch in r[4]) else ConvergenceError
+            bad = "; ".join(v for checks in failures[-1:] for ch in checks for v in ch.violations) \
+                or "no start converged"
+            err = UnstableError if any(not ch.stable for checks in failures for ch in checks) else ConvergenceError
             raise err(f"design: the verification still fails after {self.max_rounds} rounds: {bad}")
         value, z, g, status, checks, c, parts, rnd = min(verified, key=lambda r: sign * r[0])
         polished = self._polish(z, value)
@@ -547,6 +594,7 @@ class DesignProblem:
         for j, c in enumerate(checks):
             extra = [w * (1 + np.linspace(-0.03, 0.03, 31)) for w in c.w_worst]
             self.grids[j] = np.unique(np.concatenate([self.grids[j], *extra]))
+        self.grid_version += 1
 
     def _why(self, starts):
         from avc.tuning.evaluate import quick_merit
@@ -560,6 +608,15 @@ class DesignProblem:
         s["targets_hz"] = [[float(lp.plant.wn[b] / 2 / np.pi) for b in t] for lp, t in zip(self.loops, self.targets)]
         s["analog"] = self.loops[0].analog is not None
         return s
+
+
+def _distinct(results, rtol=1e-6):
+    """The solve results without repeats: solves from different starts often end at the same point."""
+    out = []
+    for r in results:
+        if not any(np.allclose(r[1], q[1], rtol=rtol, atol=rtol) for q in out):
+            out.append(r)
+    return out
 
 
 def _nlp_grid(lp):

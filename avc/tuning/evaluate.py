@@ -161,21 +161,23 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
     horizon : float, optional
         Simulated time (s) of the actuator check (default :func:`actuator_steps`).
     """
-    from avc.analysis import allmargin, sensitivity_peaks
+    from avc.analysis.nyquist import encirclements
     from avc.analysis.response import LoopResponse
     plant = loops.plant
     K = controller.realisation()
     w = dense_grid(plant, controller)
     resp = LoopResponse(ControlledPlant(plant.ss, controller))
-    sens = sensitivity_peaks(resp, omega=w)
-    nyq = allmargin(resp, omega=w).stable
+    h = resp(w)
+    peaks = s_peaks(resp, w, h)
+    ms_peak = max(peaks, key=lambda p: p[1])
+    n_rhp, _ = resp.open_loop_rhp()
+    nyq = n_rhp + encirclements(w, h, resp(np.array([0.0]))[0]) == 0
     # continuous loop, one Pade order above the design's
     fine = Loops(plant, loops.delay, loops.pade_order + 1, None, None)
     n = fine.continuous[0].shape[0]
     lam, W, V = sla.eig(fine.matrix(K), left=True, right=True)
     cblocks = [(n + a, n + b) for a, b in section_blocks(controller.sections())]
     picked = modes_of(lam, W, V, [plant.blocks[b] for b in modes] + cblocks)
-    h = resp(w)
     results = []
     for b, (_, s, f, z, _) in zip(modes, picked[:len(modes)]):
         ratio = _peak_ratio(plant, b, w, h)
@@ -201,10 +203,35 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
     if disturbance is not None and loops.ts and radius < 1:
         steps = int(horizon / loops.ts) if horizon else actuator_steps(loops)
         peak = float(np.max(np.abs(sampled_actuator(loops, K, disturbance, steps))))
-    check = LoopCheck(plant.name, float(sens.Ms), float(sens.w_ms), bool(nyq), float(lam.real.max()), radius, rf,
+    check = LoopCheck(plant.name, ms_peak[1], ms_peak[0], bool(nyq), float(lam.real.max()), radius, rf,
                       a_abs, results, list(targets), czeta, peak)
-    _violations(check, ms_max, rails, sens)
+    _violations(check, ms_max, rails, peaks)
     return check
+
+
+def s_peaks(resp, w, h, rounds=4, points=17):
+    """``[(w, |S|)]``: every local maximum of ``|S| = 1 / |1 + L|`` on the grid ``w`` (``h = L(j w)``),
+    each refined by ``rounds`` zooms of ``points`` points between its neighbours (all peaks at once,
+    vectorised: the bracket shrinks ``(points - 1) / 2`` times per round), and the two grid ends
+    (the supremum of a strictly proper loop is approached at a grid end)."""
+    mag = 1.0 / np.abs(1.0 + h)
+    idx = np.nonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:]))[0] + 1
+    out = [(float(w[0]), float(mag[0])), (float(w[-1]), float(mag[-1]))]
+    if idx.size:
+        lo, hi = np.log(w[idx - 1]), np.log(w[idx + 1])
+        best_w, best_m = w[idx].astype(float), mag[idx].astype(float)
+        t = np.linspace(0.0, 1.0, points)
+        for _ in range(rounds):
+            x = np.exp(lo[:, None] + (hi - lo)[:, None] * t[None, :])
+            m = (1.0 / np.abs(1.0 + resp(x.ravel()))).reshape(x.shape)
+            k = np.argmax(m, axis=1)
+            r = np.arange(idx.size)
+            better = m[r, k] > best_m
+            best_w[better], best_m[better] = x[r, k][better], m[r, k][better]
+            step = (hi - lo) / (points - 1)
+            lo, hi = np.log(x[r, k]) - step, np.log(x[r, k]) + step
+        out += [(float(a), float(b)) for a, b in zip(best_w, best_m)]
+    return sorted(out)
 
 
 def _peak_ratio(plant, b, w, h):
@@ -218,11 +245,11 @@ def _peak_ratio(plant, b, w, h):
     return float(np.max(np.abs(g / (1 + h[sel]))) / np.max(np.abs(g)))
 
 
-def _violations(c: LoopCheck, ms_max, rails, sens):
+def _violations(c: LoopCheck, ms_max, rails, peaks):
     if ms_max is not None and c.Ms > ms_max * (1 + RTOL):
         c.violations.append(f"Ms = {c.Ms:.4g} > {ms_max:.4g} at {c.w_ms:.6g} rad/s ({c.name})")
     c.w_worst.append(c.w_ms)
-    c.w_worst += [p.w_rad_s for p in sens.peaks if ms_max is not None and p.magnitude > 0.95 * ms_max]
+    c.w_worst += [w for w, m in peaks[1:-1] if ms_max is not None and m > 0.95 * ms_max]
     if not c.stable_continuous:
         c.violations.append(f"continuous loop unstable (Nyquist: {'stable' if c.stable_nyquist else 'unstable'}, "
                             f"rightmost pole {c.abscissa:.4g} 1/s) ({c.name})")
@@ -293,10 +320,10 @@ def verify(problem, controller):
     return checks
 
 
-def quick_merit(problem, z, explain=False):
+def quick_merit(problem, z, explain=False, unstable=None):
     """``(feasible, objective, stable)`` of the family's point ``z`` on the problem's own grids (what
     the scan ranks and the solves start from); with ``explain``, a sentence naming what the first
-    of the points ``z`` violates."""
+    of the points ``z`` violates; ``unstable`` as :func:`quick_check`'s."""
     if explain:
         z = np.asarray(z[0] if isinstance(z, list) else z, float)
     fam, o = problem.family, problem.opt
@@ -305,21 +332,23 @@ def quick_merit(problem, z, explain=False):
     vals = grid.evaluate(np.r_[z, 0.0])[0]
     ms_bad = [tag for tag, (a, b) in grid.tags if tag.startswith("Ms") and np.max(vals[a:b]) > 0]
     out = quick_check(problem, fam.controller(fam.values(z), o["delay"], o["pade_order"]), explain,
-                      ms_check=False)
+                      ms_check=False, unstable=unstable)
     if explain:
         return "; ".join([f"|S| above the limit ({t})" for t in ms_bad] + ([out] if out else []))
     return (out[0] and not ms_bad), out[1], out[2]
 
 
-def quick_check(problem, controller, explain=False, controller_modes=True, ms_check=True):
+def quick_check(problem, controller, explain=False, controller_modes=True, ms_check=True, unstable=None):
     """:func:`quick_merit` for any controller (with ``sections()``), and the worst Ms on the grids:
     ``(feasible, objective, stable, Ms)``; ``controller_modes=False`` leaves the controller's own
-    resonances out of the damping objective."""
+    resonances out of the damping objective. An unstable loop ends the check (objective ``None``)
+    unless a list ``unstable`` is given: then ``(plant, "sampled" | "analog")`` of every unstable
+    sampled or analog loop is appended to it and the objective is still computed."""
     from avc.tuning.controllers import section_response
     o = problem.opt
     secs = controller.sections()
     K = controller.realisation()
-    vals, bad, unstable, worst_ms = [], [], False, 0.0
+    vals, bad, any_unstable, worst_ms = [], [], False, 0.0
     for j, lp in enumerate(problem.loops):
         h = section_response(secs, problem.grids[j]) * problem.grid_response(j)
         ms = float(np.max(1 / np.abs(1 + h)))
@@ -330,14 +359,17 @@ def quick_check(problem, controller, explain=False, controller_modes=True, ms_ch
         lam, W, V = sla.eig(lp.matrix(K), left=True, right=True)
         if lam.real.max() >= -1e-3:
             bad.append(f"continuous loop unstable ({problem.names[j]})")
-            unstable = True
-        if lp.ts and np.max(np.abs(np.linalg.eigvals(lp.matrix(K, "sampled")))) >= 1:
-            bad.append(f"sampled loop unstable ({problem.names[j]})")
-            unstable = True
-        if lp.analog_plant is not None and np.linalg.eigvals(lp.matrix(K, "analog")).real.max() >= 0:
-            bad.append(f"analog loop unstable ({problem.names[j]})")
-            unstable = True
-        if unstable and not explain:
+            any_unstable = True
+        for kind, on in (("sampled", lp.ts), ("analog", lp.analog_plant is not None)):
+            if not on:
+                continue
+            ev = np.linalg.eigvals(lp.matrix(K, kind))
+            if (np.max(np.abs(ev)) >= 1) if kind == "sampled" else (ev.real.max() >= 0):
+                bad.append(f"{kind} loop unstable ({problem.names[j]})")
+                any_unstable = True
+                if unstable is not None:
+                    unstable.append((j, kind))
+        if any_unstable and not explain and unstable is None:
             return False, None, False, None
         blocks = [lp.plant.blocks[b] for b in problem.targets[j]]
         cbl = [(n + a, n + b) for a, b in section_blocks(secs)]
@@ -355,4 +387,4 @@ def quick_check(problem, controller, explain=False, controller_modes=True, ms_ch
             vals.append(2 * np.log(max(ratios)))
     if explain:
         return "; ".join(bad)
-    return not bad, (max(vals) if o["objective"] == "peak" else min(vals)), True, worst_ms
+    return not bad, (max(vals) if o["objective"] == "peak" else min(vals)), not any_unstable, worst_ms

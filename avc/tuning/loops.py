@@ -40,6 +40,10 @@ from avc.tuning.controllers import pade_ss
 #: A mode is "seen" by the actuator -> sensor pair when its resonant peak is at least this fraction
 #: of the largest one (the thesis plate's torsion modes have exactly zero residue).
 SEEN_FRACTION = 1e-2
+#: A mode whose input and output coupling ``|B_b| |C_b|`` is below this fraction of the largest is
+#: decoupled from the loop to rounding (uncontrollable or unobservable: a torsion mode of a symmetric
+#: patch pair): its closed-loop eigenvalues are its open-loop ones in every loop, so it is left out.
+DECOUPLED = 1e-12
 
 
 class ModalPlant:
@@ -54,6 +58,11 @@ class ModalPlant:
         Natural frequency (rad/s) and damping ratio of every block.
     peak : array
         The block's own resonant peak ``|C_b (j w_n - A_b)^-1 B_b|``.
+    decoupled : list of complex
+        Open-loop poles (upper half plane) of the modes left out: coupled to the loop below
+        :data:`DECOUPLED` (their closed-loop poles are these, in every loop; ``G(s)`` is unchanged
+        to rounding). The closed-loop matrices are smaller by two states each (the eigen-solves of
+        the design cost the cube of their size).
     """
 
     def __init__(self, plant, name=""):
@@ -68,15 +77,25 @@ class ModalPlant:
             raise InvalidRequestError(f"the plant {name} has the static gain {dc:.4g}: the loop u = -C y needs "
                                       "the loop plant, whose static gain is positive (multiply by -1: avc tune "
                                       "--gain -1, avc.api.loop_plant)")
-        self.A, self.B, self.C = real_modal_form(A, B, C)
+        Am, Bm, Cm = real_modal_form(A, B, C)
         self.D = float(D[0, 0])
         self.name = name
-        self.blocks, i = [], 0
-        n = self.A.shape[0]
+        blocks, i, n = [], 0, Am.shape[0]
         while i < n:
-            k = 2 if i + 1 < n and abs(self.A[i, i + 1]) > 0 else 1
-            self.blocks.append((i, i + k))
+            k = 2 if i + 1 < n and abs(Am[i, i + 1]) > 0 else 1
+            blocks.append((i, i + k))
             i += k
+        coupling = np.array([np.linalg.norm(Bm[a:b]) * np.linalg.norm(Cm[:, a:b]) for a, b in blocks])
+        keep = coupling > DECOUPLED * coupling.max()
+        self.decoupled = [complex(np.linalg.eigvals(Am[a:b, a:b])[0]) for (a, b), k in zip(blocks, keep) if not k]
+        self.decoupled = [p if p.imag >= 0 else p.conjugate() for p in self.decoupled]
+        idx = np.concatenate([np.arange(a, b) for (a, b), k in zip(blocks, keep) if k])
+        self.A, self.B, self.C = Am[np.ix_(idx, idx)], Bm[idx], Cm[:, idx]
+        self.blocks, i = [], 0
+        for (a, b), k in zip(blocks, keep):
+            if k:
+                self.blocks.append((i, i + b - a))
+                i += b - a
         lam = [np.linalg.eigvals(self.A[a:b, a:b])[0] for a, b in self.blocks]
         self.wn = np.abs(lam)
         self.zeta = np.array([-x.real / abs(x) if abs(x) > 0 else 1.0 for x in lam])

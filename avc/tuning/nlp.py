@@ -63,6 +63,8 @@ class GridConstraints:
                     n += k
         self.size = n
         self._key = None
+        #: the rows of the Ms constraints
+        self.ms_rows = np.concatenate([np.arange(a, b) for tag, (a, b) in self.tags if tag.startswith("Ms")])
 
     def response(self, coef, s):
         """``C(s)`` and ``dC/dcoef`` (columns) at the points ``s``."""
