@@ -265,8 +265,10 @@ class DesignProblem:
 
     def _actuator(self, j):
         """``z -> (max_k |u(k) + d| / rails, gradient)`` of plant ``j``'s sampled loop after a step
-        ``d`` (the verification's horizon): the linear simulation and its forward sensitivities
-        ``S_i+ = M S_i + dM_i x``."""
+        ``d`` (the verification's horizon): the linear simulation ``x+ = M x + b`` and, at the peak
+        sample ``k``, the adjoint ``mu_j = (M^T)^(k-1-j) e`` of its command, so that
+        ``d w_k / d z_i = sum_j mu_j^T dM_i x_j = <dM_i, sum_j mu_j x_j^T>``: two runs of matrix-vector
+        products and one matrix product whatever the number of parameters."""
         lp, o = self.loops[j], self.opt
         matrix = self._matrix(j, "sampled")
         from avc.tuning.evaluate import actuator_steps
@@ -283,19 +285,26 @@ class DesignProblem:
 
         def simulate(z):
             M, dMs = matrix(z)
-            N, m = M.shape[0], len(dMs)
+            N = M.shape[0]
             b = np.zeros(N)
             b[:n], b[n] = lp.discrete[1][:, 0] * o["disturbance"], o["disturbance"]
-            dstack = np.vstack(dMs)                      # (m N, N)
-            x, S = np.zeros(N), np.zeros((N, m))
-            best, sign, grad = -1.0, 1.0, np.zeros(m)
-            for _ in range(steps + 1):
-                wk = x[-1] + o["disturbance"]
-                if abs(wk) > best:
-                    best, sign, grad = abs(wk), np.sign(wk), S[-1].copy()
-                S = M @ S + (dstack @ x).reshape(m, N).T
+            X = np.empty((steps + 1, N))
+            x = np.zeros(N)
+            for k in range(steps + 1):
+                X[k] = x
                 x = M @ x + b
-            return np.array([best / o["rails"]]), (sign * grad / o["rails"])[None, :]
+            w = X[:, -1] + o["disturbance"]
+            k = int(np.argmax(np.abs(w)))
+            mu = np.empty((k, N))
+            e = np.zeros(N)
+            e[-1] = 1.0
+            MT = M.T
+            for i in range(k - 1, -1, -1):
+                mu[i] = e
+                e = MT @ e
+            G = mu.T @ X[:k]
+            grad = np.array([np.sum(dM * G) for dM in dMs])
+            return np.array([abs(w[k]) / o["rails"]]), (np.sign(w[k]) * grad / o["rails"])[None, :]
         return evaluate
 
     @property
@@ -524,7 +533,8 @@ class DesignProblem:
             err = UnstableError if any(not ch.stable for checks in failures for ch in checks) else ConvergenceError
             raise err(f"design: the verification still fails after {self.max_rounds} rounds: {bad}")
         value, z, g, status, checks, c, parts, rnd = min(verified, key=lambda r: sign * r[0])
-        polished = self._polish(z, value)
+        # the polish is for the controller's own resonances (a PPF pair), where the NLP's derivatives fail
+        polished = self._polish(z, value) if self.controller_blocks and self.opt["objective"] == "damping" else None
         if polished is not None:
             value, z, checks, c = polished
             status, g = status + "; polished (Nelder-Mead)", None
