@@ -194,7 +194,7 @@ class ZieglerNicholsDesign:
 def ziegler_nichols(system, kind="PD") -> ZieglerNicholsDesign:
     """Ziegler-Nichols PD from the ultimate gain of ``system`` (Table 2, Section 3.5)."""
     from avc.tuning import PDController, ultimate_gain
-    from avc.tuning import ziegler_nichols as zn_rule
+    from avc.tuning.ziegler_nichols import ziegler_nichols as zn_rule
     u = ultimate_gain(system)
     rule = zn_rule(u.Ku, u.Tu, kind)
     return ZieglerNicholsDesign(u, rule, PDController(rule.Kp, rule.Kd))

@@ -345,7 +345,7 @@ def _designs(ctx):
     full = plants.plants[plants.names.index("full model")]
     w = 2 * np.pi * np.geomspace(ctx.opt["fmin_hz"], ctx.opt["fmax_hz"], 1500)
     g = LoopResponse(full)(w)
-    closed = {name: g / (1 + c.frequency_response(w) * g) for name, c in controllers.items()
+    closed = {name: g / (1 + c.response(w) * g) for name, c in controllers.items()
               if all(ch.stable for ch in checks[name])}
     plot_closed_loop_frf(w, g, closed, ctx.dir / "closed_loop_frf.png",
                          "full model: disturbance at the actuator -> sensor, open loop and each design")

@@ -96,7 +96,7 @@ def test_each_controller_on_the_full_model(plate, sampled, controller):
     c = r.controller
     w = np.logspace(1, 6.5, 200_000)
     g = control.frequency_response(G, w).complex.ravel()
-    assert np.max(1 / np.abs(1 + c.frequency_response(w) * g)) <= 2.0 * 1.002
+    assert np.max(1 / np.abs(1 + c.response(w) * g)) <= 2.0 * 1.002
     check = r.checks[0]
     for m in check.modes:
         assert _closed_zeta(G, c, m.f) == pytest.approx(m.zeta, rel=1e-6)
@@ -143,7 +143,7 @@ def test_h2_design_on_the_full_model(plate, sampled):
     c = r.controller
     w = np.logspace(1, 6.5, 200_000)
     g = control.frequency_response(G, w).complex.ravel()
-    assert np.max(1 / np.abs(1 + c.frequency_response(w) * g)) <= 2.0 * 1.002
+    assert np.max(1 / np.abs(1 + c.response(w) * g)) <= 2.0 * 1.002
     for m in r.checks[0].modes:
         assert _closed_zeta(G, c, m.f) == pytest.approx(m.zeta, rel=1e-6)
     assert api.sampled_stability(sampled, c)["stable"]

@@ -174,3 +174,55 @@ def test_modal_plant_sees_only_observable_modes():
 def test_loops_of_an_unstable_plant_are_refused():
     with pytest.raises(InvalidRequestError, match="not stable"):
         ModalPlant(control.ss(control.tf([1.0], [1.0, -1.0])), "bad")
+
+
+# --- python-control operators (issue 18): every controller is a python-control transfer function ---
+
+def _controllers():
+    """A PD, a D, a PPF, an IRC and an LQG-like section controller, each with the 20 us loop delay."""
+    fams = {name: family(name, targets_w=[3248.0, 8530.0])
+            for name in ("pd", "d", "ppf", "irc")}
+    values = {"pd": [-1.3, 4e-4, 2e-4], "d": [2e-4, 5e-5], "ppf": [0.4, 3300.0, 0.1, 0.3, 8700.0, 0.12],
+              "irc": [5000.0, 0.8]}
+    out = {name: fams[name].controller(values[name], 20e-6, 2) for name in fams}
+    from avc.tuning.controllers import SectionController
+    out["lqg"] = SectionController("LQG", (("rho", 1e-4),), 0.0, ((-30.0, 2000.0),),
+                                   ((0.0, 50.0, 4e4, 3000.0, 0.3),), 20e-6, 2)
+    return out
+
+
+@pytest.mark.parametrize("name", ["pd", "d", "ppf", "irc", "lqg"])
+def test_controllers_work_with_python_control_operators(name):
+    """C * G, G * C and control.feedback(G, C) on a state-space plant give state-space systems; the
+    products' responses are C(jw) P(jw) G(jw) with P the Pade approximant of the delay of order
+    pade_order (python-control's pade; 1e-8), the closed loop's poles are avc's own closed-loop
+    matrix's (avc.tuning.loops, another implementation; 1e-6 relative) and its static gain is
+    G(0) / (1 + C(0) G(0)) (closed form; 1e-9)."""
+    c = _controllers()[name]
+    s = control.tf("s")
+    G = control.ss(0.05 * 600 ** 2 / (s ** 2 + 6 * s + 600 ** 2) + 0.02 * 3000 ** 2 / (s ** 2 + 15 * s + 3000 ** 2))
+    assert isinstance(c, control.TransferFunction) and c.name == c.law_name()
+    pade = control.frequency_response(control.tf(*control.pade(20e-6, 2)), W).complex.ravel()
+    g = control.frequency_response(G, W).complex.ravel()
+    expect = section_response(c.sections(), W) * pade * g
+    for product in (c * G, G * c):
+        assert isinstance(product, control.StateSpace)
+        np.testing.assert_allclose(control.frequency_response(product, W).complex.ravel(), expect, rtol=1e-8)
+    loop = control.feedback(G, c)
+    assert isinstance(loop, control.StateSpace)
+    mine = np.linalg.eigvals(Loops(ModalPlant(G), 20e-6, 2, None, None).matrix(c.realisation()))
+    np.testing.assert_allclose(np.sort_complex(control.poles(loop)), np.sort_complex(mine), rtol=1e-6)
+    g0, c0 = float(control.dcgain(G)), float(section_response(c.sections(), [0.0])[0].real)
+    assert float(control.dcgain(loop)) == pytest.approx(g0 / (1 + c0 * g0), rel=1e-9)
+    # the exact delay stays in the controller's own response
+    np.testing.assert_allclose(c.response(W), section_response(c.sections(), W) * np.exp(-2e-5j * W), rtol=1e-12)
+
+
+def test_ideal_pd_is_an_improper_transfer_function():
+    """The ideal PD (no filter) is Kd s + Kp in python-control (times its Pade delay); state space is
+    refused with python-control's ValueError, not a TypeError."""
+    c = PDController(2.0, 1e-3)
+    np.testing.assert_allclose(c(1j * 100.0), 2.0 + 0.1j, rtol=1e-12)
+    G = control.ss(control.tf([1e6], [1, 10, 1e6]))
+    with pytest.raises(ValueError, match="non-proper"):
+        control.feedback(G, c)

@@ -18,7 +18,7 @@ FAST = {"starts": 2, "scan": 48}
 def _ms(plant, c, w=DENSE):
     """Ms of C G e^{-j w T} on the dense grid (python-control frequency response of G)."""
     g = control.frequency_response(plant, w).complex.ravel()
-    return float(np.max(1 / np.abs(1 + c.frequency_response(w) * g)))
+    return float(np.max(1 / np.abs(1 + c.response(w) * g)))
 
 
 def _closed_loop_poles(plant, c, pade_order=3):

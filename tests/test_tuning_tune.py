@@ -16,7 +16,7 @@ DENSE = np.logspace(1, 6.5, 200_000)
 
 
 def _ms(plant, pd, w=DENSE):
-    h = pd.frequency_response(w) * LoopResponse(plant)(w)
+    h = pd.response(w) * LoopResponse(plant)(w)
     return float(np.max(1 / np.abs(1 + h)))
 
 

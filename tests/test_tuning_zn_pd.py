@@ -75,7 +75,7 @@ def test_pd_from_circuit_table_19():
     assert pd.kp == pytest.approx(1.0) and pd.kd == pytest.approx(6.6e-4)
     assert pd.tau == pytest.approx(1e-5)
     w = np.array([10.0, 1e4, 1e6])
-    np.testing.assert_allclose(pd.frequency_response(w),
+    np.testing.assert_allclose(pd.response(w),
                                pd.transfer_function()(1j * w), rtol=1e-12)
 
 

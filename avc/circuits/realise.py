@@ -337,14 +337,16 @@ def _assemble(implements, pairs, lows, highs, direct, target=None, gbw_hz=None):
 # ------------------------------------------------------------------ decomposition
 
 def as_system(controller):
-    """``(control system, delay)`` of a controller: a ``control`` TF/SS, or an object with
-    ``to_tf()``, ``tf`` or ``transfer_function()`` (and optionally ``delay`` in seconds)."""
+    """``(control system, delay)`` of a controller: an object with ``to_tf()`` (``C(s)`` without its
+    delay: avc's controllers, which are also python-control transfer functions with the delay's
+    Pade approximant), a ``control`` TF/SS, or an object with ``tf`` or ``transfer_function()``
+    (and optionally ``delay`` in seconds)."""
     import control
     delay = float(getattr(controller, "delay", 0.0) or 0.0)
-    if isinstance(controller, (control.TransferFunction, control.StateSpace)):
-        system = controller
-    elif callable(getattr(controller, "to_tf", None)):
+    if callable(getattr(controller, "to_tf", None)):
         system = controller.to_tf()
+    elif isinstance(controller, (control.TransferFunction, control.StateSpace)):
+        system = controller
     elif isinstance(getattr(controller, "tf", None), control.TransferFunction):
         system = controller.tf
     elif callable(getattr(controller, "transfer_function", None)):

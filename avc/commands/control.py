@@ -10,8 +10,7 @@ import numpy as np
 
 from avc.commands import count, natural, within
 from avc.errors import InvalidRequestError
-from avc.tuning.controllers import FAMILIES
-from avc.tuning.defaults import DESIGN
+from avc.tuning.defaults import DESIGN, FAMILIES
 
 #: fewest frequencies of an FRF used as a loop (margins between two points are guesses)
 MIN_FRF_POINTS = 8
@@ -162,7 +161,7 @@ def build_loop(system, gain=1.0, kp=None, kd=None, tau=None, delay=0.0):
     if isinstance(system, control.FrequencyResponseData):
         from avc.io.frf import frd_arrays
         _, data = frd_arrays(system)
-        return control.FrequencyResponseData(pd.frequency_response(system.omega) * data,
+        return control.FrequencyResponseData(pd.response(system.omega) * data,
                                              system.omega)
     return ControlledLoop(system, pd)
 

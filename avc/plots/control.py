@@ -127,7 +127,7 @@ def plot_closed_loop_bode(plant, controllers, path):
     fig, ax = plt.subplots(figsize=(7, 4))
     ax.semilogx(w, 20 * np.log10(np.abs(gw)), label="open loop")
     for label, pd in controllers.items():
-        ax.semilogx(w, 20 * np.log10(np.abs(gw / (1 + pd.frequency_response(w) * gw))),
+        ax.semilogx(w, 20 * np.log10(np.abs(gw / (1 + pd.response(w) * gw))),
                     label=label)
     ax.set_xlabel("frequency (rad/s)")
     ax.set_ylabel("|y/d| (dB)")

@@ -18,7 +18,8 @@ that ``G(0) > 0`` as for the thesis's ROM (eq. 3.4; :func:`avc.api.loop_plant`).
 Every controller is ``C(s) = d0 + sum_j b_j / (s + a_j) + sum_k (n2 s^2 + n1 s + n0) /
 (s^2 + 2 zeta_k w_k s + w_k^2)`` (:meth:`sections`): the form an op-amp realisation builds stage by
 stage. Its python-control transfer function is ``.tf`` (without the loop delay); ``.delay`` is the
-loop delay (exact in :meth:`frequency_response`, Pade in :meth:`statespace`).
+loop delay (exact in :meth:`response`, Pade in :meth:`statespace` and in the python-control
+transfer function the controller itself is: :class:`LTIController`).
 
 A :class:`Family` maps a vector of parameters to a controller, with bounds, scaling and a start;
 its :meth:`Family.sections` evaluates on numbers or on CasADi symbols, which is how the design
@@ -39,9 +40,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import control
 import numpy as np
 
 from avc.errors import InvalidRequestError
+from avc.tuning.defaults import FAMILIES
 
 
 # -- sections: evaluation and realisation --------------------------------------------------------
@@ -86,7 +89,6 @@ def section_blocks(sections):
 
 def sections_tf(sections):
     """The sum of sections as one ``control.TransferFunction``."""
-    import control
     d0, firsts, seconds = sections
     tf = control.tf([float(d0)], [1.0])
     for b, a in firsts:
@@ -98,7 +100,6 @@ def sections_tf(sections):
 
 def pade_ss(delay, order):
     """Pade approximant of ``exp(-s delay)`` as ``(A, B, C, D)`` (identity when ``delay = 0``)."""
-    import control
     if delay == 0:
         return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.eye(1)
     num, den = control.pade(delay, order)
@@ -106,8 +107,69 @@ def pade_ss(delay, order):
     return tuple(np.asarray(m, float) for m in (q.A, q.B, q.C, q.D))
 
 
+#: The state a python-control TransferFunction keeps (what :class:`LTIController` builds on first use),
+#: and the part of it the class itself declares (class-level defaults: read through properties).
+_TF_STATE = frozenset(vars(control.tf([1.0], [1.0, 1.0])))
+_TF_CLASS = frozenset(k for k in _TF_STATE if hasattr(control.TransferFunction, k))
+
+
+class LTIController(control.TransferFunction):
+    """A controller that is also a python-control ``TransferFunction``: ``C(s)`` followed by the Pade
+    approximant of its loop delay, of order ``pade_order`` (:meth:`lti`). So ``C * G``, ``G * C``,
+    ``control.feedback(G, C)`` (the loop ``u = -C y``), ``control.bode_plot(C)`` and the rest of
+    python-control take it; a product or loop with a ``StateSpace`` plant is built in state space.
+
+    The transfer function is built on first use (the design creates controllers by the thousand and
+    never needs it): a subclass defines :meth:`to_tf`, :meth:`statespace` and the fields ``delay``
+    and ``pade_order``. Its own methods keep the exact delay: :meth:`response`
+    (``C(j w) e^{-j w T}``), ``tf`` (``C(s)`` without the delay).
+    """
+
+    def _lti_state(self):
+        tf = self.__dict__.get("_lti_tf")
+        if tf is None:
+            tf = self.lti()
+            object.__setattr__(self, "_lti_tf", tf)
+            for key, value in vars(tf).items():
+                if key not in _TF_CLASS:
+                    object.__setattr__(self, key, value)
+        return tf
+
+    def __getattr__(self, name):
+        # only reached when normal lookup fails: the TransferFunction's state, built once
+        if name not in _TF_STATE or "_lti_tf" in self.__dict__:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        self._lti_state()
+        return object.__getattribute__(self, name)
+
+    def lti(self):
+        """``control.TransferFunction`` of ``C(s)`` times the Pade approximant of the delay (order
+        ``pade_order``; none when the delay is 0), named after the law."""
+        tf = self.to_tf()
+        if self.delay > 0:
+            tf = tf * control.tf(*control.pade(self.delay, self.pade_order))
+        return control.tf(tf.num_array, tf.den_array, name=self.law_name())
+
+    def law_name(self) -> str:
+        return type(self).__name__
+
+    def __mul__(self, other):
+        if isinstance(other, control.StateSpace):
+            return self.statespace() * other
+        return control.TransferFunction.__mul__(self, other)
+
+    def feedback(self, other=1, sign=-1):
+        if isinstance(other, control.StateSpace):
+            return self.statespace().feedback(other, sign)
+        return control.TransferFunction.feedback(self, other, sign)
+
+
+for _name in _TF_CLASS:
+    setattr(LTIController, _name, property(lambda self, _n=_name: getattr(self._lti_state(), _n)))
+
+
 @dataclass(frozen=True)
-class SectionController:
+class SectionController(LTIController):
     """A controller given by its sections, with the loop delay (see the module docstring).
 
     ``family`` names the law (``"PPF"``, ``"IRC"``, ``"LQG"``), ``params`` its parameters
@@ -137,8 +199,8 @@ class SectionController:
     def to_tf(self):
         return self.tf
 
-    def frequency_response(self, omega):
-        """``C(j omega)`` with the exact delay."""
+    def response(self, omega):
+        """``C(j omega)`` with the exact delay (a complex array)."""
         w = np.asarray(omega, float)
         return section_response(self.sections(), w) * np.exp(-1j * w * self.delay)
 
@@ -147,14 +209,13 @@ class SectionController:
 
     def statespace(self):
         """``control.StateSpace`` of the controller followed by its Pade delay."""
-        import control
-        c = control.ss(*self.realisation())
+        c = control.ss(*self.realisation(), name=self.law_name())
         if self.delay == 0:
             return c
-        return control.series(c, control.ss(*pade_ss(self.delay, self.pade_order)))
+        return control.series(c, control.ss(*pade_ss(self.delay, self.pade_order)), name=self.law_name())
 
-    def poles(self):
-        return np.linalg.eigvals(self.realisation()[0]) if self.realisation()[0].size else np.empty(0, complex)
+    def law_name(self) -> str:
+        return self.family
 
     def describe(self) -> str:
         return f"{self.family}: " + ", ".join(f"{k} = {v:.4g}" for k, v in self.params)
@@ -346,9 +407,6 @@ def _inside(x, bounds, log=False):
     if lo <= x <= hi:
         return x
     return math.sqrt(lo * hi) if log else (lo + 1e-3 * (hi - lo) if lo >= 0 else hi - 1e-3 * (hi - lo))
-
-
-FAMILIES = ("pd", "d", "ppf", "irc")
 
 
 def family(name, targets_w=(), bounds=None) -> Family:

@@ -9,6 +9,9 @@ Thesis Sections 3.6.1 (+-12 V supplies, R_in = 10 kOhm), 3.6.2.2 (8 V step distu
 
 from __future__ import annotations
 
+#: The controller families the design tunes (:func:`avc.tuning.controllers.family`).
+FAMILIES = ("pd", "d", "ppf", "irc")
+
 #: Keyword defaults of :func:`avc.tuning.design.design` (and so of the API, the CLI and the run).
 DESIGN = {
     "controller": "pd",          # pd, d, ppf, irc

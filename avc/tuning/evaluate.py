@@ -40,7 +40,7 @@ class ControlledPlant:
 
     def frequency_response(self, omega):
         w = np.asarray(omega, float)
-        return self.c.frequency_response(w) * self.g(w)
+        return self.c.response(w) * self.g(w)
 
     def poles(self):
         A = self.c.realisation()[0]

@@ -20,16 +20,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from avc.errors import InvalidRequestError
+from avc.tuning.controllers import LTIController
 from avc.tuning.plants import as_statespace
 
 
 @dataclass(frozen=True)
-class PDController:
+class PDController(LTIController):
     """``Kp + Kd s / (tau s + 1)`` followed by a delay (seconds).
 
-    ``tau=None`` is the ideal derivative.  ``delay`` is exact in
-    :meth:`frequency_response` and a Pade approximant of order
-    ``pade_order`` in state space.
+    ``tau=None`` is the ideal derivative.  ``delay`` is exact in :meth:`response` and a Pade
+    approximant of order ``pade_order`` in state space and as a python-control transfer function
+    (:class:`~avc.tuning.controllers.LTIController`: ``C * G``, ``control.feedback(G, C)``; the
+    ideal derivative is an improper transfer function, which python-control cannot put in state
+    space).
     """
 
     kp: float
@@ -66,8 +69,11 @@ class PDController:
         tau = None if c_f is None or r_d is None else r_d * c_f
         return cls(kp, kd, tau)
 
-    def frequency_response(self, omega):
-        """``C(j omega)`` including the exact delay."""
+    def law_name(self) -> str:
+        return "PD" if self.kp != 0 else "D"
+
+    def response(self, omega):
+        """``C(j omega)`` including the exact delay (a complex array)."""
         s = 1j * np.asarray(omega, float)
         d = s if self.ideal else s / (self.tau * s + 1)
         return (self.kp + self.kd * d) * np.exp(-s * self.delay)

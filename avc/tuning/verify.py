@@ -34,7 +34,7 @@ class ControlledLoop:
         self.controller = controller
 
     def frequency_response(self, omega):
-        return self.controller.frequency_response(omega) * self.plant(omega)
+        return self.controller.response(omega) * self.plant(omega)
 
     def poles(self):
         extra = [] if self.controller.ideal else [-1.0 / self.controller.tau]
