@@ -223,9 +223,29 @@ def settling_band(system, modes=(2, 3)):
     return 0.8 * float(wn[lo - 1]), 1.2 * float(wn[hi - 1])
 
 
-def tune(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=(1e-6, 1e-3),
-         delay=20e-6, weight="default", band="modes 2-3", **options):
-    """CasADi PD tuning under ``Ms <= ms_max``, protected against unmodelled modes.
+def tune(plants, names=None, analog=None, **options):
+    """The controller design of ``avc run`` and ``avc tune`` on one plant or several: a PD (by
+    default) for the damping of the target modes, with every default of
+    :data:`avc.tuning.defaults.DESIGN` (Ms <= 2, the 20 us loop delay, the sampled loop, the 8 V
+    step against the 12 V rails, signed gains, the loop polarity). The same function as
+    :func:`design`; a ``DesignResult``.
+
+    ``plants`` may be a :class:`DesignPlants` (the full model and the diagnosed prototypes with the
+    analog loop: :func:`design_plants`, what ``avc run`` designs for) or python-control plants
+    (a ROM: it knows nothing above its band, so design for the full model where there is one).
+
+    References
+    ----------
+    ``docs/control.md`` (the damping design; the defaults and the sign convention).
+    """
+    return design(plants, names=names, analog=analog, **options)
+
+
+def tune_settling(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=(1e-6, 1e-3),
+                  delay=20e-6, weight="default", band="modes 2-3", **options):
+    """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
+    unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
+    ``--band-*``, ``--wc-max``, ``--v-max``).
 
     Defaults: a tuned derivative filter, one 20 us sample of delay, ``|W T| < 1`` with
     :func:`uncertainty_weight`, the settling of modes 2-3 maximised. Returns a ``TuneResult``.
@@ -256,10 +276,11 @@ THESIS_PDS = {"eq. 3.18 PD": (29.22, 1.25e-3), "eq. 3.19 PD": (1.0, 6.6e-4)}
 THESIS_FILTER_HZ = 2000.0
 
 
-def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH):
+def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output=None, electrodes="open"):
     """The full model's loop plant: ``n_modes`` modes (default
     :data:`avc.tuning.defaults.FULL_MODEL_MODES`) with the static correction of the truncated ones
-    (exact at s = 0), actuator -> sensor, times the sign of its static gain (:func:`loop_plant`).
+    (exact at s = 0), from ``input`` (default the first actuator) to ``output`` (default the first
+    sensor), times the sign of its static gain (:func:`loop_plant`).
 
     References
     ----------
@@ -267,10 +288,13 @@ def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH):
     """
     from avc.systems.plant import PiezoPlant
     from avc.tuning.defaults import FULL_MODEL_MODES
-    plant = PiezoPlant(model.structure, rayleigh=rayleigh)
-    if not plant.part.inputs or not plant.sensors:
-        raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
-    system = plant.select(plant.part.inputs[:1], plant.sensors[:1])
+    plant = PiezoPlant(model.structure, inputs=[input] if input else None, electrodes=electrodes,
+                       rayleigh=rayleigh)
+    output = output or (plant.sensors[0] if plant.sensors else None)
+    if not plant.part.inputs or output is None:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name them)",
+                                  file=model.path)
+    system = plant.select(plant.part.inputs[:1], [output])
     return loop_plant(system.to_statespace(n_modes=n_modes or FULL_MODEL_MODES))
 
 
@@ -351,16 +375,19 @@ class DesignPlants:
         return DesignPlants([self.rom] + self.plants, ["ROM"] + self.names, self.analog, self.sources)
 
 
-def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None) -> DesignPlants:
-    """The full model and, for the model the prototypes were diagnosed for (``use_prototypes="auto"``;
-    ``True`` forces them, ``False`` leaves them out), the three prototypes' diagnosed models
-    (:data:`PROTOTYPES`); the analog factor of :func:`analog_factor`; the ROM (when given) kept
-    beside them for evaluation.
+def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None, rayleigh=RAYLEIGH,
+                  input=None, output=None, electrodes="open") -> DesignPlants:
+    """The full model (:func:`full_plant`, with ``n_modes``, ``rayleigh``, the channel ``input`` ->
+    ``output`` and the ``electrodes``) and, for the model the prototypes were diagnosed for
+    (``use_prototypes="auto"``; ``True`` forces them, ``False`` leaves them out), the three
+    prototypes' diagnosed models (:data:`PROTOTYPES`, the default channel); the analog factor of
+    :func:`analog_factor`; the ROM (when given) kept beside them for evaluation.
     """
-    plants, names, sources = [full_plant(model, n_modes)], ["full model"], {}
+    plants = [full_plant(model, n_modes, rayleigh, input, output, electrodes)]
+    names, sources = ["full model"], {}
     if rom is not None:
         sources["ROM"] = "the fitted reduced-order model (evaluated, not designed for)"
-    sources["full model"] = f"{model.path.name}: modes + static correction, Rayleigh {RAYLEIGH}"
+    sources["full model"] = f"{model.path.name}: modes + static correction, Rayleigh {tuple(rayleigh)}"
     protos = prototypes() if use_prototypes else []
     if use_prototypes == "auto":
         protos = [p for p in protos if p["model"] == model.path.resolve()]

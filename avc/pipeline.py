@@ -301,7 +301,7 @@ def _tune(ctx):
     plants = api.design_plants(ctx.values["model"], rom=ctx.values["plant"],
                                use_prototypes="auto" if ctx.opt["prototypes"] else False)
     ctx.values["design_plants"] = plants
-    r = api.design(plants, controller="pd", **_design_options(ctx))
+    r = api.tune(plants, controller="pd", **_design_options(ctx))
     ctx.values["designs"] = {"PD": r}
     ctx.values["tuned"] = r.controller
     rom = api.evaluate([plants.rom], r.controller, names=["ROM"], analog=plants.analog, ms_max=ctx.opt["ms_max"],

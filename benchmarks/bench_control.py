@@ -132,7 +132,7 @@ def bench_tune():
         for kp in np.linspace(0, 1000, 40):
             for kd in np.linspace(0, 0.1, 40):
                 pd = PDController(kp, kd)
-                if np.max(1 / np.abs(1 + pd.frequency_response(w) * gw)) > 2.0:
+                if np.max(1 / np.abs(1 + pd.response(w) * gw)) > 2.0:
                     continue
                 rate = band_decay_rate(G, pd, band)
                 if rate > best[0]:

@@ -10,7 +10,7 @@ import numpy as np
 
 from avc.commands import count, natural, within
 from avc.errors import InvalidRequestError
-from avc.tuning.defaults import DESIGN, FAMILIES
+from avc.tuning.defaults import BOUNDS, DESIGN, FAMILIES, FULL_MODEL_MODES
 
 #: fewest frequencies of an FRF used as a loop (margins between two points are guesses)
 MIN_FRF_POINTS = 8
@@ -40,49 +40,74 @@ def register(subparsers, common):
     p.add_argument("--plot", metavar="PNG", help="write Bode, sensitivity and Nyquist plots")
     p.set_defaults(func=run_margins)
 
+    pd_b, d_b = BOUNDS["pd"], BOUNDS["d"]
     t = subparsers.add_parser(
-        "tune", parents=[common], help="tune a PD controller under an Ms limit (CasADi/IPOPT)",
-        description="Choose Kp, Kd (and optionally the derivative filter tau) for the fastest "
-                    "decay of the modes in the settling band, subject to Ms <= --ms-max, "
-                    "closed-loop stability, gain bounds and the optional limits; verified on "
-                    "an independent dense grid.  SYSTEM is a fit JSON from 'avc fit' or an FRF "
-                    "CSV (then the objective is the band peak of the disturbance response, "
-                    "stability is read from the Nyquist count, the open loop assumed stable).")
+        "tune", parents=[common], help="design a controller for damping under an Ms limit (as avc run)",
+        description="The controller design of avc run (docs/control.md): a PD (or --controller d, ppf, "
+                    "irc) for the damping of the target modes, with Ms <= --ms-max on every plant, the "
+                    f"{DESIGN['delay'] * 1e6:g} us loop delay, the sampled loop, the "
+                    f"{DESIGN['disturbance']:g} V step against the {DESIGN['rails']:g} V rails, signed "
+                    "gains and the loop polarity (the plant times the sign of its static gain), verified "
+                    "on an independent grid; the defaults are those of avc.tuning.defaults.DESIGN, as "
+                    "avc.api.tune and avc run use them. SYSTEM is a fit JSON (avc fit), a model file "
+                    "(the plants avc run designs for: the full model, and for thesis_plate the three "
+                    "diagnosed prototypes, with the analog loop) or an FRF CSV. Frequency data, or "
+                    "--band-min/--band-max/--wc-max/--v-max, select the PD settling tuning instead "
+                    "(tune_pd: the decay of the band's modes, Nyquist stability on data).")
     t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
     _model_options(t)
     t.add_argument("--gain", type=GAIN, default=1.0,
-                   help="tune the plant K G (default 1; -1 for a plant whose static gain is negative)")
+                   help="multiply the plant by K (default 1); the design then takes the loop polarity "
+                        "(its static gain made positive), so --gain -1 on a plant of negative static gain "
+                        "designs the same controller as without it")
     t.add_argument("--controller", choices=FAMILIES, default=None,
-                   help="design this controller for the damping of the target modes on the plant "
-                        "(docs/control.md: continuous, sampled and actuator limits; the defaults of "
-                        "avc.tuning.defaults.DESIGN, as avc run); without it: the PD settling tuning")
+                   help=f"the law designed (default {DESIGN['controller']}; docs/control.md states each law "
+                        "and its sign convention)")
     t.add_argument("--target-modes", default=None, metavar="2,3",
-                   help="with --controller: target modes, numbered among the modes the actuator-sensor "
-                        f"pair sees (default {','.join(map(str, DESIGN['target_modes']))})")
+                   help="target modes, numbered among the modes the actuator-sensor pair sees (default "
+                        f"{','.join(map(str, DESIGN['target_modes']))})")
     t.add_argument("--ts", type=within(0.0, 1.0, "a time step (s)"), default=DESIGN["ts"],
-                   help=f"with --controller: sampled-loop time step (s, default {DESIGN['ts']:g}; 0: none)")
-    t.add_argument("--objective", choices=("decay", "peak", "damping"), default=None,
-                   help="slowest band decay rate (rational plants) or band peak of y/d; with "
-                        f"--controller also damping (its default: {DESIGN['objective']})")
+                   help=f"sampled-loop time step (s, default {DESIGN['ts']:g}; 0: no sampled loop)")
+    t.add_argument("--objective", choices=("damping", "peak", "decay"), default=None,
+                   help=f"damping of the target modes (default), their peak attenuation, or their decay "
+                        "rate; the settling tuning: decay (default) or the band's peak of y/d")
     t.add_argument("--ms-max", type=within(1.0, 100.0, "an Ms limit"), default=DESIGN["ms_max"],
-                   help=f"sensitivity limit (default {DESIGN['ms_max']:g})")
-    t.add_argument("--kp-min", type=KP, default=None, help="default 0; with --controller: free sign")
-    t.add_argument("--kp-max", type=KP, default=None, help="default 1000")
-    t.add_argument("--kd-min", type=KD, default=None, help="default 0; with --controller: free sign")
-    t.add_argument("--kd-max", type=KD, default=None, help="default 1; with --controller: 0.1")
-    t.add_argument("--tau", type=TAU, default=None, help="fixed derivative filter (s)")
-    t.add_argument("--tau-min", type=TAU, default=None, help="tune tau within [min, max] (s)")
-    t.add_argument("--tau-max", type=TAU, default=None)
+                   help=f"sensitivity limit on every plant (default {DESIGN['ms_max']:g})")
+    t.add_argument("--kp-min", type=KP, default=None,
+                   help=f"lowest Kp (default {pd_b['kp'][0]:g}; the settling tuning: 0)")
+    t.add_argument("--kp-max", type=KP, default=None,
+                   help=f"highest Kp (default {pd_b['kp'][1]:g}; the settling tuning: 1000)")
+    t.add_argument("--kd-min", type=KD, default=None,
+                   help=f"lowest Kd in s (default {d_b['kd'][0]:g}; the settling tuning: 0)")
+    t.add_argument("--kd-max", type=KD, default=None,
+                   help=f"highest Kd in s (default {d_b['kd'][1]:g}; the settling tuning: 1)")
+    t.add_argument("--tau", type=TAU, default=None,
+                   help="a fixed derivative filter time constant (s) instead of a designed one")
+    t.add_argument("--tau-min", type=TAU, default=None,
+                   help=f"design tau from this (s; default {pd_b['tau'][0]:g}; needs --tau-max in the "
+                        "settling tuning, whose default is an ideal derivative)")
+    t.add_argument("--tau-max", type=TAU, default=None,
+                   help=f"design tau up to this (s; default {pd_b['tau'][1]:g})")
     t.add_argument("--delay", type=DELAY, default=None,
-                   help=f"loop delay (s; default 0, with --controller {DESIGN['delay']:g})")
-    t.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None, help="peak actuator voltage (V)")
+                   help=f"loop delay (s; default {DESIGN['delay']:g}, as a Pade approximant of order "
+                        f"{DESIGN['pade_order']} in the eigenvalues; the settling tuning: 0)")
     t.add_argument("--disturbance", type=within(-1e6, 1e6, "a voltage (V)"), default=None,
-                   help=f"step disturbance (V; default 1, with --controller {DESIGN['disturbance']:g})")
-    t.add_argument("--wc-max", type=RATE, default=None, help="crossover limit (rad/s)")
-    t.add_argument("--band-min", type=RATE, default=None, help="settling band (rad/s)")
-    t.add_argument("--band-max", type=RATE, default=None)
+                   help=f"step disturbance on the actuator (V; default {DESIGN['disturbance']:g}, the peak "
+                        f"|u + d| held within the {DESIGN['rails']:g} V rails; the settling tuning: 1)")
+    t.add_argument("--starts", type=count, default=DESIGN["starts"],
+                   help=f"local solves (default {DESIGN['starts']}, as avc run's run.starts)")
+    t.add_argument("--scan", type=natural, default=DESIGN["scan"],
+                   help=f"points of the scan the starts come from (default {DESIGN['scan']}, run.scan)")
+    g = t.add_argument_group("the PD settling tuning (selected by frequency data or by one of these)")
+    g.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None,
+                   help="peak actuator voltage (V) for the step disturbance (default: no limit)")
+    g.add_argument("--wc-max", type=RATE, default=None, help="gain crossover limit (rad/s; default: none)")
+    g.add_argument("--band-min", type=RATE, default=None,
+                   help="lower end of the settling band (rad/s; default: 0.8 x mode 2)")
+    g.add_argument("--band-max", type=RATE, default=None,
+                   help="upper end of the settling band (rad/s; default: 1.2 x mode 3)")
     t.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
-    t.add_argument("--plot", metavar="PNG", help="write the disturbance step response")
+    t.add_argument("--plot", metavar="PNG", help="write the closed-loop response plot")
     t.set_defaults(func=run_tune)
 
 
@@ -93,7 +118,9 @@ def _model_options(p):
                                                   "(default: the first sensor)")
     g.add_argument("--rayleigh", default="4.5,2.25e-6", metavar="A,B",
                    help="Rayleigh damping alpha,beta (default Table 11: 4.5,2.25e-6)")
-    g.add_argument("--modes", type=count, default=60, help="modes of the modal state space (default 60)")
+    g.add_argument("--modes", type=count, default=FULL_MODEL_MODES,
+                   help=f"modes of the modal state space, with the static correction of the others "
+                        f"(default {FULL_MODEL_MODES}, the full model of the design and of avc run)")
     g.add_argument("--electrodes", choices=("open", "short", "thesis"), default="open",
                    help="electrical condition of the other electrodes")
 
@@ -102,7 +129,8 @@ def _pd_options(p):
     p.add_argument("--kp", type=KP, default=None, help="controller proportional gain")
     p.add_argument("--kd", type=KD, default=None, help="controller derivative gain (s)")
     p.add_argument("--tau", type=TAU, default=None, help="derivative filter (s); none = ideal")
-    p.add_argument("--delay", type=DELAY, default=0.0, help="loop delay (s)")
+    p.add_argument("--delay", type=DELAY, default=0.0,
+                   help=f"loop delay (s; default 0: none; the designs' is {DESIGN['delay']:g})")
 
 
 def load_system(path, args=None):
@@ -235,6 +263,24 @@ def _log10(x):
     return math.log10(x) if x > 0 else float("-inf")
 
 
+def _settling_tuning(args, system) -> bool:
+    """Whether ``avc tune`` runs the PD settling tuning: frequency data, or one of its own options,
+    and no ``--controller``."""
+    import control
+    legacy = [o for o, v in (("--v-max", args.v_max), ("--wc-max", args.wc_max), ("--band-min", args.band_min),
+                             ("--band-max", args.band_max)) if v is not None]
+    if args.controller is not None:
+        if legacy:
+            raise InvalidRequestError(f"{', '.join(legacy)} belong to the PD settling tuning; the design limits "
+                                      f"the actuator with the {DESIGN['rails']:g} V rails and targets modes",
+                                      key=legacy[0])
+        if isinstance(system, control.FrequencyResponseData):
+            raise InvalidRequestError("the damping design needs a rational plant (its closed-loop eigenvalues): "
+                                      "fit the FRF first (avc fit) or give the model file", file=args.system)
+        return False
+    return bool(legacy) or isinstance(system, control.FrequencyResponseData)
+
+
 def run_tune(args) -> int:
     from avc.io.files import Outputs
     from avc.tuning import tune_pd
@@ -242,10 +288,16 @@ def run_tune(args) -> int:
     _apply_overrides(args)
     if args.gain == 0:
         raise InvalidRequestError("a loop gain of 0 leaves nothing to tune", key="--gain")
-    if args.controller is not None:
-        return _run_design(args)
+    if Path(args.system).suffix.lower() == ".toml" and args.controller is None \
+            and all(v is None for v in (args.v_max, args.wc_max, args.band_min, args.band_max)):
+        return _run_design(args, None)
+    system = load_system(args.system, args)
+    if not _settling_tuning(args, system):
+        return _run_design(args, system)
     if args.objective == "damping" or args.target_modes is not None:
-        raise InvalidRequestError("the damping objective and target modes need --controller", key="--controller")
+        raise InvalidRequestError("the damping objective and target modes belong to the design (not the PD "
+                                  "settling tuning of frequency data or --band-*/--wc-max/--v-max)",
+                                  key="--objective")
     for name, default in (("kp_min", 0.0), ("kp_max", 1000.0), ("kd_min", 0.0), ("kd_max", 1.0),
                           ("delay", 0.0), ("disturbance", 1.0), ("objective", "decay")):
         if getattr(args, name) is None:
@@ -262,7 +314,7 @@ def run_tune(args) -> int:
         band = (args.band_min, args.band_max)
     with Outputs(inputs=[args.system]) as out:
         plot = out.file(args.plot, "--plot", (".png",))
-        system = args.gain * load_system(args.system, args)
+        system = args.gain * system
         r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
                     kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
                     v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band,
@@ -294,48 +346,73 @@ def _target_modes(text):
     return modes
 
 
-def _run_design(args) -> int:
-    """``avc tune --controller``: :func:`avc.api.design` on the plant, the design defaults otherwise."""
-    import control
-
-    from avc import api
-    if args.v_max is not None or args.wc_max is not None or args.band_min is not None or args.band_max is not None:
-        raise InvalidRequestError("--v-max, --wc-max and --band-* belong to the PD settling tuning; the design "
-                                  "limits the actuator with the rails (12 V) and targets modes", key="--controller")
-    system = load_system(args.system, args)
-    if isinstance(system, control.FrequencyResponseData):
-        raise InvalidRequestError("the damping design needs a rational plant (its closed-loop eigenvalues): fit the "
-                                  "FRF first (avc fit) or give the model file", file=args.system)
-    options = {"controller": args.controller, "ms_max": args.ms_max, "ts": args.ts or None}
-    for name, key in (("objective", "objective"), ("delay", "delay"), ("disturbance", "disturbance")):
+def design_options(args) -> dict:
+    """The design options ``avc tune`` was given (the rest are :data:`avc.tuning.defaults.DESIGN`'s)."""
+    controller = args.controller or DESIGN["controller"]
+    options = {"controller": controller, "ms_max": args.ms_max, "ts": args.ts or None, "starts": args.starts,
+               "scan": args.scan}
+    for name in ("objective", "delay", "disturbance"):
         if getattr(args, name) is not None:
-            options[key] = getattr(args, name)
+            options[name] = getattr(args, name)
     if args.target_modes is not None:
         options["target_modes"] = _target_modes(args.target_modes)
     bounds = {}
-    if args.controller in ("pd", "d"):
-        for name, lo, hi, default in (("kp", args.kp_min, args.kp_max, 1e3), ("kd", args.kd_min, args.kd_max, 0.1)):
-            if lo is not None or hi is not None:
-                bounds[name] = (-default if lo is None else lo, default if hi is None else hi)
+    if controller in ("pd", "d"):
+        own = BOUNDS[controller]
+        for name, lo, hi in (("kp", args.kp_min, args.kp_max), ("kd", args.kd_min, args.kd_max)):
+            if (lo is not None or hi is not None) and name in own:
+                bounds[name] = (own[name][0] if lo is None else lo, own[name][1] if hi is None else hi)
+        if args.controller == "d" and (args.kp_min is not None or args.kp_max is not None):
+            raise InvalidRequestError("the D controller has no Kp", key="--kp-min")
         if args.tau is not None or args.tau_min is not None or args.tau_max is not None:
-            lo = args.tau_min if args.tau_min is not None else args.tau
-            hi = args.tau_max if args.tau_max is not None else args.tau
-            if lo is None or hi is None:
-                raise InvalidRequestError("give --tau-min and --tau-max (or --tau)", key="--tau")
+            if args.tau is not None and (args.tau_min is not None or args.tau_max is not None):
+                raise InvalidRequestError("give --tau, or --tau-min and --tau-max", key="--tau")
+            lo = args.tau if args.tau is not None else (own["tau"][0] if args.tau_min is None else args.tau_min)
+            hi = args.tau if args.tau is not None else (own["tau"][1] if args.tau_max is None else args.tau_max)
             bounds["tau"] = (lo, hi * (1 + 1e-9) if hi == lo else hi)
-        if args.controller == "d":
-            bounds.pop("kp", None)
-    elif any(x is not None for x in (args.kp_min, args.kp_max, args.kd_min, args.kd_max, args.tau)):
+    elif any(x is not None for x in (args.kp_min, args.kp_max, args.kd_min, args.kd_max, args.tau,
+                                     args.tau_min, args.tau_max)):
         raise InvalidRequestError(f"gain bounds --kp/--kd/--tau are for the pd and d controllers, not "
-                                  f"{args.controller}", key="--controller")
+                                  f"{controller}", key="--controller")
     options["bounds"] = bounds
+    return options
+
+
+def _model_design_plants(args):
+    """The plants ``avc run`` designs for, from a model file: the full model (``--modes`` modes with
+    the static correction) and, for the model the prototypes were diagnosed for with the default
+    channels and damping, the diagnosed prototypes; the analog loop's factor."""
+    from avc import api
+    from avc.cli import split_overrides
+    from avc.commands.systems import parse_rayleigh
+    model = api.build(args.system, split_overrides(args.overrides))
+    rayleigh = parse_rayleigh(args.rayleigh)
+    default = args.input is None and args.output is None and args.electrodes == "open" \
+        and tuple(rayleigh) == tuple(api.RAYLEIGH)
+    plants = api.design_plants(model, use_prototypes="auto" if default else False, n_modes=args.modes,
+                               rayleigh=rayleigh, input=args.input, output=args.output, electrodes=args.electrodes)
+    if args.gain != 1.0:
+        plants.plants = [args.gain * p for p in plants.plants]
+    return plants
+
+
+def _run_design(args, system) -> int:
+    """:func:`avc.api.tune` on the plant (``system``; ``None``: the model file's design plants), the
+    design defaults otherwise."""
+    from avc import api
     from avc.io.files import Outputs
+    options = design_options(args)
     with Outputs(inputs=[args.system]) as out:
         plot = out.file(args.plot, "--plot", (".png",))
-        r = api.design(args.gain * system, names=[Path(args.system).name], **options)
+        if system is None:
+            plants = _model_design_plants(args)
+        else:
+            plants = api.DesignPlants([args.gain * system], [Path(args.system).name])
+        r = api.tune(plants, **options)
         if plot:
             from avc.plots.control import plot_closed_loop_bode
-            plot_closed_loop_bode(args.gain * system, {r.to_dict()["law"]: r.controller}, plot)
+            loop = api.loop_plant(plants.plants[0]) if DESIGN["polarity"] == "loop" else plants.plants[0]
+            plot_closed_loop_bode(loop, {r.to_dict()["law"]: r.controller}, plot)
     if args.json:
         print(json.dumps(r.to_dict(), indent=2, default=float))
     else:
@@ -345,18 +422,21 @@ def _run_design(args) -> int:
 
 def _design_text(source, r) -> str:
     d = r.to_dict()
-    c = r.checks[0]
     lines = [f"{source}: {d['law']}",
              f"{r.objective} design: worst target damping {1e3 * r.worst_zeta:.3f}e-3, Ms {r.worst_ms:.4g}; "
-             f"IPOPT {r.status}; active: {', '.join(r.active) or 'none'}",
-             f"{'mode (Hz)':>10} {'zeta open':>10} {'zeta':>10} {'f (Hz)':>10} {'zeta sampled':>13} {'peak (dB)':>10}"]
-    for m in c.modes:
-        sampled = "-" if m.zeta_sampled is None else f"{1e3 * m.zeta_sampled:.3f}e-3"
-        lines.append(f"{m.f_open:>10.1f} {1e3 * m.zeta_open:>8.3f}e-3 {1e3 * m.zeta:>8.3f}e-3 {m.f:>10.1f} "
-                     f"{sampled:>13} {m.peak_dB:>10.2f}")
-    lines.append(f"stable: continuous {c.stable_continuous}, sampled {c.stable_sampled}"
-                 + ("" if c.radius is None else f" (largest |z| {c.radius:.6f})")
-                 + ("" if c.peak_actuator is None else f"; peak |u + d| {c.peak_actuator:.3g} V"))
+             f"IPOPT {r.status}; active: {', '.join(r.active) or 'none'}"]
+    for c in r.checks:
+        lines += [f"{c.name}: Ms {c.Ms:.4g} at {c.w_ms:.6g} rad/s ({c.w_ms / 2 / np.pi:.6g} Hz)",
+                  f"{'mode (Hz)':>10} {'zeta open':>10} {'zeta':>10} {'f (Hz)':>10} {'zeta sampled':>13} "
+                  f"{'peak (dB)':>10}"]
+        for m in c.modes:
+            sampled = "-" if m.zeta_sampled is None else f"{1e3 * m.zeta_sampled:.3f}e-3"
+            lines.append(f"{m.f_open:>10.1f} {1e3 * m.zeta_open:>8.3f}e-3 {1e3 * m.zeta:>8.3f}e-3 {m.f:>10.1f} "
+                         f"{sampled:>13} {m.peak_dB:>10.2f}")
+        lines.append(f"stable: continuous {c.stable_continuous}, sampled {c.stable_sampled}"
+                     + ("" if c.radius is None else f" (largest |z| {c.radius:.6f})")
+                     + ("" if c.analog_abscissa is None else f", analog {c.stable_analog}")
+                     + ("" if c.peak_actuator is None else f"; peak |u + d| {c.peak_actuator:.3g} V"))
     return "\n".join(lines)
 
 

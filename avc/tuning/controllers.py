@@ -44,7 +44,7 @@ import control
 import numpy as np
 
 from avc.errors import InvalidRequestError
-from avc.tuning.defaults import FAMILIES
+from avc.tuning.defaults import BOUNDS, FAMILIES
 
 
 # -- sections: evaluation and realisation --------------------------------------------------------
@@ -342,7 +342,7 @@ class Family:
 class PDFamily(Family):
     """``Kp + Kd s / (tau s + 1)`` (``kp=False``: the D controller ``Kd s / (tau s + 1)``)."""
 
-    def __init__(self, kp=(-1e3, 1e3), kd=(-0.1, 0.1), tau=(1e-5, 1e-2), with_kp=True):
+    def __init__(self, kp=BOUNDS["pd"]["kp"], kd=BOUNDS["pd"]["kd"], tau=BOUNDS["pd"]["tau"], with_kp=True):
         self.with_kp = with_kp
         self.name = "PD" if with_kp else "D"
         params = ([Param("kp", *kp, ref=1.0)] if with_kp else []) + [
@@ -372,7 +372,7 @@ class PPFFamily(Family):
 
     name = "PPF"
 
-    def __init__(self, targets_w, g=(0.0, 50.0), zeta=(0.01, 1.0), span=1.5):
+    def __init__(self, targets_w, g=BOUNDS["ppf"]["g"], zeta=BOUNDS["ppf"]["zeta"], span=BOUNDS["ppf"]["span"]):
         targets_w = [float(w) for w in targets_w]
         if not targets_w:
             raise InvalidRequestError("PPF needs at least one target mode", key="target_modes")
@@ -393,7 +393,7 @@ class IRCFamily(Family):
 
     name = "IRC"
 
-    def __init__(self, gamma=(1.0, 1e6), d=(1e-3, 100.0)):
+    def __init__(self, gamma=BOUNDS["irc"]["gamma"], d=BOUNDS["irc"]["d"]):
         super().__init__([Param("gamma", *gamma, ref=1e3, log=True, unit="rad/s"),
                           Param("d", *d, ref=1.0, log=True)], [_inside(1.0, gamma, log=True), _inside(10.0, d, log=True)])
 

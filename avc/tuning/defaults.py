@@ -1,5 +1,5 @@
-"""The design defaults, defined once: :func:`avc.api.design`, ``avc tune --controller`` and
-``avc run`` read them from here.
+"""The design defaults, defined once: :func:`avc.api.tune` / :func:`avc.api.design`, ``avc tune`` and
+``avc run`` read them from here (and ``avc tune --help`` prints them from here).
 
 References
 ----------
@@ -19,7 +19,7 @@ DESIGN = {
     "target_modes": (2, 3),      # among the modes the actuator-sensor pair sees, by frequency
     "ms_max": 2.0,               # on every plant, continuous loop with the delay
     "delay": 20e-6,              # loop delay of the continuous loop (one sample)
-    "pade_order": 2,
+    "pade_order": 2,             # its Pade approximant in the eigenvalues (the Ms grid has it exactly)
     "ts": 20e-6,                 # the sampled loop (Tustin controller, ZOH plant)
     "disturbance": 8.0,          # step on the actuator (V), Section 3.6.2.2
     "rails": 12.0,               # |u + d| <= rails (V), the TL074 supplies
@@ -27,6 +27,18 @@ DESIGN = {
     "starts": 4,                 # local solves from the best points of a space-filling scan
     "scan": 256,                 # points of that scan
     "bounds": {},                # per-parameter (lo, hi) overrides, e.g. {"kp": (0, 1000)}
+    "polarity": "loop",          # "loop": each plant times the sign of its static gain (u = -C y is
+                                 # negative feedback at DC, as api.loop_plant); "raw": as given
+}
+
+#: Parameter ranges of each family (what a potentiometer and an op-amp stage allow; gain signs free
+#: unless the law defines them): ``(lo, hi)``; PPF's filter frequency lies within a factor ``span``
+#: of its target mode.
+BOUNDS = {
+    "pd": {"kp": (-1e3, 1e3), "kd": (-0.1, 0.1), "tau": (1e-5, 1e-2)},
+    "d": {"kd": (-0.1, 0.1), "tau": (1e-5, 1e-2)},
+    "ppf": {"g": (0.0, 50.0), "zeta": (0.01, 1.0), "span": 1.5},
+    "irc": {"gamma": (1.0, 1e6), "d": (1e-3, 100.0)},
 }
 
 #: The full model as the design sees it: modes of the modal state space (static correction on).

@@ -113,7 +113,8 @@ def design(plants, **options) -> DesignResult:
     Parameters
     ----------
     plants : control.StateSpace or TransferFunction, or a list of them
-        Stable SISO loop plants (actuator -> sensor, static gain > 0; feedthrough allowed).
+        Stable SISO plants (actuator -> sensor; feedthrough allowed), made loop plants (static gain
+        > 0) by ``polarity="loop"``.
     names : list of str, optional
         Names of the plants in the checks and messages.
     controller : {"pd", "d", "ppf", "irc"}
@@ -121,8 +122,9 @@ def design(plants, **options) -> DesignResult:
     target_modes : sequence of int
         The target modes, numbered among the modes the actuator-sensor pair sees (by frequency,
         1-based; default 2 and 3, the thesis's aim).
-    ms_max, delay, pade_order, ts, disturbance, rails, starts, scan, bounds
-        See :data:`avc.tuning.defaults.DESIGN`; ``ts=None`` drops the sampled loop.
+    ms_max, delay, pade_order, ts, disturbance, rails, starts, scan, bounds, polarity
+        See :data:`avc.tuning.defaults.DESIGN`; ``ts=None`` drops the sampled loop;
+        ``polarity="loop"`` (default) multiplies each plant by the sign of its static gain.
     analog : (A, B, C, D), optional
         The analog loop's factor in series with each plant (:func:`avc.api.analog_factor`).
     x0 : sequence, optional
@@ -155,6 +157,8 @@ def check_options(**options) -> dict:
         raise InvalidRequestError(f"unknown design option(s) {', '.join(sorted(unknown))}; expected "
                                   f"{', '.join(DESIGN)}", key=sorted(unknown)[0])
     opt = {**DESIGN, **options}
+    if opt["polarity"] not in ("loop", "raw"):
+        raise InvalidRequestError(f"unknown polarity {opt['polarity']!r}; expected loop or raw", key="polarity")
     if opt["objective"] not in ("damping", "peak", "decay"):
         raise InvalidRequestError(f"unknown objective {opt['objective']!r}; expected damping, peak or decay",
                                   key="objective")
@@ -183,6 +187,8 @@ class DesignProblem:
         if len(names) != len(plants):
             raise InvalidRequestError(f"{len(names)} names for {len(plants)} plants", key="names")
         self.names = names
+        if opt["polarity"] == "loop":
+            plants = [_loop_plant(p, n) for p, n in zip(plants, names)]
         self.loops = [Loops(ModalPlant(p, n), float(opt["delay"]), int(opt["pade_order"]), opt["ts"],
                             analog) for p, n in zip(plants, names)]
         self.targets = [lp.plant.targets(opt["target_modes"]) for lp in self.loops]
@@ -618,6 +624,21 @@ class DesignProblem:
         s["targets_hz"] = [[float(lp.plant.wn[b] / 2 / np.pi) for b in t] for lp, t in zip(self.loops, self.targets)]
         s["analog"] = self.loops[0].analog is not None
         return s
+
+
+def _loop_plant(plant, name):
+    """``plant`` times the sign of its static gain (the loop polarity of :func:`avc.api.loop_plant`)."""
+    from avc.tuning.plants import as_statespace
+    p = as_statespace(plant)
+    A, B, C, D = (np.asarray(m, float) for m in (p.A, p.B, p.C, p.D))
+    try:
+        dc = float(D[0, 0] - (C @ np.linalg.solve(A, B))[0, 0])
+    except np.linalg.LinAlgError:
+        raise InvalidRequestError(f"the plant {name} has a pole at s = 0: its static gain, and so the loop "
+                                  "polarity, is undefined") from None
+    if not np.isfinite(dc) or dc == 0:
+        raise InvalidRequestError(f"the plant {name} has the static gain {dc}: the loop polarity is undefined")
+    return p if dc > 0 else -p
 
 
 def _distinct(results, rtol=1e-6):
