@@ -680,6 +680,54 @@ def netlists(plant_tf, controller, opamp="tl07x") -> Netlists:
                     design, analog, plant_tf)
 
 
+@dataclass
+class ControllerCircuit:
+    """A designed controller as op-amp sections (:mod:`avc.circuits.realise`): the realisation with
+    ideal parts, its deck, its standard parts (E24 resistors, E12 capacitors) and the controller."""
+
+    name: str
+    realisation: object
+    netlist: object
+    standard: object
+    controller: object
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "implements": self.realisation.implements,
+                "opamps": self.netlist.opamp_count(), "out_of_range": [list(map(str, p)) for p in
+                                                                    self.realisation.out_of_range()],
+                "standard": self.standard.to_dict()}
+
+
+def controller_circuit(name, controller, opamp="tl07x", series="E24") -> ControllerCircuit:
+    """The op-amp realisation of ``controller`` (without its loop delay) realising ``+C(s)``: a PPF by
+    one Tow-Thomas low-pass per filter, a D controller by a differentiator with its filter, an IRC by
+    a lossy integrator, any other (a PD, an H2 controller) by partial fractions
+    (:func:`avc.circuits.realise.realise`); the biquads compensated for the op-amp's bandwidth.
+
+    References
+    ----------
+    Thesis Section 2.3.5 (op-amp stages); ``docs/circuits.md`` (the realisation, E-series parts).
+    """
+    from avc.circuits.opamp import IdealOpAmp, tl07x
+    from avc.circuits.realise import irc, ppf, realise, velocity_feedback
+    from avc.circuits.standard import standard_parts
+    amp = tl07x() if opamp == "tl07x" else IdealOpAmp()
+    gbw = getattr(amp, "gbw_hz", None)
+    family = getattr(controller, "family", None)
+    params = dict(getattr(controller, "params", ()) or ())
+    if family == "PPF":                      # C = -sum g w^2 / (s^2 + 2 zeta w s + w^2)
+        k = len(params) // 3
+        r = ppf([(-params[f"g{i}"], params[f"w{i}"], params[f"zeta{i}"]) for i in range(1, k + 1)],
+                name=name, gbw_hz=gbw)
+    elif family == "IRC":                    # C = -Gamma / (s + Gamma d)
+        r = irc(-params["gamma"], params["gamma"] * params["d"], name=name)
+    elif getattr(controller, "kp", None) == 0 and controller.tau is not None:
+        r = velocity_feedback(controller.kd, controller.tau, name=name)
+    else:
+        r = realise(controller, name=name, gbw_hz=gbw)
+    return ControllerCircuit(name, r, r.netlist(amp), standard_parts(r, series), controller)
+
+
 def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
     """Run both decks in ngspice and compare with python-control.
 
@@ -704,6 +752,22 @@ def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
                     "step_nrmse": nrmse(tf_step(nets.plant, t), y), "points": int(f2.size),
                     "t_end_s": t_end},
             "curves": {"pd": (f, v), "rlc_ac": (f2, v2), "rlc_step": (t, y)}}
+
+
+def spice_check_controller(circuit: ControllerCircuit, f_hz=BAND_HZ) -> dict:
+    """The deck of a :class:`ControllerCircuit` in ngspice (its op-amp model): the AC response
+    against python-control's ``C(j w)`` of the controller without its delay (peak relative error),
+    and the realisation's own model of the circuit (ideal op-amps) against the same."""
+    import control
+
+    from avc.circuits.compare import peak_relative_error
+    from avc.circuits.ngspice import AC
+    from avc.circuits.ngspice import simulate as spice
+    f, v = spice(circuit.netlist, [AC(f_hz[0], f_hz[1], 100)]).ac("out")
+    exact = control.frequency_response(circuit.controller.tf, 2 * np.pi * f).complex.ravel()
+    return {"ac_peak_relative_error": peak_relative_error(exact, v),
+            "ideal_peak_relative_error": peak_relative_error(exact, circuit.realisation.frequency_response(f)),
+            "points": int(f.size), "curve": (f, v)}
 
 
 def run(model=None, out="report", overrides=(), quick=False, progress=True):

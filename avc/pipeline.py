@@ -381,10 +381,12 @@ def _tradeoff(ctx):
     # each limit's design starts from the previous one and from the default start (no scan)
     opts = _design_options(ctx) | {"starts": 1, "scan": 0}
     opts.pop("ms_max")
+    # the curve with the Ms limit and stability only first: where its design meets every limit, it is
+    # the other curve's design too
+    loose = api.tradeoff([full], limits, names=["full model"], controller="pd", **(opts | {"rails": None}))
     curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
-                                         controller="pd", **opts),
-              "Ms and stability only": api.tradeoff([full], limits, names=["full model"], controller="pd",
-                                                    **(opts | {"rails": None}))}
+                                         controller="pd", reuse=loose, **opts),
+              "Ms and stability only": loose}
     thesis, ratio = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
     marks, rows = {}, []
     for label, c in {"chosen PD (all plants)": ctx.values["tuned"], **thesis}.items():
@@ -407,6 +409,8 @@ def _controllers(ctx) -> dict:
 
 
 def _loop_margins(ctx):
+    """Margins and sensitivity of the Ziegler-Nichols and the tuned PD on the ROM, and of the tuned PD
+    on the full model (with its exact loop delay)."""
     from avc.plots.control import plot_margins
     out = {}
     for label, c in _controllers(ctx).items():
@@ -415,6 +419,10 @@ def _loop_margins(ctx):
         if label == "tuned":
             plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_tuned.png")
             ctx.added("margins_tuned.png")
+    plants = ctx.values.get("design_plants")
+    if plants is not None and "tuned" in out:
+        full = plants.plants[plants.names.index("full model")]
+        out["tuned, full model"] = api.margins(full, ctx.values["tuned"]).to_dict()
     return out
 
 
@@ -477,20 +485,45 @@ def _netlists(ctx):
         ctx.write(f"{key}.bom.csv", bom_csv(bill_of_materials(net, std[key].parts)))
         plot_schematic(net, ctx.dir / f"{key}_schematic.png")
         ctx.added(f"{key}_schematic.png")
+    # every other designed controller as op-amp sections (avc.circuits.realise)
+    from avc.circuits.spice import write_spice
+    circuits = {}
+    for name, r in ctx.values.get("designs", {}).items():
+        if name == "PD":
+            continue
+        slug = _CIRCUIT_FILES.get(name, name.lower())
+        cc = api.controller_circuit(name, r.controller)
+        ctx.write(f"{slug}.cir", write_spice(cc.netlist))
+        ctx.write(f"{slug}.bom.csv", bom_csv(bill_of_materials(cc.netlist, cc.standard.choices)))
+        plot_schematic(cc.netlist, ctx.dir / f"{slug}_schematic.png")
+        ctx.added(f"{slug}_schematic.png")
+        circuits[name] = cc
+    ctx.values["circuits"] = circuits
     v = nets.pd_values
     return {"pd": {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f,
                    "kp": v.kp, "kd": v.kd, "filter_hz": v.filter_hz, "opamps": nets.pd.opamp_count()},
             "rlc_modes": len(nets.rlc_design.modes), "rlc_opamps": nets.rlc.opamp_count(),
-            "decks": list(nets.decks()), "standard": {k: d.to_dict() for k, d in std.items()}}
+            "decks": list(nets.decks()) + [f"{_CIRCUIT_FILES.get(n, n.lower())}.cir" for n in circuits],
+            "standard": {k: d.to_dict() for k, d in std.items()},
+            "controllers": {n: dict(cc.to_dict(), deck=f"{_CIRCUIT_FILES.get(n, n.lower())}.cir")
+                            for n, cc in circuits.items()}}
+
+
+#: Deck names of the designed controllers' circuits.
+_CIRCUIT_FILES = {"D": "d", "PPF": "ppf", "IRC": "irc", "H2 (LQG)": "h2"}
 
 
 def _spice(ctx):
     from avc.plots.pipeline import plot_spice
     nets = ctx.values["netlists"]
-    check = api.spice_check(nets, (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"]))
-    plot_spice(check, nets, ctx.dir / "spice.png")
+    band = (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"])
+    check = api.spice_check(nets, band)
+    controllers = {name: api.spice_check_controller(cc, band) for name, cc in ctx.values.get("circuits", {}).items()}
+    plot_spice(check, nets, ctx.dir / "spice.png", {n: c["curve"] for n, c in controllers.items()},
+               {n: cc.controller for n, cc in ctx.values.get("circuits", {}).items()})
     ctx.added("spice.png")
-    return {k: v for k, v in check.items() if k != "curves"}
+    return {k: v for k, v in check.items() if k != "curves"} | {
+        "controllers": {n: {k: v for k, v in c.items() if k != "curve"} for n, c in controllers.items()}}
 
 
 def _csv(columns: dict) -> str:

@@ -52,9 +52,9 @@ def test_coarse_run_writes_a_complete_report(coarse_run):
     names = _names_in_markdown(md)
     assert {"report.html", "results.json", "frf.csv", "fit.json", "rlc.cir", "closed_loop_frf.csv",
             "simulation.csv", "thesis_plate.toml"} <= names
-    # Figure 73 realises Kp >= 0 only: the PD deck is there when the designed PD has Kp >= 0
-    kp = json.loads((out / "results.json").read_text())["steps"]["tune"]["result"]["controller"]["kp"]
-    assert ("pd.cir" in names) == (kp >= 0)
+    # every designed controller has its deck, bill of materials and schematic (the PD of either sign:
+    # Figure 73 with an inverter for a negative gain)
+    assert {"pd.cir", "d.cir", "ppf.cir", "irc.cir", "h2.cir", "h2.bom.csv", "ppf_schematic.png"} <= names
     for name in names:
         assert (out / name).is_file(), name
     figures = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", md)
@@ -224,3 +224,39 @@ def test_coarse_run_control_design_sections(coarse_run):
         ms = max(ch.Ms for ch in checks)
         row = next(line for line in md.splitlines() if line.startswith(f"| {name} |"))
         assert f"| {1e3 * zeta:.2f} | {ms:.3f} |" in row, (name, row, zeta, ms)
+        # the per-mode table's full-model rows are the full model's closed-loop modes (continuous loop)
+        full = next(ch for ch in checks if ch.name == "full model")
+        for m in full.modes:
+            assert f"| {name} | full model | {m.f_open:.1f} | {1e3 * m.zeta_open:.2f} | {m.f:.1f} | " \
+                   f"{1e3 * m.zeta:.2f} |" in md, (name, m)
+    # one verdict per controller, from the ROM, the full model, the sampled and the analog loop
+    verdicts = md[md.index("## Verdict per controller"):]
+    for name in ("PD", "D", "PPF", "IRC", "H2 (LQG)", "eq. 3.18 PD (mapped)", "Ziegler-Nichols"):
+        assert f"\n{name}: " in verdicts, name
+    assert "in the analog loop (rightmost pole" in verdicts
+    # every designed controller's circuit agrees with python-control in ngspice (TL07x model; 2 %)
+    spice = steps["spice"]["result"]["controllers"]
+    assert set(spice) == {"D", "PPF", "IRC", "H2 (LQG)"}
+    assert all(c["ac_peak_relative_error"] < 0.02 for c in spice.values()), spice
+    assert "tuned, full model" in steps["loop_margins"]["result"]
+
+
+@pytest.mark.slow
+def test_one_design_through_the_command_the_api_and_the_run(coarse_run, capsys):
+    """Issue 18: `avc tune MODEL` (the model file, the run's --set keys, --starts/--scan as --quick's),
+    `api.tune` on `api.design_plants` of the same model, and the run's tune step design the same
+    controller from the same defaults (avc.tuning.defaults.DESIGN): the same law to 1e-9 relative
+    (the design is deterministic)."""
+    from avc import api
+    from avc.pipeline import QUICK
+    _, out = coarse_run
+    run = json.loads((out / "results.json").read_text())["steps"]["tune"]["result"]["controller"]
+    quick = ["--starts", str(QUICK["starts"]), "--scan", str(QUICK["scan"])]
+    assert main(["tune", "models/thesis_plate.toml", *COARSE, *quick, "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)["controller"]
+    model = api.build("models/thesis_plate.toml", [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2)])
+    r = api.tune(api.design_plants(model), starts=QUICK["starts"], scan=QUICK["scan"])
+    assert r.settings["plants"] == ["full model", "prot1", "prot2", "prot3"]
+    for key in ("kp", "kd", "tau", "delay"):
+        assert cli[key] == pytest.approx(run[key], rel=1e-9) and cli[key] == pytest.approx(getattr(r.controller, key),
+                                                                                          rel=1e-9), key

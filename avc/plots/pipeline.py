@@ -55,20 +55,33 @@ def plot_simulation(sim, path, full=None):
     return _save(plt, fig, path)
 
 
-def plot_spice(check, nets, path):
-    """ngspice against python-control: PD and RLC AC magnitude, RLC unit-step response."""
+def plot_spice(check, nets, path, controllers=None, exact=None):
+    """ngspice against python-control: PD and RLC AC magnitude, RLC unit-step response, and the AC
+    magnitude of every other controller's circuit (``controllers``: ``{name: (f_hz, V(out))}``,
+    ``exact``: ``{name: controller}`` whose delay-free ``tf`` is the python-control curve)."""
+    import control
+
     from avc.circuits.compare import tf_response, tf_step
     plt = pyplot()
     curves = check["curves"]
-    panels = [("rlc_ac", nets.plant, "RLC plant")]
-    if "pd" in curves:
-        panels.insert(0, ("pd", nets.pd_values.transfer_function(), "PD controller"))
-    fig, axes = plt.subplots(len(panels) + 1, 1, figsize=(7, 2.7 * (len(panels) + 1)))
+    panels = [("pd", nets.pd_values.transfer_function(), "PD controller")] if "pd" in curves else []
+    panels.append(("rlc_ac", nets.plant, "RLC plant"))
+    fig, axes = plt.subplots(len(panels) + 2 if controllers else len(panels) + 1, 1,
+                             figsize=(7, 2.7 * (len(panels) + (2 if controllers else 1))))
     for ax, (key, tf, title) in zip(axes, panels):
         f, v = curves[key]
         ax.loglog(f, np.abs(v), lw=1.5, label="ngspice")
         ax.loglog(f, np.abs(tf_response(tf, f)), "--", lw=1, label="python-control")
         ax.set_ylabel(f"|{title}|")
+        ax.set_xlabel("frequency (Hz)")
+    if controllers:
+        ax = axes[len(panels)]
+        for name, (f, v) in controllers.items():
+            line, = ax.loglog(f, np.abs(v), lw=1.5, label=f"{name}: ngspice")
+            ref = control.frequency_response(exact[name].tf, 2 * np.pi * np.asarray(f)).magnitude.ravel()
+            ax.loglog(f, ref, "--", lw=1, color="k", label=None)
+        ax.plot([], [], "--", color="k", lw=1, label="python-control")
+        ax.set_ylabel("|C| of the other designs")
         ax.set_xlabel("frequency (Hz)")
     t, y = curves["rlc_step"]
     axes[-1].plot(t * 1e3, y, lw=1.5, label="ngspice")
@@ -77,5 +90,5 @@ def plot_spice(check, nets, path):
     axes[-1].set_xlabel("time (ms)")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7)
     return _save(plt, fig, path)

@@ -9,8 +9,11 @@ from __future__ import annotations
 
 import math
 
-from avc.report.document import Report
+from avc.report.document import Report, code_span, escape
 from avc.report.verdict import LoopVerdict, verdict_sentence
+
+#: rad/s to Hz
+_HZ = 1 / (2 * math.pi)
 
 
 def build_report(ctx, records) -> Report:
@@ -20,11 +23,11 @@ def build_report(ctx, records) -> Report:
     rep.paragraph("Steps (a failed step keeps its message; the steps that need it are skipped):")
     rep.table(["step", "status", "time (s)", "message"],
               [[r.name, f"**{r.status}**" if r.status != "ok" else r.status, f"{r.seconds:.2f}",
-                r.message or ""] for r in records])
+                escape(r.message) if r.message else ""] for r in records])
     for i, r in enumerate(records, 1):
         rep.heading(f"{i}. {r.title[0].upper()}{r.title[1:]}")
         if r.status != "ok":
-            rep.paragraph(f"**{r.status.upper()}**: {r.message}")
+            rep.paragraph(f"**{r.status.upper()}**: {escape(r.message)}")
             continue
         SECTIONS[r.name](rep, r.summary, ctx)
     _verdicts(rep, {r.name: r.summary for r in records if r.status == "ok"}, ctx)
@@ -38,21 +41,47 @@ def build_report(ctx, records) -> Report:
 
 
 def _verdicts(rep, done, ctx):
-    """One sentence per controller from the data of this run: the ROM's margins (step
-    ``loop_margins``) and the sampled loop's poles (step ``simulate``)."""
-    if "loop_margins" not in done:
+    """One sentence per controller: stable or not on the ROM (continuous), on the full model
+    (continuous, with the loop delay), in the sampled loop and in the analog loop of the full model,
+    each with its margin (step ``designs``: every designed controller and the thesis's PDs); the
+    Ziegler-Nichols PD (an ideal derivative, which has no continuous realisation with the full model's
+    feedthrough) from the ROM's margins (step ``loop_margins``) and the sampled loop (step
+    ``simulate``)."""
+    ev = done.get("designs", {}).get("evaluation", {})
+    if not ev and "loop_margins" not in done:
         return
-    sampled = done.get("simulate", {}).get("sampled_stability", {})
+    band, ts = (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"]), ctx.opt["dt_s"]
     rep.heading("Verdict per controller")
-    for label, d in done["loop_margins"].items():
+    rep.paragraph("Each controller on the ROM (continuous), on the full model (continuous, with the loop delay), "
+                  "in the sampled loop and in the analog loop of the full model, with its margin; where the loops "
+                  "disagree, the sentence says why.")
+    for name, checks in ev.items():
+        by = {c["name"]: c for c in checks}
+        verdicts = []
+        if "ROM" in by:
+            c = by["ROM"]
+            verdicts.append(LoopVerdict("rom", c["stable_continuous"], f"Ms {_g(c['Ms'])}", c.get("abscissa_f_hz")))
+        if "full model" in by:
+            c = by["full model"]
+            verdicts.append(LoopVerdict("full", c["stable_continuous"], f"Ms {_g(c['Ms'])}", c.get("abscissa_f_hz")))
+            if c["radius"] is not None:
+                verdicts.append(LoopVerdict("sampled", c["stable_sampled"], f"largest |z| {c['radius']:.6g}",
+                                            c["radius_f_hz"]))
+            if c["analog_abscissa"] is not None:
+                verdicts.append(LoopVerdict("analog", c["stable_analog"],
+                                            f"rightmost pole {c['analog_abscissa']:.4g} 1/s", c.get("analog_f_hz")))
+        if verdicts:
+            rep.paragraph(escape(verdict_sentence(name, verdicts, band, ts)))
+    sampled = done.get("simulate", {}).get("sampled_stability", {})
+    for label, d in done.get("loop_margins", {}).items():
+        if label != "Ziegler-Nichols":
+            continue
         m, sens = d["margins"], d["sensitivity"]
         verdicts = [LoopVerdict("rom", m["stable"], f"Ms {_g(sens['Ms'])}, PM {_g(m['pm'])} deg")]
         if label in sampled:
             z = sampled[label]
-            verdicts.append(LoopVerdict("sampled", z["stable"], f"largest |z| {z['max_abs_z']:.6g}",
-                                        z["f_hz"]))
-        rep.paragraph(verdict_sentence(label, verdicts, (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"]),
-                                       ctx.opt["dt_s"]))
+            verdicts.append(LoopVerdict("sampled", z["stable"], f"largest |z| {z['max_abs_z']:.6g}", z["f_hz"]))
+        rep.paragraph(escape(verdict_sentence(label, verdicts, band, ts)))
 
 
 def _g(x, digits=4):
@@ -68,8 +97,8 @@ def _ms(seconds) -> str:
 
 
 def _build(rep, s, ctx):
-    over = ", ".join(f"`{k}={v}`" for k, v in s["overrides"]) or "none"
-    rep.paragraph(f"Model `{s['model']}` from `{s['file']}` (copied here): {s['nodes']} nodes, "
+    over = ", ".join(code_span(f"{k}={v}") for k, v in s["overrides"]) or "none"
+    rep.paragraph(f"Model {code_span(s['model'])} from {code_span(s['file'])} (copied here): {s['nodes']} nodes, "
                   f"{s['dofs']} DOFs. Overrides: {over}.")
 
 
@@ -82,7 +111,7 @@ def _modes(rep, s, ctx):
 
 
 def _frf(rep, s, ctx):
-    rep.paragraph(f"`{s['input']}` -> `{s['output']}`, {s['points']} log-spaced points over "
+    rep.paragraph(f"{code_span(s['input'])} -> {code_span(s['output'])}, {s['points']} log-spaced points over "
                   f"{s['f_min_hz']:g}-{s['f_max_hz']:g} Hz, Rayleigh damping alpha = "
                   f"{s['rayleigh'][0]:g} 1/s, beta = {s['rayleigh'][1]:g} s (Table 11), "
                   f"{s['method']} method. Static gain (one stiffness solve): {s['static_gain']:.4g} V/V; "
@@ -108,32 +137,39 @@ def _fit(rep, s, ctx):
     rep.figure("fit.png", "FRF data against the ROM")
 
 
+def _rad_hz(w, digits=5):
+    """``w`` (rad/s) and ``w / 2 pi`` (Hz), two cells."""
+    if w is None or isinstance(w, str):
+        return [_g(w), _g(w)]
+    return [_g(w, digits), _g(w * _HZ, digits)]
+
+
 def _margin_rows(label, d):
     m, s = d["margins"], d["sensitivity"]
-    return [label, "yes" if m["stable"] else "**NO**", _g(m["gm"]), _g(m["pm"]),
-            _g(m.get("pm_frequency"), 5),
+    return [escape(label), "yes" if m["stable"] else "**NO**", _g(m["gm"]), _g(m["pm"]),
+            *_rad_hz(m.get("pm_frequency")),
             _g(m["dm"] * 1e6 if isinstance(m["dm"], float) else m["dm"]), _g(s["Ms"]),
-            _g(s["w_ms"], 5)]
+            *_rad_hz(s["w_ms"])]
 
 
-_MARGIN_HEAD = ["loop", "stable", "GM", "PM (deg)", "at (rad/s)", "DM (us)", "Ms",
-                "w at Ms (rad/s)"]
+_MARGIN_HEAD = ["loop", "stable", "GM", "PM (deg)", "at (rad/s)", "at (Hz)", "DM (us)", "Ms",
+                "w at Ms (rad/s)", "at (Hz)"]
+_CROSS_HEAD = ["loop", "crossover (rad/s)", "crossover (Hz)", "PM (deg)", "DM (us)"]
 _HEADLINE = ("GM, PM and DM are the margins nearest to instability (smallest |log GM|, smallest "
              "|PM|, smallest DM, as MATLAB's `margin`); every crossover is listed below.")
 
 
 def _crossovers(label, m):
-    return [[label, f"{w:.5g}", f"{p:.2f}", f"{d * 1e6:.1f}"]
+    return [[escape(label), f"{w:.5g}", f"{w * _HZ:.5g}", f"{p:.2f}", f"{d * 1e6:.1f}"]
             for w, p, d in zip(m["pm_frequencies"], m["phase_margins"], m["delay_margins"])]
 
 
 def _margins(rep, s, ctx):
     rep.table(_MARGIN_HEAD, [_margin_rows("plant alone (C = 1)", s)])
     rep.paragraph(_HEADLINE)
-    rep.table(["loop", "crossover (rad/s)", "PM (deg)", "DM (us)"],
-              _crossovers("plant alone", s["margins"]))
-    rep.table(["|S| peak (rad/s)", "dB", "robustness radius 1/M"],
-              [[f"{p['w_rad_s']:.5g}", f"{p['dB']:.2f}", f"{p['radius']:.3f}"]
+    rep.table(_CROSS_HEAD, _crossovers("plant alone", s["margins"]))
+    rep.table(["|S| peak (rad/s)", "(Hz)", "dB", "robustness radius 1/M"],
+              [[*_rad_hz(p["w_rad_s"]), f"{p['dB']:.2f}", f"{p['radius']:.3f}"]
                for p in s["sensitivity"]["peaks"]])
     rep.figure("margins_plant.png", "Bode with margins, |S| and |T|, Nyquist with robustness circles")
 
@@ -174,13 +210,13 @@ def _tune(rep, s, ctx):
                   f"{s['worst_ms']:.3f}; IPOPT {s['status']} in round {s['rounds']} from {len(s['starts'])} "
                   f"solves; active: {', '.join(s['active']) or 'none'}.")
     _plant_table(rep, s["checks"] + [dict(s["rom_check"], name="ROM (evaluated, not designed for)")])
-    rep.table(["plant", "model"], [[k, v] for k, v in s["sources"].items()])
+    rep.table(["plant", "model"], [[escape(k), escape(v)] for k, v in s["sources"].items()])
 
 
 def _plant_table(rep, checks):
-    rep.table(["plant", "Ms", "target zeta (1e-3)", "continuous", "sampled max |z|", "analog",
-               "peak |u + d| (V)"],
-              [[c["name"], f"{c['Ms']:.3f}", ", ".join(_zeta(z) for z in c["target_zeta"]),
+    rep.table(["plant", "Ms", "at (rad/s)", "at (Hz)", "target zeta (1e-3)", "continuous", "sampled max |z|",
+               "analog", "peak |u + d| (V)"],
+              [[escape(c["name"]), f"{c['Ms']:.3f}", *_rad_hz(c["w_ms"]), ", ".join(_zeta(z) for z in c["target_zeta"]),
                 _yes(c["stable_continuous"]), "-" if c["radius"] is None else f"{c['radius']:.6f}",
                 "-" if c["analog_abscissa"] is None else _yes(c["stable_analog"]),
                 _g(c["peak_actuator"])] for c in checks])
@@ -188,7 +224,8 @@ def _plant_table(rep, checks):
 
 def _designs(rep, s, ctx):
     ev, laws = s["evaluation"], s["laws"]
-    rep.paragraph("Every controller on the plants it is designed for (" + ", ".join(s["design_plants"]) + "): "
+    rep.paragraph("Every controller on the plants it is designed for (" + ", ".join(map(escape, s["design_plants"]))
+                  + "): "
                   "the worst target-mode damping and Ms over them, the worst peak attenuation of the target modes "
                   "(closed over open-loop peak of |y/d| around the mode), stability in each loop on every "
                   "plant, and the peak actuator voltage. The designed ones share the limits of the PD; the "
@@ -208,21 +245,8 @@ def _designs(rep, s, ctx):
     rep.table(["controller", "law", "worst target zeta (1e-3)", "worst Ms", "worst target peak (dB)",
                "continuous", "sampled", "analog", "peak |u + d| (V)", "within the limits"], rows)
     for name, msg in s["failed"].items():
-        rep.paragraph(f"**{name}** was not designed: {msg}")
-    pd, best = s["pd_worst_zeta"], s["best"]
-    if best is not None:
-        ratio = s["best_worst_zeta"] / pd
-        verdict = "meets" if s["goal_met"] else "does not meet"
-        text = (f"Best within the limits: **{best}**, worst target damping {_zeta(s['best_worst_zeta'])}e-3, "
-                f"{ratio:.2f} x the PD's {_zeta(pd)}e-3: it {verdict} the goal of twice the PD's.")
-        if "H2 (LQG)" in ev and not s["goal_met"]:
-            h2 = min(min(c["target_zeta"]) for c in ev["H2 (LQG)"] if c["name"] in s["design_plants"])
-            text += (f" Why: the H2 (LQG) designs of the modal model (its modes in the band, the static remainder "
-                     f"and the delay), swept over their weights under the same limits, reach {_zeta(h2)}e-3 "
-                     f"({h2 / pd:.2f} x the PD's); what holds them all is Ms <= "
-                     f"{ctx.opt['ms_max']:g} against the loop delay and the modes above the band, and beyond it the "
-                     "actuator and the analog loop (the trade-off below: the PD's damping where Ms may grow).")
-        rep.paragraph(text)
+        rep.paragraph(f"**{name}** was not designed: {escape(msg)}")
+    _goal(rep, s, ev, ctx)
     rep.paragraph("Per mode, on the ROM and the full model: open-loop frequency and damping, closed-loop "
                   "frequency and damping in the continuous loop (with the delay), in the sampled loop and in the "
                   "analog loop, and the peak of |y/d| around the mode against the open loop's (dB).")
@@ -232,13 +256,36 @@ def _designs(rep, s, ctx):
             if c["name"] not in ("ROM", "full model"):
                 continue
             for m in c["modes"]:
-                rows.append([name, c["name"], f"{m['f_open']:.1f}", _zeta(m["zeta_open"]), _hz(m["f"]),
+                rows.append([name, escape(c["name"]), f"{m['f_open']:.1f}", _zeta(m["zeta_open"]), _hz(m["f"]),
                              _zeta(m["zeta"]), _hz(m["f_sampled"]), _zeta(m["zeta_sampled"]), _hz(m["f_analog"]),
                              _zeta(m["zeta_analog"]), f"{m['peak_dB']:.1f}"])
     rep.table(["controller", "plant", "f open (Hz)", "zeta open (1e-3)", "f (Hz)", "zeta (1e-3)",
                "f sampled", "zeta sampled", "f analog", "zeta analog", "peak (dB)"], rows)
     rep.figure("closed_loop_frf.png", "Closed-loop |y/d| of the full model, open loop and each design "
                "(data: closed_loop_frf.csv)")
+
+
+def _goal(rep, s, ev, ctx):
+    """The goal of issue 17 (twice the PD's worst target damping at the same limits) and the H2 sweep
+    as the reference of what a linear controller of the modal model's order reaches there."""
+    pd, best = s["pd_worst_zeta"], s["best"]
+    if best is None:
+        rep.paragraph("No controller met every limit on every plant.")
+        return
+    ratio = s["best_worst_zeta"] / pd
+    verdict = "meets" if s["goal_met"] else "does not meet"
+    text = (f"Best within the limits: **{best}**, worst target damping {_zeta(s['best_worst_zeta'])}e-3 over the "
+            f"plants designed for, {ratio:.2f} x the PD's {_zeta(pd)}e-3: it {verdict} the goal of twice the PD's.")
+    if "H2 (LQG)" in ev:
+        h2 = min(min(c["target_zeta"]) for c in ev["H2 (LQG)"] if c["name"] in s["design_plants"])
+        text += (f" The H2 (LQG) designs of the modal model (its modes in the band, the static remainder and the "
+                 f"delay), swept over their weights under the same limits, reach {_zeta(h2)}e-3 ({h2 / pd:.2f} x "
+                 "the PD's): what a linear controller of that order reaches here (a sweep, not a proof).")
+        if not s["goal_met"]:
+            text += (f" Why not twice: what holds every law is Ms <= {ctx.opt['ms_max']:g} against the loop delay "
+                     "and the modes above the band, and beyond it the actuator and the analog loop (the trade-off "
+                     "below: the PD's damping where Ms may grow).")
+    rep.paragraph(text)
 
 
 def _tradeoff(rep, s, ctx):
@@ -255,9 +302,9 @@ def _tradeoff(rep, s, ctx):
                   [[f"{p['ms_limit']:.3g}", f"{p['ms']:.3f}", _zeta(p["worst_zeta"]), _law(p["controller"])]
                    for p in curve["points"]])
         for f in curve.get("notes", []):
-            rep.paragraph(f"{label}, Ms limit {f['ms_limit']:.3g}: {f['message']}")
+            rep.paragraph(f"{label}, Ms limit {f['ms_limit']:.3g}: {escape(f['message'])}")
     rep.table(["marked", "law", "Ms", "worst target zeta (1e-3)", "stable in every loop", "peak |u + d| (V)"],
-              [[m["label"], m["law"], f"{m['Ms']:.3f}", _zeta(m["worst_zeta"]), _yes(m["stable"]),
+              [[escape(m["label"]), m["law"], f"{m['Ms']:.3f}", _zeta(m["worst_zeta"]), _yes(m["stable"]),
                 _g(m["peak_actuator"])] for m in s["marks"]])
     rep.figure("tradeoff.png", "Worst target-mode damping against Ms for the PD, with the marked designs")
 
@@ -273,8 +320,7 @@ def _law(c):
 def _loop_margins(rep, s, ctx):
     rep.table(_MARGIN_HEAD, [_margin_rows(label, d) for label, d in s.items()])
     rep.paragraph(_HEADLINE)
-    rep.table(["loop", "crossover (rad/s)", "PM (deg)", "DM (us)"],
-              [row for label, d in s.items() for row in _crossovers(label, d["margins"])])
+    rep.table(_CROSS_HEAD, [row for label, d in s.items() for row in _crossovers(label, d["margins"])])
     if "margins_tuned.png" in ctx.files:
         rep.figure("margins_tuned.png", "The tuned loop: margins, sensitivity, Nyquist with circles")
 
@@ -302,7 +348,7 @@ def _simulate(rep, s, ctx):
                for k, v in s["sampled_stability"].items()])
     if s["signals"]:
         rep.table(["signal", "settling of the 200 Hz high-passed signal (ms)", "MSE"],
-                  [[k, _ms(v["settling_s"]), _g(v["mse"])] for k, v in s["signals"].items()])
+                  [[code_span(k), _ms(v["settling_s"]), _g(v["mse"])] for k, v in s["signals"].items()])
     rep.figure("simulation.png", "Step disturbance on the full model in the sampled loop")
 
 
@@ -357,8 +403,8 @@ def _netlists(rep, s, ctx):
     p, std = s["pd"], s["standard"]
     rep.paragraph(f"PD (Figure 73, {p['opamps']} op-amps): {_pd_words(p)}. RLC plant "
                   f"(Section 3.4.2): {s['rlc_modes']} modes, {s['rlc_opamps']} op-amps. Decks: "
-                  + ", ".join(f"`{d}`" for d in s["decks"]) + "; bills of materials with the "
-                  "E24 parts `pd.bom.csv`, `rlc.bom.csv`.")
+                  + ", ".join(code_span(d) for d in s["decks"]) + "; bills of materials with the "
+                  "E24 parts " + ", ".join(code_span(d[:-4] + ".bom.csv") for d in s["decks"]) + ".")
     pd, band = std["pd"], "-".join(f"{f:g}" for f in std["pd"]["band_hz"])
     errs = ", ".join(f"{_PD_QUANTITY[k]} {v:+.2%}" for k, v in pd["errors"].items())
     rep.paragraph(f"**Standard parts (E24 resistors, E12 capacitors).** PD: {errs}; the realised "
@@ -379,13 +425,34 @@ def _netlists(rep, s, ctx):
     for key, what in (("pd", "PD controller (Figure 73)"), ("rlc", "RLC equivalent of the ROM")):
         if f"{key}_schematic.png" in ctx.files:
             rep.figure(f"{key}_schematic.png", f"Schematic of the {what}, exact values")
+    circuits = s.get("controllers", {})
+    if circuits:
+        rep.paragraph("**The other designs as op-amp circuits** (avc.circuits.realise, realising +C(s) without the "
+                      "loop delay; the biquads compensated for the TL07x's bandwidth): PPF by one Tow-Thomas "
+                      "low-pass per filter, D by a differentiator with its filter, IRC by a lossy integrator, the "
+                      "H2 controller by partial fractions; standard parts (E24 resistors, E12 capacitors) and the "
+                      "peak error of the realised C(j w) they give (ideal op-amps), the parts outside 1 kohm-1 "
+                      "Mohm or 100 pF-10 uF.")
+        rep.table(["controller", "circuit", "deck", "op-amps", "E24 peak error", "parts out of range"],
+                  [[name, escape(c["implements"]), code_span(c["deck"]), c["opamps"],
+                    f"{c['standard']['peak_error']:.2%}",
+                    ", ".join(f"{p[0]} = {float(p[1]):.4g}" for p in c["out_of_range"]) or "none"]
+                   for name, c in circuits.items()])
+        for name, c in circuits.items():
+            stem = c["deck"][:-4]
+            if f"{stem}_schematic.png" in ctx.files:
+                rep.figure(f"{stem}_schematic.png", f"Schematic of the {name} controller, exact values")
 
 
 _PD_QUANTITY = {"kp": "K_P", "kd": "K_D", "filter_hz": "filter corner"}
 
 
 def _spice(rep, s, ctx):
+    rep.paragraph("Every deck in ngspice with the TL07x op-amp model: the AC response against python-control's "
+                  "C(j w) (the controller without its loop delay) or G(j w) (peak relative error over the band), "
+                  "and the RLC plant's unit step.")
     rows = [] if s["pd"] is None else [["PD", f"{s['pd']['ac_peak_relative_error']:.3g}", "-"]]
+    rows += [[name, f"{c['ac_peak_relative_error']:.3g}", "-"] for name, c in s.get("controllers", {}).items()]
     rep.table(["circuit", "AC peak relative error", "step NRMSE"],
               rows + [["RLC", f"{s['rlc']['ac_peak_relative_error']:.3g}", f"{s['rlc']['step_nrmse']:.3g}"]])
     rep.figure("spice.png", "ngspice against python-control")

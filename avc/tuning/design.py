@@ -129,6 +129,9 @@ def design(plants, **options) -> DesignResult:
         The analog loop's factor in series with each plant (:func:`avc.api.analog_factor`).
     x0 : sequence, optional
         A start (the family's parameters), used first.
+    lazy : iterable of (int, str), optional
+        Sampled-loop, analog-loop and actuator constraints ``(plant index, "sampled" | "analog" |
+        "actuator")`` put into the NLP from the start (``settings["lazy"]`` of a related design).
     max_rounds : int
         Grid refinements after a failed verification.
 
@@ -180,7 +183,7 @@ def check_options(**options) -> dict:
 class DesignProblem:
     """The NLP of :func:`design`; :meth:`functions` exposes it for derivative checks."""
 
-    def __init__(self, plants, *, names=None, analog=None, x0=None, max_rounds=4, **options):
+    def __init__(self, plants, *, names=None, analog=None, x0=None, max_rounds=4, lazy=(), **options):
         opt = self.opt = check_options(**options)
         plants = list(plants) if isinstance(plants, (list, tuple)) else [plants]
         names = list(names) if names is not None else [f"plant {j}" for j in range(len(plants))]
@@ -196,7 +199,9 @@ class DesignProblem:
         self.family = make_family(opt["controller"], w_targets, opt["bounds"])
         self.x0, self.max_rounds = x0, max_rounds
         self.iterations, self._callbacks = [], []
-        self.lazy = set()          # (plant, "sampled" | "analog" | "actuator") constraints in the NLP
+        # (plant, "sampled" | "analog" | "actuator") constraints in the NLP: those a related design needed
+        # (a trade-off's previous limit) from the start, the others once a candidate violates them
+        self.lazy = {(int(j), str(k)) for j, k in lazy if int(j) < len(plants)}
         self._symbolic()
         self.grids = [_nlp_grid(lp) for lp in self.loops]
         self.grid_version = 0          # counts the refinements: the caches of the grid's functions
@@ -623,6 +628,7 @@ class DesignProblem:
         s["plants"] = self.names
         s["targets_hz"] = [[float(lp.plant.wn[b] / 2 / np.pi) for b in t] for lp, t in zip(self.loops, self.targets)]
         s["analog"] = self.loops[0].analog is not None
+        s["lazy"] = sorted([j, k] for j, k in self.lazy)
         return s
 
 

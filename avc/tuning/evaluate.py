@@ -4,8 +4,10 @@
 reports, for each mode it is asked about: the open-loop frequency and damping, the closed-loop ones
 in the continuous loop (Pade delay one order above the design's), in the sampled loop and in the
 analog loop, and the peak attenuation of ``|G / (1 + C G)|`` around the mode in dB; then ``Ms``
-and closed-loop stability by :mod:`avc.analysis` on a dense grid with the exact delay (Nyquist
-count), the largest sampled-loop ``|z|``, the analog loop's rightmost pole and the peak actuator
+(every local maximum of ``|S|`` on a dense grid with the exact delay, refined by a vectorised zoom:
+:func:`s_peaks`) and closed-loop stability by the Nyquist count on that grid
+(:func:`avc.analysis.nyquist.encirclements`), the largest sampled-loop ``|z|``, the analog loop's
+rightmost pole and the peak actuator
 voltage ``|u + d|`` of a step disturbance in the sampled loop. :func:`evaluate` does it for several
 plants; :func:`verify` for a :class:`~avc.tuning.design.DesignProblem`'s plants and limits.
 
@@ -86,6 +88,8 @@ class LoopCheck:
     peak_actuator: float | None
     violations: list = field(default_factory=list)
     w_worst: list = field(default_factory=list)
+    abscissa_f_hz: float | None = None        # frequency of the continuous loop's rightmost pole
+    analog_f_hz: float | None = None          # and of the analog loop's
 
     @property
     def ok(self) -> bool:
@@ -193,10 +197,11 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
         for r, (_, _, f, z, _) in zip(results, modes_of(lam_d, Wd, Vd, [plant.blocks[b] for b in modes],
                                                         discrete_ts=loops.ts)):
             r.f_sampled, r.zeta_sampled = f, z
-    a_abs = None
+    a_abs = a_f = None
     if loops.analog_plant is not None:
         lam_a, Wa, Va = sla.eig(loops.matrix(K, "analog"), left=True, right=True)
         a_abs = float(lam_a.real.max())
+        a_f = float(abs(lam_a[np.argmax(lam_a.real)].imag) / (2 * np.pi))
         for r, (_, _, f, z, _) in zip(results, modes_of(lam_a, Wa, Va, [plant.blocks[b] for b in modes])):
             r.f_analog, r.zeta_analog = f, z
     peak = None
@@ -204,7 +209,8 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
         steps = int(horizon / loops.ts) if horizon else actuator_steps(loops)
         peak = float(np.max(np.abs(sampled_actuator(loops, K, disturbance, steps))))
     check = LoopCheck(plant.name, ms_peak[1], ms_peak[0], bool(nyq), float(lam.real.max()), radius, rf,
-                      a_abs, results, list(targets), czeta, peak)
+                      a_abs, results, list(targets), czeta, peak,
+                      abscissa_f_hz=float(abs(lam[np.argmax(lam.real)].imag) / (2 * np.pi)), analog_f_hz=a_f)
     _violations(check, ms_max, rails, peaks)
     return check
 

@@ -80,6 +80,10 @@ def _refined(axes, feasible, keep, sign):
     return out
 
 
+#: A trade-off design whose worst Ms is below this fraction of its limit is not bound by the limit.
+INACTIVE = 0.98
+
+
 @dataclass
 class TradeOff:
     """Designs at a sequence of Ms limits: the limit, the verified worst Ms and target damping."""
@@ -103,28 +107,53 @@ class TradeOff:
                 "notes": [{"ms_limit": m, "message": msg} for m, msg in self.notes()]}
 
 
-def tradeoff(plants, ms_limits, **options) -> TradeOff:
+def tradeoff(plants, ms_limits, reuse=None, **options) -> TradeOff:
     """:func:`~avc.tuning.design.design` at each ``Ms`` limit (increasing), warm-started from the
     previous design; a limit that cannot be met is recorded with its message. A design worse than
     the previous limit's (a local optimum: the previous design meets the larger limit too) is
-    replaced by that one, so the curve does not fall."""
+    replaced by that one, so the curve does not fall. The sampled-loop, analog-loop and actuator
+    limits the previous design needed are in each NLP from the start.
+
+    A design solved at its limit (not a start kept for want of a better solution) whose Ms stays below :data:`INACTIVE` of it is not bound by the Ms
+    limit: the larger limits keep it (their NLPs are the same near it).
+
+    ``reuse``: a :class:`TradeOff` of the same family under fewer limits (e.g. the Ms limit and
+    stability only). Where its design at a limit also meets every limit here (verified as a design
+    is), it is this curve's design too: it is optimal for the smaller feasible set it lies in, and no
+    solve is needed."""
     from avc.errors import NumericalError, UserError
-    from avc.tuning.design import design
-    results, messages, x0, prev = [], [], None, None
+    from avc.tuning.design import DesignProblem, DesignResult, design
+    from avc.tuning.evaluate import verify
+    earlier = {} if reuse is None else {m: r for m, r in zip(reuse.ms_limits, reuse.results) if r is not None}
+    results, messages, x0, prev, lazy, inactive = [], [], None, None, (), False
     for ms in sorted(ms_limits):
-        try:
-            r = design(plants, ms_max=ms, x0=x0, **options)
-        except (UserError, NumericalError) as exc:
-            r, msg = None, f"{type(exc).__name__}: {exc}"
-        else:
-            msg = ""
-        if prev is not None and (r is None or r.value < prev.value):
+        r, msg = None, ""
+        if inactive:            # the previous limit did not bind its own design: a larger one changes nothing
+            results.append(prev)
+            messages.append(f"Ms <= {prev_limit:g} is not active at its design (Ms {prev.worst_ms:.3f}): the same design")
+            continue
+        if ms in earlier:
+            problem = DesignProblem(plants, ms_max=ms, **options)
+            checks = verify(problem, earlier[ms].controller)
+            if all(ch.ok for ch in checks):
+                old = earlier[ms]
+                r = DesignResult(old.controller, old.family, old.objective, problem._value(checks), checks, old.active,
+                                 old.status + "; meets every limit of this curve", old.rounds, 0.0, old.starts,
+                                 problem._settings())
+        if r is None:
+            try:
+                r = design(plants, ms_max=ms, x0=x0, lazy=lazy, **options)
+            except (UserError, NumericalError) as exc:
+                r, msg = None, f"{type(exc).__name__}: {exc}"
+        kept = prev is not None and (r is None or r.value < prev.value)
+        if kept:
             # the design at the lower limit meets this one too: a local optimum below it is not the curve
             r, msg = prev, (msg + "; " if msg else "") + "the design of the lower limit is kept (better)"
         results.append(r)
         messages.append(msg)
         if r is not None:
-            x0, prev = _params_of(r), r
+            x0, prev, lazy, prev_limit = _params_of(r), r, r.settings.get("lazy", ()), ms
+            inactive = not kept and not r.status.startswith("start") and r.worst_ms < INACTIVE * ms
     return TradeOff(sorted(ms_limits), results, messages)
 
 
