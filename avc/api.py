@@ -69,6 +69,18 @@ def build(model, overrides=()) -> Model:
     return Model(path, list(overrides), structure, path.read_text(encoding="utf-8"))
 
 
+def _piezo(model: Model, inputs=None, electrodes="open", rayleigh=None):
+    """The model's ``PiezoPlant`` for these settings, built once per :class:`Model` (its condensation
+    is most of its cost; ``avc run`` asks for the same plant in several steps)."""
+    from avc.systems.plant import PiezoPlant
+    cache = model.__dict__.setdefault("_piezo", {})
+    key = (tuple(inputs) if inputs else None, electrodes, None if rayleigh is None else tuple(map(float, rayleigh)))
+    if key not in cache:
+        cache[key] = PiezoPlant(model.structure, inputs=list(inputs) if inputs else None, electrodes=electrodes,
+                                rayleigh=rayleigh)
+    return cache[key]
+
+
 def modes(model: Model, n=None, electrodes="open"):
     """Natural frequencies, kinds and shapes (thesis eq. 2.7): a ``ModalResult``."""
     return model.structure.modal(n, electrodes=electrodes)
@@ -107,9 +119,8 @@ def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, f_hz=None, met
     Thesis eq. 2.72 and Section 3.2.1 (Figure 53), eq. 2.60 (Rayleigh damping).
     """
     from avc.simulate.piezo import static_gain
-    from avc.systems.plant import PiezoPlant
     f_hz = np.geomspace(*BAND_HZ, 2000) if f_hz is None else np.asarray(f_hz, float)
-    plant = PiezoPlant(model.structure, inputs=[input] if input else None, rayleigh=rayleigh)
+    plant = _piezo(model, [input] if input else None, rayleigh=rayleigh)
     input = input or (plant.part.inputs[0] if plant.part.inputs else None)
     output = output or (plant.sensors[0] if plant.sensors else None)
     if input is None or output is None:
@@ -286,10 +297,8 @@ def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output
     ----------
     Thesis eq. 2.72; ``docs/systems.md`` (modal truncation with static correction).
     """
-    from avc.systems.plant import PiezoPlant
     from avc.tuning.defaults import FULL_MODEL_MODES
-    plant = PiezoPlant(model.structure, inputs=[input] if input else None, electrodes=electrodes,
-                       rayleigh=rayleigh)
+    plant = _piezo(model, [input] if input else None, electrodes, rayleigh)
     output = output or (plant.sensors[0] if plant.sensors else None)
     if not plant.part.inputs or output is None:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name them)",
@@ -336,8 +345,7 @@ def analog_factor(model: Model, noise_gains=ANALOG_NOISE_GAINS, r_in=ANALOG_R_IN
 
     from avc.gap.control import TL07X_GBW_HZ
     from avc.gap.frf import blocked_capacitance
-    from avc.systems.plant import PiezoPlant
-    plant = PiezoPlant(model.structure)
+    plant = _piezo(model)
     if not plant.sensors:
         raise InvalidRequestError("the model needs a sensor electrode", file=model.path)
     tau = abs(blocked_capacitance(plant, plant.sensors[0])) * r_in
@@ -465,8 +473,7 @@ def plant_gain_ratio(model: Model) -> float:
     gains to the same loop gain here (``docs/simulate.md``; 0.2240 on thesis_plate)."""
     from avc.simulate import loop_system
     from avc.simulate.piezo import static_gain
-    from avc.systems.plant import PiezoPlant
-    ls = loop_system(PiezoPlant(model.structure))
+    ls = loop_system(_piezo(model))
     return THESIS_TIP_1V / static_gain(ls.system, ls.system.outputs.index("tip"))
 
 
@@ -593,8 +600,7 @@ def sampled_plant(model: Model, method="modal", dt=20e-6, n_modes=40, rayleigh=R
     Thesis Sections 2.1.3.2 and 3.6.3; ``docs/simulate.md``.
     """
     from avc.simulate import loop_system
-    from avc.systems.plant import PiezoPlant
-    piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
+    piezo = _piezo(model, rayleigh=rayleigh)
     if not piezo.part.inputs or not piezo.sensors:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
     ls = loop_system(piezo, polarity="positive")

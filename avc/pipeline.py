@@ -332,7 +332,7 @@ def _designs(ctx):
             failed["H2 (LQG)"] = f"{type(exc).__name__}: {exc}"
     ctx.values["designs"] = designs
     controllers = {name: r.controller for name, r in designs.items()}
-    thesis, ratio = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
+    thesis, ratio = _thesis(ctx)
     others = dict(thesis)
     if ctx.values.get("zn") is not None and ctx.values["zn"].tau is not None:
         others["Ziegler-Nichols"] = ctx.values["zn"]
@@ -368,6 +368,13 @@ def _designs(ctx):
             "goal_met": best is not None and worst(best) >= 2 * pd}
 
 
+def _thesis(ctx):
+    """The thesis's PDs mapped by the plant-gain ratio (:func:`avc.api.thesis_controllers`), once."""
+    if "thesis" not in ctx.values:
+        ctx.values["thesis"] = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
+    return ctx.values["thesis"]
+
+
 def _tradeoff(ctx):
     """The PD designed on the full model at a sequence of Ms limits, with all the limits and with the
     Ms limit and stability only; the chosen PD and the thesis's mapped PDs evaluated on the same loop."""
@@ -387,7 +394,7 @@ def _tradeoff(ctx):
     curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
                                          controller="pd", reuse=loose, **opts),
               "Ms and stability only": loose}
-    thesis, ratio = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
+    thesis, ratio = _thesis(ctx)
     marks, rows = {}, []
     for label, c in {"chosen PD (all plants)": ctx.values["tuned"], **thesis}.items():
         ch = api.evaluate([full], c, names=["full model"], analog=plants.analog, ts=ctx.opt["dt_s"],

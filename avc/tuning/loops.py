@@ -147,8 +147,13 @@ def closed_loop(P, K):
     Ak, Bk, Ck, Dk = K
     Dk = float(np.ravel(Dk)[0])
     E = 1.0 / (1.0 + Dp * Dk)
-    return np.block([[Ap - E * Dk * (Bp @ Cp), -E * (Bp @ Ck)],
-                     [E * (Bk @ Cp), Ak - E * Dp * (Bk @ Ck)]])
+    n, m = Ap.shape[0], Ak.shape[0]
+    M = np.empty((n + m, n + m))
+    M[:n, :n] = Ap - E * Dk * (Bp @ Cp)
+    M[:n, n:] = -E * (Bp @ Ck)
+    M[n:, :n] = E * (Bk @ Cp)
+    M[n:, n:] = Ak - E * Dp * (Bk @ Ck)
+    return M
 
 
 def zoh(A, B, ts):
@@ -177,12 +182,13 @@ def sampled_matrix(Pd, Kd):
     Ad, Bd, Cd, Dd = Kd
     Dd = float(np.ravel(Dd)[0])
     n, m = Phi.shape[0], Ad.shape[0]
-    Z = np.zeros
-    return np.block([
-        [Phi, Z((n, 1)), Z((n, m)), Gam],
-        [Z((1, n)), Z((1, 1)), Z((1, m)), np.ones((1, 1))],
-        [Bd @ C, Bd * D, Ad, Z((m, 1))],
-        [-Dd * C, -Dd * D * np.ones((1, 1)), -Cd, Z((1, 1))]])
+    M = np.zeros((n + m + 2, n + m + 2))
+    M[:n, :n], M[:n, -1:] = Phi, Gam
+    M[n, -1] = 1.0
+    M[n + 1:n + 1 + m, :n], M[n + 1:n + 1 + m, n] = Bd @ C, Bd[:, 0] * D
+    M[n + 1:n + 1 + m, n + 1:n + 1 + m] = Ad
+    M[-1, :n], M[-1, n], M[-1, n + 1:n + 1 + m] = -Dd * C[0], -Dd * D, -Cd[0]
+    return M
 
 
 def participation(W, V):

@@ -161,11 +161,16 @@ def closed_and_derivatives(P, K, dK):
     M = closed_loop(P, K)
     BC = Bp @ Cp
     out = []
+    n = Ap.shape[0]
+    BCk, BkCk = Bp @ Ck, Bk @ Ck
     for dA, dB, dC, dD in dK:
         dE = -E ** 2 * Dp * dD
-        out.append(np.block([[-(E ** 2) * dD * BC, -(dE * (Bp @ Ck) + E * (Bp @ dC))],
-                             [(dE * Bk + E * dB) @ Cp,
-                              dA - Dp * (dE * (Bk @ Ck) + E * (dB @ Ck) + E * (Bk @ dC))]]))
+        dM = np.empty_like(M)
+        dM[:n, :n] = -(E ** 2) * dD * BC
+        dM[:n, n:] = -(dE * BCk + E * (Bp @ dC))
+        dM[n:, :n] = (dE * Bk + E * dB) @ Cp
+        dM[n:, n:] = dA - Dp * (dE * BkCk + E * (dB @ Ck) + E * (Bk @ dC))
+        out.append(dM)
     return M, out
 
 
