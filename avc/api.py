@@ -365,6 +365,10 @@ def analog_factor(model: Model, noise_gains=ANALOG_NOISE_GAINS, r_in=ANALOG_R_IN
     return control.ss(A, B, C, 0.0)
 
 
+#: How the report names the ROM among the design plants.
+ROM_SOURCE = "the fitted reduced-order model (evaluated, not designed for)"
+
+
 @dataclass
 class DesignPlants:
     """The plants one controller is designed for, their names, the analog loop's factor, and the ROM
@@ -394,7 +398,7 @@ def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_
     plants = [full_plant(model, n_modes, rayleigh, input, output, electrodes)]
     names, sources = ["full model"], {}
     if rom is not None:
-        sources["ROM"] = "the fitted reduced-order model (evaluated, not designed for)"
+        sources["ROM"] = ROM_SOURCE
     sources["full model"] = f"{model.path.name}: modes + static correction, Rayleigh {tuple(rayleigh)}"
     protos = prototypes() if use_prototypes else []
     if use_prototypes == "auto":

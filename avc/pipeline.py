@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import pickle
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +40,8 @@ from avc.tuning.defaults import DESIGN
 OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "points": 2000,
            "ms_max": DESIGN["ms_max"], "starts": DESIGN["starts"], "scan": DESIGN["scan"], "prototypes": 1,
            "controllers": 1, "tradeoff_points": 9, "dt_s": 20e-6, "steps": 10_000,
-           "sim_modes": 40, "full_steps": 1000, "step_volts": DESIGN["disturbance"], "mode_pictures": 3}
+           "sim_modes": 40, "full_steps": 1000, "step_volts": DESIGN["disturbance"], "mode_pictures": 3,
+           "parallel": 1}
 #: What ``--quick`` changes.
 QUICK = {"points": 400, "steps": 2500, "full_steps": 200, "starts": 2, "scan": 64, "tradeoff_points": 5}
 #: The values each option may take: (integer?, smallest, largest, why); a limit name of
@@ -58,6 +62,7 @@ RULES = {
     "full_steps": (True, 10, "steps", "full-order steps of the check"),
     "step_volts": (False, -1e3, 1e3, "disturbance step (V)"),
     "mode_pictures": (True, 0, 50, "mode-shape pictures"),
+    "parallel": (True, 0, 1, "1: work beside the steps in worker processes (Linux, 2 or more cores); 0: none"),
 }
 _OPEN = {"ms_max", "kp_max", "kd_max"}          # the smallest value itself is not allowed
 
@@ -93,10 +98,91 @@ class RunResult:
         return next(s for s in self.steps if s.name == name)
 
 
+class _Jobs:
+    """Work done beside the steps in forked worker processes (Linux with two or more cores): each job's
+    outcome (its value, or the ``UserError``/``NumericalError`` it raised) comes back pickled through a
+    pipe; at most :data:`WORKERS` run at once, and a job started while they are busy runs at once in
+    the run's own process (the run never waits for a free worker). Disabled (``run.parallel = 0``, no
+    ``fork``, one core), every job runs when it is started. A job's inputs are the parent's memory at
+    the fork: it may use any object, and returns only what pickles."""
+
+    def __init__(self, enabled):
+        self.enabled = bool(enabled) and hasattr(os, "fork") and sys.platform.startswith("linux") \
+            and (os.cpu_count() or 1) > 1
+        self.jobs, self.running = {}, []
+
+    def start(self, key, fn):
+        self._reap()
+        if not self.enabled or len(self.running) >= WORKERS:
+            self.jobs[key] = _outcome(fn)
+            return
+        sys.stdout.flush()
+        sys.stderr.flush()
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:                                    # the worker: do the job, send the outcome, end
+            os.close(r)
+            for k in self.running:                      # the other workers' pipes are the parent's
+                os.close(self.jobs[k][1])
+            self.enabled, self.jobs, self.running = False, {}, []     # its own jobs run in it
+            try:
+                data = pickle.dumps(_outcome(fn))
+            except BaseException:                       # noqa: B036 - a bug (or an interrupt) goes back as text
+                data = pickle.dumps(("bug", traceback.format_exc()))
+            with os.fdopen(w, "wb") as f:
+                f.write(data)
+            os._exit(0)
+        os.close(w)
+        self.jobs[key] = (pid, r)
+        self.running.append(key)
+
+    def _reap(self):
+        """Collect the workers that have sent their outcome (without waiting for the others)."""
+        import select
+        for key in list(self.running):
+            ready, _, _ = select.select([self.jobs[key][1]], [], [], 0)
+            if ready:
+                self._finish(key)
+
+    def _finish(self, key):
+        pid, r = self.jobs[key]
+        with os.fdopen(r, "rb") as f:
+            data = f.read()
+        os.waitpid(pid, 0)
+        self.running.remove(key)
+        self.jobs[key] = pickle.loads(data) if data else ("bug", "the worker process ended without a result")
+
+    def result(self, key):
+        """The job's value; its ``UserError``/``NumericalError`` raised again; a bug as RuntimeError."""
+        if key in self.running:
+            self._finish(key)
+        kind, value = self.jobs.pop(key)
+        if kind == "ok":
+            return value
+        if kind == "error":
+            raise value
+        raise RuntimeError(f"a worker process of avc run failed:\n{value}")
+
+    def pending(self):
+        return list(self.jobs)
+
+
+#: Worker processes at once beside the run's own (the run and its longest jobs share two cores).
+WORKERS = 2
+
+
+def _outcome(fn):
+    try:
+        return ("ok", fn())
+    except (UserError, NumericalError) as exc:
+        return ("error", exc)
+
+
 class _Context:
     def __init__(self, folder, options, progress):
         self.dir, self.opt, self.progress = folder, options, progress
         self.values, self.files = {}, []
+        self.jobs = _Jobs(options.get("parallel", 1))
 
     def write(self, name, text):
         atomic_write(self.dir / name, text)
@@ -105,6 +191,16 @@ class _Context:
     def added(self, *names):
         self.files.extend(names)
         return names
+
+    def figure(self, name, fn, *args, **kwargs):
+        """Figure ``name`` of the folder drawn by ``fn(*args, **kwargs)`` in a worker (:class:`_Jobs`);
+        every figure is waited for before the report is written."""
+        self.jobs.start(f"figure {name}", lambda: fn(*args, **kwargs) and None)
+        self.files.append(name)
+
+    def wait_figures(self):
+        for key in [k for k in self.jobs.pending() if k.startswith("figure ")]:
+            self.jobs.result(key)
 
 
 def run_options(overrides, quick=False):
@@ -175,19 +271,36 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
 def _run_steps(ctx, model, model_keys):
     records = [StepRecord(name, title, needs) for name, title, needs, _ in STEPS]
     by_name = {r.name: r for r in records}
+    fns = {name: fn for name, _, _, fn in STEPS}
     t_run = time.perf_counter()
-    for i, (rec, (_, _, _, fn)) in enumerate(zip(records, STEPS), 1):
+    number = {r.name: i for i, r in enumerate(records, 1)}
+
+    def tag(rec):
+        return f"{number[rec.name]:2d}/{len(records)}"
+
+    def launch_ready():
+        """Start the background steps whose needs are done (in a worker: see :data:`BACKGROUND`)."""
+        for rec in records:
+            if rec.name in BACKGROUND and rec.status == "pending" and ctx.jobs.enabled \
+                    and all(by_name[n].status == "ok" for n in rec.needs):
+                rec.status = "running"
+                _say(ctx, f"{tag(rec)} {rec.title} (in a worker) ...")
+                ctx.jobs.start(f"step {rec.name}", _step_job(ctx, fns[rec.name]))
+
+    for rec in records:
+        if rec.status == "running":
+            continue
         missing = [n for n in rec.needs if by_name[n].status != "ok"]
         if missing:
             rec.status = "skipped"
             rec.message = "needs " + ", ".join(f"'{n}' ({by_name[n].status})" for n in missing)
-            _say(ctx, f"{i:2d}/{len(records)} {rec.name}: skipped ({rec.message})")
+            _say(ctx, f"{tag(rec)} {rec.name}: skipped ({rec.message})")
             continue
         if rec.name != "build":          # a model that cannot be built gives one error line only
-            _say(ctx, f"{i:2d}/{len(records)} {rec.title} ...")
+            _say(ctx, f"{tag(rec)} {rec.title} ...")
         t0 = time.perf_counter()
         try:
-            rec.summary = fn(ctx, model, model_keys) if rec.name == "build" else fn(ctx)
+            rec.summary = fns[rec.name](ctx, model, model_keys) if rec.name == "build" else fns[rec.name](ctx)
             rec.status = "ok"
         except (UserError, NumericalError) as exc:
             if rec.name == "build":
@@ -195,10 +308,71 @@ def _run_steps(ctx, model, model_keys):
             rec.status, rec.message = "failed", f"{type(exc).__name__}: {exc}"
             rec.numerical = isinstance(exc, NumericalError)
         rec.seconds = time.perf_counter() - t0
-        _say(ctx, f"{i:2d}/{len(records)} {rec.name}: {rec.status} in {rec.seconds:.1f} s"
+        _say(ctx, f"{tag(rec)} {rec.name}: {rec.status} in {rec.seconds:.1f} s"
                   + (f" ({rec.message})" if rec.message else ""))
+        if rec.name == "build" and ctx.jobs.enabled:
+            _prefetch_design_plants(ctx)
+        launch_ready()
+    for rec in records:
+        if rec.status == "running":
+            try:
+                rec.summary, files, rec.seconds = ctx.jobs.result(f"step {rec.name}")
+                ctx.files.extend(files)
+                rec.status = "ok"
+            except (UserError, NumericalError) as exc:
+                rec.status, rec.message = "failed", f"{type(exc).__name__}: {exc}"
+                rec.numerical = isinstance(exc, NumericalError)
+            _say(ctx, f"{tag(rec)} {rec.name}: {rec.status} in {rec.seconds:.1f} s (in a worker)"
+                      + (f" ({rec.message})" if rec.message else ""))
+    ctx.wait_figures()
     _say(ctx, f"all steps: {time.perf_counter() - t_run:.1f} s")
     return records
+
+
+#: Steps run in a worker process beside the others when ``run.parallel`` is 1 (:class:`_Jobs`): no
+#: later step reads what they leave in the context, only their files and their summary.
+BACKGROUND = ("tradeoff", "loop_margins", "step_reduced", "full_check")
+
+
+def _step_job(ctx, fn):
+    """A background step as a job: ``(summary, files written, seconds)`` (its figures drawn in the
+    worker)."""
+    def job():
+        t0 = time.perf_counter()
+        first = len(ctx.files)
+        summary = fn(ctx)
+        return summary, ctx.files[first:], time.perf_counter() - t0
+    return job
+
+
+def _prefetch_design_plants(ctx):
+    """Start the design plants (the full model and the diagnosed prototypes: four modal analyses, the
+    ROM not needed) in a worker right after the build, for the tune step (:func:`_design_plants`)."""
+    model = ctx.values["model"]
+    use = "auto" if ctx.opt["prototypes"] else False
+    ctx.jobs.start("design plants", lambda: _plants_data(api.design_plants(model, use_prototypes=use)))
+    ctx.values["design plants prefetched"] = True
+
+
+def _plants_data(plants):
+    """The matrices of a :class:`avc.api.DesignPlants` (what pickles: python-control systems do not)."""
+    def mats(sys):
+        return None if sys is None else tuple(np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
+    return {"plants": [mats(p) for p in plants.plants], "names": plants.names, "analog": mats(plants.analog),
+            "sources": plants.sources}
+
+
+def _design_plants(ctx):
+    """The design plants of the run, from the worker that started after the build or built here."""
+    import control
+    use = "auto" if ctx.opt["prototypes"] else False
+    rom = ctx.values["plant"]
+    if not ctx.values.pop("design plants prefetched", False):
+        return api.design_plants(ctx.values["model"], rom=rom, use_prototypes=use)
+    d = ctx.jobs.result("design plants")
+    return api.DesignPlants([control.ss(*m) for m in d["plants"]], d["names"],
+                            None if d["analog"] is None else control.ss(*d["analog"]),
+                            {"ROM": api.ROM_SOURCE, **d["sources"]}, rom)
 
 
 def _say(ctx, text):
@@ -231,9 +405,8 @@ def _modes(ctx):
     ctx.values["modes"] = r
     for i in range(min(int(ctx.opt["mode_pictures"]), len(r.frequencies_hz))):
         name = f"mode{i + 1}.png"
-        plot_mode(m.structure, r.shapes[:, i], ctx.dir / name,
-                  f"mode {i + 1}: {r.frequencies_hz[i]:.2f} Hz ({r.kinds[i]})")
-        ctx.added(name)
+        ctx.figure(name, plot_mode, m.structure, r.shapes[:, i], ctx.dir / name,
+                   f"mode {i + 1}: {r.frequencies_hz[i]:.2f} Hz ({r.kinds[i]})")
     write_mesh(m.structure, ctx.dir / "modes.vtu", r.shapes)
     ctx.added("modes.vtu")
     return {"modes": [{"f_hz": float(f), "kind": k} for f, k in zip(r.frequencies_hz, r.kinds)]}
@@ -248,8 +421,9 @@ def _frf(ctx):
     write_frf(ctx.dir / "frf.csv", r.frd)
     modes = ctx.values.get("modes")
     marks = [] if modes is None else [x for x in modes.frequencies_hz if f[0] <= x <= f[-1]]
-    plot_bode(r.frd, ctx.dir / "frf.png", f"{r.input} -> {r.output}, Rayleigh {r.rayleigh}", marks)
-    ctx.added("frf.csv", "frf.png")
+    ctx.added("frf.csv")
+    ctx.figure("frf.png", plot_bode, r.frd, ctx.dir / "frf.png", f"{r.input} -> {r.output}, Rayleigh {r.rayleigh}",
+               marks)
     return r.to_dict()
 
 
@@ -262,8 +436,8 @@ def _fit(ctx):
     r = api.fit(frd, int(ctx.opt["poles"]), ctx.opt["zeros"])
     summary = r.to_dict()
     write_tf_json(ctx.dir / "fit.json", r.tf, **summary)
-    plot_fit(frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent[0]:.2f} %")
-    ctx.added("fit.json", "fit.png")
+    ctx.added("fit.json")
+    ctx.figure("fit.png", plot_fit, frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent[0]:.2f} %")
     sign = api.polarity(r.tf)
     static = ctx.values["frf"].static_gain
     if sign * static <= 0:
@@ -278,8 +452,7 @@ def _fit(ctx):
 def _margins(ctx):
     from avc.plots.control import plot_margins
     a = api.margins(ctx.values["plant"])
-    plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_plant.png")
-    ctx.added("margins_plant.png")
+    ctx.figure("margins_plant.png", plot_margins, a.loop, a.margins, a.sensitivity, ctx.dir / "margins_plant.png")
     return a.to_dict()
 
 
@@ -298,8 +471,7 @@ def _design_options(ctx) -> dict:
 def _tune(ctx):
     from avc.tuning.design import check_options
     check_options(**_design_options(ctx))          # refused before the plants are built
-    plants = api.design_plants(ctx.values["model"], rom=ctx.values["plant"],
-                               use_prototypes="auto" if ctx.opt["prototypes"] else False)
+    plants = _design_plants(ctx)
     ctx.values["design_plants"] = plants
     r = api.tune(plants, controller="pd", **_design_options(ctx))
     ctx.values["designs"] = {"PD": r}
@@ -347,12 +519,11 @@ def _designs(ctx):
     g = LoopResponse(full)(w)
     closed = {name: g / (1 + c.response(w) * g) for name, c in controllers.items()
               if all(ch.stable for ch in checks[name])}
-    plot_closed_loop_frf(w, g, closed, ctx.dir / "closed_loop_frf.png",
-                         "full model: disturbance at the actuator -> sensor, open loop and each design")
+    ctx.figure("closed_loop_frf.png", plot_closed_loop_frf, w, g, closed, ctx.dir / "closed_loop_frf.png",
+               "full model: disturbance at the actuator -> sensor, open loop and each design")
     ctx.write("closed_loop_frf.csv", _csv({"f_hz": w / (2 * np.pi), "open_dB": 20 * np.log10(np.abs(g))}
                                           | {f"{k.replace(' ', '_')}_dB": 20 * np.log10(np.abs(h))
                                              for k, h in closed.items()}))
-    ctx.added("closed_loop_frf.png")
 
     def worst(name):          # over the plants designed for (the ROM is evaluated, not designed for)
         return min(min(ch.target_zeta) for ch in checks[name] if ch.name in plants.names)
@@ -404,9 +575,8 @@ def _tradeoff(ctx):
         rows.append({"label": label, "Ms": ch.Ms, "worst_zeta": min(ch.target_zeta), "stable": ch.stable,
                      "stable_analog": ch.stable_analog, "peak_actuator": ch.peak_actuator,
                      "law": api.describe_controller(c)})
-    plot_tradeoff({k: [(ms, z) for _, ms, z, _ in c.points()] for k, c in curves.items()}, marks,
-                  ctx.dir / "tradeoff.png", f"PD on the full model (thesis gains mapped by {ratio:.4f})")
-    ctx.added("tradeoff.png")
+    ctx.figure("tradeoff.png", plot_tradeoff, {k: [(ms, z) for _, ms, z, _ in c.points()] for k, c in curves.items()},
+               marks, ctx.dir / "tradeoff.png", f"PD on the full model (thesis gains mapped by {ratio:.4f})")
     return {"curves": {k: c.to_dict() for k, c in curves.items()}, "marks": rows, "plant_gain_ratio": ratio}
 
 
@@ -424,8 +594,8 @@ def _loop_margins(ctx):
         a = api.margins(ctx.values["plant"], c)
         out[label] = a.to_dict()
         if label == "tuned":
-            plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_tuned.png")
-            ctx.added("margins_tuned.png")
+            ctx.figure("margins_tuned.png", plot_margins, a.loop, a.margins, a.sensitivity,
+                       ctx.dir / "margins_tuned.png")
     plants = ctx.values.get("design_plants")
     if plants is not None and "tuned" in out:
         full = plants.plants[plants.names.index("full model")]
@@ -440,11 +610,10 @@ def _step_reduced(ctx):
     runs = {"open loop": api.step_response(ctx.values["plant"], PDController(0.0, 0.0), amplitude=volts)}
     runs.update({label: api.step_response(ctx.values["plant"], c, amplitude=volts)
                  for label, c in _controllers(ctx).items()})
-    plot_step_responses(runs, ctx.dir / "step_reduced.png")
+    ctx.figure("step_reduced.png", plot_step_responses, runs, ctx.dir / "step_reduced.png")
     t = next(iter(runs.values())).t
     cols = {"time_s": t} | {f"{k.replace(' ', '_')}_sensor_V": r.y for k, r in runs.items()}
     ctx.write("step_reduced.csv", _csv(cols))
-    ctx.added("step_reduced.png")
     return {k: r.metrics for k, r in runs.items()}
 
 
@@ -459,8 +628,7 @@ def _simulate(ctx):
     sim = api.simulate(sampled, ctx.values["tuned"], int(ctx.opt["steps"]), ctx.opt["step_volts"])
     ctx.values["simulation"] = sim
     ctx.write("simulation.csv", _csv(sim.columns()))
-    plot_simulation(sim, ctx.dir / "simulation.png")
-    ctx.added("simulation.png")
+    ctx.figure("simulation.png", plot_simulation, sim, ctx.dir / "simulation.png")
     return sim.to_dict() | {"sampled_stability": stability}
 
 
@@ -471,8 +639,7 @@ def _full_check(ctx):
     full = api.simulate(full_plant, ctx.values["tuned"], n, ctx.opt["step_volts"])
     modal = api.simulate(ctx.values["sampled"], ctx.values["tuned"], n, ctx.opt["step_volts"])
     ctx.write("simulation_full.csv", _csv(full.columns()))
-    plot_simulation(modal, ctx.dir / "simulation_full.png", full=full)
-    ctx.added("simulation_full.png")
+    ctx.figure("simulation_full.png", plot_simulation, modal, ctx.dir / "simulation_full.png", full=full)
     return {"steps": n, "nrmse_modal_vs_full": api.compare_simulations(full, modal),
             "peak_actuator_V": float(np.max(np.abs(full.result.actuator)))}
 
@@ -490,8 +657,7 @@ def _netlists(ctx):
            "rlc": rlc_standard(nets.rlc_design, nets.rlc.opamp, "E24", band)}
     for key, net in (("pd", nets.pd), ("rlc", nets.rlc)):
         ctx.write(f"{key}.bom.csv", bom_csv(bill_of_materials(net, std[key].parts)))
-        plot_schematic(net, ctx.dir / f"{key}_schematic.png")
-        ctx.added(f"{key}_schematic.png")
+        ctx.figure(f"{key}_schematic.png", plot_schematic, net, ctx.dir / f"{key}_schematic.png")
     # every other designed controller as op-amp sections (avc.circuits.realise)
     from avc.circuits.spice import write_spice
     circuits = {}
@@ -502,8 +668,7 @@ def _netlists(ctx):
         cc = api.controller_circuit(name, r.controller)
         ctx.write(f"{slug}.cir", write_spice(cc.netlist))
         ctx.write(f"{slug}.bom.csv", bom_csv(bill_of_materials(cc.netlist, cc.standard.choices)))
-        plot_schematic(cc.netlist, ctx.dir / f"{slug}_schematic.png")
-        ctx.added(f"{slug}_schematic.png")
+        ctx.figure(f"{slug}_schematic.png", plot_schematic, cc.netlist, ctx.dir / f"{slug}_schematic.png")
         circuits[name] = cc
     ctx.values["circuits"] = circuits
     v = nets.pd_values
@@ -526,9 +691,9 @@ def _spice(ctx):
     band = (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"])
     check = api.spice_check(nets, band)
     controllers = {name: api.spice_check_controller(cc, band) for name, cc in ctx.values.get("circuits", {}).items()}
-    plot_spice(check, nets, ctx.dir / "spice.png", {n: c["curve"] for n, c in controllers.items()},
+    ctx.figure("spice.png", plot_spice, check, nets, ctx.dir / "spice.png",
+               {n: c["curve"] for n, c in controllers.items()},
                {n: cc.controller for n, cc in ctx.values.get("circuits", {}).items()})
-    ctx.added("spice.png")
     return {k: v for k, v in check.items() if k != "curves"} | {
         "controllers": {n: {k: v for k, v in c.items() if k != "curve"} for n, c in controllers.items()}}
 

@@ -2,7 +2,7 @@
 
 A controller is judged on up to four loops, in this order: the ROM (continuous), the full model
 (continuous), the sampled loop (the full model, ZOH, the loop delay and the filter) and the
-analog loop (the op-amp stages).  Each verdict carries its margin as text and, for an unstable
+analog loop (the op-amp stages and the sensing chain).  Each verdict carries its margin as text and, for an unstable
 loop, the frequency of its worst pole.  When the verdicts differ, the sentence names the first
 loop (in that order) that is unstable after one that is stable, and gives the difference
 between the two as the reason:
@@ -11,7 +11,8 @@ between the two as the reason:
   the modes above the fitted band, which the ROM does not have;
 * within the band: the full model's in-band dynamics, which the ROM only approximates;
 * full model stable, sampled loop unstable: the sampling (hold, delay, filter);
-* continuous or sampled stable, analog loop unstable: the op-amp stages' lag;
+* continuous or sampled stable, analog loop unstable: the analog chain (the sensing high-pass of
+  the sensor's capacitance on the input resistor, the op-amp stages' lag);
 * ROM unstable, a later loop stable: the ROM's fit error.
 
 References
@@ -72,7 +73,8 @@ def _reason(before, after, band_hz, sample_s):
         return f"the sampling (zero-order hold{hold}, the loop delay and the filter), which the " \
                "continuous loop does not have"
     if after.loop == "analog":
-        return "the op-amp stages' lag, which the other loops do not have"
+        return ("the analog chain (the sensing high-pass of the sensor's capacitance on the input resistor "
+                "and the op-amp stages' lag), which the other loops do not have")
     return "the difference between the two loops"
 
 
