@@ -24,6 +24,7 @@ def test_netlists_section(reference, tmp_path, controller, words):
     ctx = pipeline._Context(tmp_path, dict(pipeline.OPTIONS), progress=False)
     ctx.values.update(plant=rom(reference), tuned=controller)
     summary = pipeline._netlists(ctx)
+    ctx.wait_figures()
     rep = Report("t")
     _netlists(rep, summary, ctx)
     text = rep.markdown()
@@ -35,3 +36,21 @@ def test_netlists_section(reference, tmp_path, controller, words):
         assert (tmp_path / f).stat().st_size > 100
     assert "pd_schematic.png" in text and "rlc_schematic.png" in text
     assert "(E24)" in (tmp_path / "pd.bom.csv").read_text()
+
+
+@pytest.mark.parametrize("controller", [
+    PDController(0.0, 9.931699714285485e-05, 3.3336072729182425e-05, 2e-5),     # a D law of avc run
+    PDController(-1.398, 5.283e-4, 1.88e-4, 2e-5),
+])
+def test_designed_controller_circuit_in_ngspice(controller):
+    """A designed controller's op-amp circuit (api.controller_circuit): the D law is a differentiator
+    with its filter and nothing else (2 op-amps: the feedthrough the differentiator form cancels is
+    rounding, not a third stage with a 1e12 ohm input), every part in the preferred ranges, and ngspice
+    (TL07x model) agrees with python-control's C(jw) within 1 % over 45-2000 Hz (the op-amp model's
+    finite bandwidth is the difference)."""
+    from avc import api
+    cc = api.controller_circuit("C", controller)
+    if controller.kp == 0:
+        assert cc.netlist.opamp_count() == 2
+    assert cc.realisation.out_of_range() == []
+    assert api.spice_check_controller(cc)["ac_peak_relative_error"] < 0.01

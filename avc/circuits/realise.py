@@ -460,7 +460,11 @@ def realise(controller, name="C(s)", gbw_hz=None):
     reals = [m for m in modes if m.real]
     w = [m.wn for m in modes] or [1.0]
     high = _forms(pairs, reals, direct, np.geomspace(min(w) / 100, max(w) * 100, 400))
-    direct = direct + sum(m.b / m.wn for m, h in zip(reals, high) if h)
+    moved = [m.b / m.wn for m, h in zip(reals, high) if h]
+    scale = abs(direct) + sum(abs(x) for x in moved)
+    direct = direct + sum(moved)
+    if abs(direct) <= NEGLIGIBLE * scale:        # a feedthrough the differentiator form cancels (a D law)
+        direct = 0.0
     lows = [(m.wn, m.b) for m, h in zip(reals, high) if not h]
     highs = [(m.wn, -m.b / m.wn) for m, h in zip(reals, high) if h]
     what = f"+{check_text(name, 'name')} (order {len(pairs) * 2 + len(reals)})"

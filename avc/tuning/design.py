@@ -612,8 +612,11 @@ class DesignProblem:
         return max(c.worst_peak_ratio for c in checks)
 
     def _refine(self, checks):
+        """Grid points where the check found |S| near or above the limit: 0.2 % apart within 3 % of each
+        such frequency and 0.5 % apart within 15 % (a sharp peak moves with the gains: the next solve
+        must not find it again just beside the new points)."""
         for j, c in enumerate(checks):
-            extra = [w * (1 + np.linspace(-0.03, 0.03, 31)) for w in c.w_worst]
+            extra = [w * (1 + np.linspace(-a, a, k)) for w in c.w_worst for a, k in ((0.03, 31), (0.15, 61))]
             self.grids[j] = np.unique(np.concatenate([self.grids[j], *extra]))
         self.grid_version += 1
 
