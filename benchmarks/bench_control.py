@@ -178,6 +178,25 @@ def bench_design():
     acceptance += (f"\n\nThe design reaches {100 * pd.value / best.value:.1f} % of the lattice's best "
                    "(acceptance: at least 90 %).\n")
     plants = api.design_plants(model)
+    # the design of avc run (four plants, the analog loop) with and without the modes the loop cannot see
+    import avc.tuning.loops as loops
+    t0 = time.perf_counter()
+    robust = api.design(plants, controller="pd")
+    t_robust = time.perf_counter() - t0
+    kept, loops.DECOUPLED = loops.DECOUPLED, -1.0
+    try:
+        t0 = time.perf_counter()
+        full = api.design(plants, controller="pd")
+        t_full = time.perf_counter() - t0
+    finally:
+        loops.DECOUPLED = kept
+    n_left = sum(len(loops.ModalPlant(p).decoupled) for p in plants.plants)
+    acceptance += "\n" + table(
+        ["PD for the full model and the 3 prototypes (avc run's tune)", "time", "law", "worst target zeta (1e-3)"],
+        [[f"modes the loop cannot see left out ({n_left} over the four plants)", f"{t_robust:.1f} s",
+          api.describe_controller(robust.controller), f"{1e3 * robust.worst_zeta:.2f}"],
+         [f"baseline: every mode kept ({t_full / t_robust:.1f}x the time)", f"{t_full:.1f} s",
+          api.describe_controller(full.controller), f"{1e3 * full.worst_zeta:.2f}"]]) + "\n"
     rows = []
     for name in ("pd", "d", "ppf", "irc", "h2"):
         for label, ps in (("nominal", [G]), ("nominal + 3 prototypes", plants)):

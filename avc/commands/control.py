@@ -126,9 +126,10 @@ def _model_options(p):
 
 
 def _pd_options(p):
-    p.add_argument("--kp", type=KP, default=None, help="controller proportional gain")
-    p.add_argument("--kd", type=KD, default=None, help="controller derivative gain (s)")
-    p.add_argument("--tau", type=TAU, default=None, help="derivative filter (s); none = ideal")
+    p.add_argument("--kp", type=KP, default=None,
+                   help="controller proportional gain (default: no controller, the plant alone; 0 with --kd)")
+    p.add_argument("--kd", type=KD, default=None, help="controller derivative gain (s; default 0)")
+    p.add_argument("--tau", type=TAU, default=None, help="derivative filter (s; default: none, ideal)")
     p.add_argument("--delay", type=DELAY, default=0.0,
                    help=f"loop delay (s; default 0: none; the designs' is {DESIGN['delay']:g})")
 

@@ -3,9 +3,9 @@
 The thesis's workflow (Sections 3.2-3.5) through ``avc.api``, the functions ``avc run`` is made
 of: the actuator -> sensor frequency response of the plate with the Rayleigh damping of Table 11
 (eq. 2.60), an 8-pole ``tfest`` reduced-order model (eq. 3.4, Table 12's choice), its margins and
-sensitivity peaks (Figures 65-67, Table 14), a PD controller tuned by CasADi under Ms <= 2 and
-protected against what the ROM does not know (Section 3.6.2.2: gains that look perfect on a ROM can
-destabilise the real plate), and a check of that controller on the full model, both continuous
+sensitivity peaks (Figures 65-67, Table 14), a PD controller designed by CasADi under Ms <= 2 for the
+full model, which keeps what the ROM does not know (Section 3.6.2.2: gains that look perfect on a ROM
+can destabilise the real plate), and a check of that controller on the full model, both continuous
 (its 60 lowest modes) and sampled at 20 us (Section 3.6.3).
 
 Run: ``python docs/examples/controller_design.py`` (15-30 s).
@@ -16,8 +16,6 @@ from pathlib import Path
 import numpy as np
 
 from avc import api
-from avc.systems.plant import PiezoPlant
-from avc.tuning import verify_pd
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 
@@ -38,28 +36,31 @@ open_loop = api.margins(G)
 m = open_loop.margins
 print(f"G alone: GM {m.gm:g}, PM {m.pm:.1f} deg, DM {1e6 * m.dm:.0f} us, Ms {open_loop.sensitivity.Ms:.2f}")
 
-# 4. A PD tuned on the ROM: Ms <= 2, a 20 us delay, a tuned derivative filter, |W T| < 1 for the
-# modes above the band, the settling of modes 2-3 maximised (api.tune's defaults).
-pd = api.tune(G, ms_max=2.0).controller
+# 4. A PD designed as avc run designs it (api.tune: the damping of modes 2-3, Ms <= 2, the 20 us loop
+# delay, the sampled and the analog loops, the 8 V step within the 12 V rails), for the full model
+# (40 modes + static correction: a ROM knows nothing above its band); the ROM is evaluated beside it.
+plants = api.design_plants(model, rom=G, use_prototypes=False)
+pd = api.tune(plants).controller
 closed = api.margins(G, pd)
 print(f"tuned PD: Kp = {pd.kp:.4g}, Kd = {pd.kd:.4g} s, tau = {pd.tau:.3g} s; "
       f"loop on the ROM: stable {closed.margins.stable}, Ms {closed.sensitivity.Ms:.3f}")
 
-# 5. The verified loop: the same controller on the full model's 60 lowest modes (continuous, the
-# sensor read with the ROM's polarity) and in the sampled loop at 20 us (40 modes + static correction).
-plant = PiezoPlant(model.structure, rayleigh=api.RAYLEIGH)
-full = np.sign(response.static_gain) * plant.select(plant.part.inputs, plant.sensors).to_statespace(
-    n_modes=60, static_correction=False)
-check = verify_pd([full], pd, ms_max=2.0)[0]
+# 5. The verified loop: the same controller on the full model (its 80 lowest modes with the static
+# correction of the others: a finer model than the design's 40, the sensor read with the ROM's
+# polarity; margins and Ms with the exact 20 us delay) and in the sampled loop at 20 us (40 modes +
+# static correction, as avc.simulate runs it).
+full = api.full_plant(model, n_modes=80)
+check = api.margins(full, pd)
 sampled = api.sampled_stability(api.sampled_plant(model), pd)
-print(f"full model: stable {check.stable_eigenvalues and check.stable_nyquist}, Ms {check.Ms:.3f}; "
+print(f"full model: stable {check.margins.stable}, Ms {check.sensitivity.Ms:.3f}; "
       f"sampled loop: largest |z| {sampled['max_abs_z']:.5f}")
 
 # Checks: the ROM reproduces the model's FRF at least as well as the thesis's 8-pole fits reproduced
-# the measured ones (Fit % of eq. 2.76; Table 12: 89.48-92.91 %); on the ROM and on the full model
-# the loop is stable and meets the Ms <= 2 design limit (tolerance 0.1 %, verify_pd's rtol); the
-# sampled loop is stable (|z| < 1).
+# the measured ones (Fit % of eq. 2.76; Table 12: 89.48-92.91 %); on the 80-mode full model the loop
+# is stable and meets the Ms <= 2 design limit (tolerance 0.5 %: the design's model has 40 modes);
+# on the ROM, which reproduces the full model in the band to its fit error, the loop is stable with
+# Ms within 5 % of the limit; the sampled loop is stable (|z| < 1).
 assert fit_percent > 89.48
-assert closed.margins.stable and closed.sensitivity.Ms <= 2.0 * 1.001
-assert check.stable_eigenvalues and check.stable_nyquist and check.Ms <= 2.0 * 1.001
+assert check.margins.stable and check.sensitivity.Ms <= 2.0 * 1.005
+assert closed.margins.stable and closed.sensitivity.Ms <= 2.0 * 1.05
 assert sampled["stable"]
