@@ -489,19 +489,24 @@ def _designs(ctx):
     plants, designs = ctx.values["design_plants"], dict(ctx.values["designs"])
     failed = {}
     if ctx.opt["controllers"]:
-        for name in ("D", "PPF", "IRC"):
+        opts = _design_options(ctx)
+        # the PPF (the longest) first, into a free worker if there is one; the others meanwhile here
+        jobs = {"PPF": lambda: api.design(plants, controller="ppf", **opts),
+                "D": lambda: api.design(plants, controller="d", **opts),
+                "IRC": lambda: api.design(plants, controller="irc", **opts),
+                "H2 (LQG)": lambda: api.h2_design(plants, **opts)}
+        for name, job in jobs.items():
+            ctx.jobs.start(f"design {name}", job)
+        for name in ("D", "PPF", "IRC", "H2 (LQG)"):
             try:
-                designs[name] = api.design(plants, controller=name.lower(), **_design_options(ctx))
+                r = ctx.jobs.result(f"design {name}")
             except (UserError, NumericalError) as exc:
                 failed[name] = f"{type(exc).__name__}: {exc}"
-        try:
-            h2 = api.h2_design(plants, **_design_options(ctx))
-            if h2 is not None:
-                designs["H2 (LQG)"] = h2
+                continue
+            if r is None:
+                failed[name] = "no design of the sweep meets the limits"
             else:
-                failed["H2 (LQG)"] = "no design of the sweep meets the limits"
-        except (UserError, NumericalError) as exc:
-            failed["H2 (LQG)"] = f"{type(exc).__name__}: {exc}"
+                designs[name] = r
     ctx.values["designs"] = designs
     controllers = {name: r.controller for name, r in designs.items()}
     thesis, ratio = _thesis(ctx)
