@@ -313,6 +313,7 @@ def _run_steps(ctx, model, model_keys):
         if rec.name == "build" and ctx.jobs.enabled:
             _prefetch_design_plants(ctx)
         launch_ready()
+    in_workers = [rec.name for rec in records if rec.status == "running"]
     for rec in records:
         if rec.status == "running":
             try:
@@ -325,7 +326,9 @@ def _run_steps(ctx, model, model_keys):
             _say(ctx, f"{tag(rec)} {rec.name}: {rec.status} in {rec.seconds:.1f} s (in a worker)"
                       + (f" ({rec.message})" if rec.message else ""))
     ctx.wait_figures()
-    _say(ctx, f"all steps: {time.perf_counter() - t_run:.1f} s")
+    ctx.values["wall_s"] = time.perf_counter() - t_run
+    ctx.values["in_workers"] = in_workers
+    _say(ctx, f"all steps: {ctx.values['wall_s']:.1f} s")
     return records
 
 
@@ -732,6 +735,8 @@ def _write_outputs(ctx, records, model, overrides, quick):
                "options": ctx.opt, "polarity": ctx.values.get("polarity"),
                "exit_status": _exit_status(records),
                "timings_s": {r.name: round(r.seconds, 3) for r in records},
+               "wall_s": round(ctx.values.get("wall_s", sum(r.seconds for r in records)), 3),
+               "in_workers": ctx.values.get("in_workers", []),
                "steps": {r.name: r.to_dict() for r in records}}
     ctx.write("results.json", json.dumps(_plain(results), indent=2) + "\n")
     report = build_report(ctx, records)

@@ -32,9 +32,13 @@ def build_report(ctx, records) -> Report:
         SECTIONS[r.name](rep, r.summary, ctx)
     _verdicts(rep, {r.name: r.summary for r in records if r.status == "ok"}, ctx)
     rep.heading("Timings")
-    total = sum(r.seconds for r in records)
-    rep.table(["step", "time (s)"], [[r.name, f"{r.seconds:.2f}"] for r in records]
-              + [["total", f"{total:.2f}"]])
+    workers = set(ctx.values.get("in_workers", ()))
+    if workers:
+        rep.paragraph("The steps marked (worker) ran in a worker process beside the others (`run.parallel`), "
+                      "so the step times add up to more than the wall time of the run.")
+    total = ctx.values.get("wall_s", sum(r.seconds for r in records))
+    rep.table(["step", "time (s)"], [[r.name + (" (worker)" if r.name in workers else ""), f"{r.seconds:.2f}"]
+                                     for r in records] + [["all steps (wall time)", f"{total:.2f}"]])
     rep.heading("Files in this folder")
     rep.table(["file", "what"], [[f"[{f}]({f})", _what(f)] for f in ctx.files + ["report.md", "report.html"]])
     return rep
