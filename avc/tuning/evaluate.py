@@ -180,6 +180,10 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
     fine = Loops(plant, loops.delay, loops.pade_order + 1, None, None)
     n = fine.continuous[0].shape[0]
     lam, W, V = sla.eig(fine.matrix(K), left=True, right=True)
+    # the modes left out of the loop (ModalPlant.decoupled) keep their open-loop poles in every loop:
+    # the rightmost pole and the largest |z| are over them too
+    dec = np.asarray(plant.decoupled, complex)
+    top = lam[np.argmax(lam.real)] if not dec.size or lam.real.max() >= dec.real.max() else dec[np.argmax(dec.real)]
     cblocks = [(n + a, n + b) for a, b in section_blocks(controller.sections())]
     picked = modes_of(lam, W, V, [plant.blocks[b] for b in modes] + cblocks)
     results = []
@@ -192,25 +196,27 @@ def check_loop(loops: Loops, controller, *, modes, targets, ms_max=None, disturb
     if loops.ts:
         M = loops.matrix(K, "sampled")
         lam_d, Wd, Vd = sla.eig(M, left=True, right=True)
-        j = int(np.argmax(np.abs(lam_d)))
-        radius, rf = float(abs(lam_d[j])), float(abs(np.angle(lam_d[j])) / (2 * np.pi * loops.ts))
+        zs = np.concatenate([lam_d, np.exp(dec * loops.ts)])
+        j = int(np.argmax(np.abs(zs)))
+        radius, rf = float(abs(zs[j])), float(abs(np.angle(zs[j])) / (2 * np.pi * loops.ts))
         for r, (_, _, f, z, _) in zip(results, modes_of(lam_d, Wd, Vd, [plant.blocks[b] for b in modes],
                                                         discrete_ts=loops.ts)):
             r.f_sampled, r.zeta_sampled = f, z
     a_abs = a_f = None
     if loops.analog_plant is not None:
         lam_a, Wa, Va = sla.eig(loops.matrix(K, "analog"), left=True, right=True)
-        a_abs = float(lam_a.real.max())
-        a_f = float(abs(lam_a[np.argmax(lam_a.real)].imag) / (2 * np.pi))
+        pa = np.concatenate([lam_a, dec])
+        a_abs = float(pa.real.max())
+        a_f = float(abs(pa[np.argmax(pa.real)].imag) / (2 * np.pi))
         for r, (_, _, f, z, _) in zip(results, modes_of(lam_a, Wa, Va, [plant.blocks[b] for b in modes])):
             r.f_analog, r.zeta_analog = f, z
     peak = None
     if disturbance is not None and loops.ts and radius < 1:
         steps = int(horizon / loops.ts) if horizon else actuator_steps(loops)
         peak = float(np.max(np.abs(sampled_actuator(loops, K, disturbance, steps))))
-    check = LoopCheck(plant.name, ms_peak[1], ms_peak[0], bool(nyq), float(lam.real.max()), radius, rf,
+    check = LoopCheck(plant.name, ms_peak[1], ms_peak[0], bool(nyq), float(top.real), radius, rf,
                       a_abs, results, list(targets), czeta, peak,
-                      abscissa_f_hz=float(abs(lam[np.argmax(lam.real)].imag) / (2 * np.pi)), analog_f_hz=a_f)
+                      abscissa_f_hz=float(abs(top.imag) / (2 * np.pi)), analog_f_hz=a_f)
     _violations(check, ms_max, rails, peaks)
     return check
 
