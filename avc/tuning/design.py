@@ -68,7 +68,7 @@ from avc.tuning.spectrum import Spectrum, spectrum_callback, value_callback
 #: sampled |z| <= exp(-EPS_DECAY ts).
 EPS_DECAY = 1e-3
 #: Nelder-Mead evaluations per parameter of the final polish.
-POLISH_EVALS = 50
+POLISH_EVALS = 25
 #: Scale of the epigraph variable for the damping objective.
 ZETA_SCALE = 1e-2
 
