@@ -259,7 +259,14 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
         if failed_out is not None:
             folder.check(failed_out)                # where a failed run would go: checked now
         ctx = _Context(folder.staging, opt, progress)
-        records = _run_steps(ctx, model, model_keys)
+        if ctx.jobs.enabled:
+            # the run and its workers share the cores: one BLAS/OpenMP thread each (AVC_THREADS or
+            # --threads ask for more), or their threads spin against each other
+            from avc.threads import limited
+            with limited():
+                records = _run_steps(ctx, model, model_keys)
+        else:
+            records = _run_steps(ctx, model, model_keys)
         status = _exit_status(records)
         _write_outputs(ctx, records, model, overrides, quick)
         folder.status = "ok" if status == 0 else "failed"
