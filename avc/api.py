@@ -76,6 +76,18 @@ def build(model, overrides=(), progress=None) -> Model:
     return Model(path, list(overrides), structure, text)
 
 
+def _piezo_plant(model: Model, inputs=None, electrodes="open", rayleigh=None):
+    """The model's ``PiezoPlant`` for these settings, built once per :class:`Model` (its condensation
+    is most of its cost; ``avc run`` asks for the same plant in several steps)."""
+    from avc.systems.plant import PiezoPlant
+    cache = model.__dict__.setdefault("_piezo", {})
+    key = (tuple(inputs) if inputs else None, electrodes, None if rayleigh is None else tuple(map(float, rayleigh)))
+    if key not in cache:
+        cache[key] = PiezoPlant(model.structure, inputs=list(inputs) if inputs else None, electrodes=electrodes,
+                                rayleigh=rayleigh)
+    return cache[key]
+
+
 def modes(model: Model, n=None, electrodes="open", progress=None):
     """Natural frequencies, kinds and shapes (thesis eq. 2.7): a ``ModalResult``."""
     from avc.progress import Stages
@@ -103,14 +115,13 @@ def _piezo(model: Model, input, output, rayleigh):
     Defaults: the first actuator and the first sensor electrode of the model file.  An output is
     a sensor electrode, a probe output (``tip_uz``) or a probe (its six outputs).
     """
-    from avc.systems.plant import PiezoPlant
     electrodes = list(model.structure.electrodes)
     inputs = _names(input, "input")
     for name in inputs or ():
         if name not in electrodes:
             raise InvalidRequestError(f"no electrode {name!r} to drive in {model.name}; its electrodes are "
                                       f"{', '.join(electrodes) or 'none'}", file=model.path, key="input")
-    piezo = PiezoPlant(model.structure, inputs=inputs, rayleigh=rayleigh)
+    piezo = _piezo_plant(model, inputs, rayleigh=rayleigh)
     inputs = inputs or piezo.part.inputs[:1]
     outputs = _names(output, "output") or piezo.sensors[:1]
     if not inputs or not outputs:
@@ -348,7 +359,7 @@ class ZieglerNicholsDesign:
 def ziegler_nichols(system, kind="PD") -> ZieglerNicholsDesign:
     """Ziegler-Nichols PD from the ultimate gain of ``system`` (Table 2, Section 3.5)."""
     from avc.tuning import PDController, ultimate_gain
-    from avc.tuning import ziegler_nichols as zn_rule
+    from avc.tuning.ziegler_nichols import ziegler_nichols as zn_rule
     u = ultimate_gain(system)
     rule = zn_rule(u.Ku, u.Tu, kind)
     return ZieglerNicholsDesign(u, rule, PDController(rule.Kp, rule.Kd))
@@ -377,9 +388,29 @@ def settling_band(system, modes=(2, 3)):
     return 0.8 * float(wn[lo - 1]), 1.2 * float(wn[hi - 1])
 
 
-def tune(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=(1e-6, 1e-3),
-         delay=20e-6, weight="default", band="modes 2-3", **options):
-    """CasADi PD tuning under ``Ms <= ms_max``, protected against unmodelled modes.
+def tune(plants, names=None, analog=None, **options):
+    """The controller design of ``avc run`` and ``avc tune`` on one plant or several: a PD (by
+    default) for the damping of the target modes, with every default of
+    :data:`avc.tuning.defaults.DESIGN` (Ms <= 2, the 20 us loop delay, the sampled loop, the 8 V
+    step against the 12 V rails, signed gains, the loop polarity). The same function as
+    :func:`design`; a ``DesignResult``.
+
+    ``plants`` may be a :class:`DesignPlants` (the full model and the diagnosed prototypes with the
+    analog loop: :func:`design_plants`, what ``avc run`` designs for) or python-control plants
+    (a ROM: it knows nothing above its band, so design for the full model where there is one).
+
+    References
+    ----------
+    ``docs/control.md`` (the damping design; the defaults and the sign convention).
+    """
+    return design(plants, names=names, analog=analog, **options)
+
+
+def tune_settling(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=(1e-6, 1e-3),
+                  delay=20e-6, weight="default", band="modes 2-3", **options):
+    """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
+    unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
+    ``--band-*``, ``--wc-max``, ``--v-max``).
 
     Defaults: a tuned derivative filter, one 20 us sample of delay, ``|W T| < 1`` with
     :func:`uncertainty_weight`, the settling of modes 2-3 maximised. Returns a ``TuneResult``.
@@ -393,6 +424,233 @@ def tune(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=
     band = settling_band(system) if isinstance(band, str) and band == "modes 2-3" else band
     return tune_pd(system, ms_max=ms_max, kp_bounds=kp_bounds, kd_bounds=kd_bounds, tau=tau,
                    delay=delay, weight=weight, band=band, **options)
+
+
+#: The prototypes as the diagnosis sees them (fitted clamp and damping), written by
+#: ``models/prototypes/make_diagnosed.py`` for ``models/thesis_plate.toml``.
+PROTOTYPES = Path(__file__).resolve().parents[1] / "models" / "prototypes" / "diagnosed.toml"
+#: The analog loop of Figure 73: the sensor drives U1 through R_in = 10 kOhm (Section 3.6.1); the
+#: op-amp stages' noise gains as the control-gap study takes them (U1 at Kp = 2.5, adders U3, U4).
+ANALOG_R_IN = 10e3
+ANALOG_NOISE_GAINS = (1 + 2.5, 3.0, 3.0)
+#: Table 24 (mesh 5): the thesis model's static tip displacement for 1 V on the actuator (m).
+THESIS_TIP_1V = -2.62e-7
+#: The thesis's PDs of eqs. 3.18 (designed) and 3.19 (experimental), printed gains (Kp, Kd in s),
+#: run with the 2 kHz sensor filter of eq. 3.15.
+THESIS_PDS = {"eq. 3.18 PD": (29.22, 1.25e-3), "eq. 3.19 PD": (1.0, 6.6e-4)}
+THESIS_FILTER_HZ = 2000.0
+
+
+def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output=None, electrodes="open"):
+    """The full model's loop plant: ``n_modes`` modes (default
+    :data:`avc.tuning.defaults.FULL_MODEL_MODES`) with the static correction of the truncated ones
+    (exact at s = 0), from ``input`` (default the first actuator) to ``output`` (default the first
+    sensor), times the sign of its static gain (:func:`loop_plant`).
+
+    References
+    ----------
+    Thesis eq. 2.72; ``docs/systems.md`` (modal truncation with static correction).
+    """
+    from avc.tuning.defaults import FULL_MODEL_MODES
+    plant = _piezo_plant(model, [input] if input else None, electrodes, rayleigh)
+    output = output or (plant.sensors[0] if plant.sensors else None)
+    if not plant.part.inputs or output is None:
+        raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name them)",
+                                  file=model.path)
+    system = plant.select(plant.part.inputs[:1], [output])
+    return loop_plant(system.to_statespace(n_modes=n_modes or FULL_MODEL_MODES))
+
+
+def prototypes(path=PROTOTYPES) -> list:
+    """The diagnosed prototypes of ``path``: ``[{name, clamp_stiffness_N_m3, rayleigh_alpha, ...}]``
+    and the model they were diagnosed for (``model`` key of each)."""
+    import tomllib
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        from avc.errors import DataFileError
+        raise DataFileError(f"cannot read the diagnosed prototypes: {exc}", file=path) from None
+    model = (path.parent / data["diagnosis"]["model"]).resolve()
+    return [dict(p, model=model) for p in data.get("prototype", [])]
+
+
+def prototype_plant(model: Model, proto: dict, n_modes=None):
+    """The loop plant of ``model`` with a diagnosed prototype's clamp and Rayleigh damping."""
+    from avc.gap.control import FemPlant
+    from avc.gap.effects import REGISTRY
+    from avc.tuning.defaults import FULL_MODEL_MODES
+    fem = FemPlant(model.path, n_modes or FULL_MODEL_MODES, (proto["rayleigh_alpha"], proto["rayleigh_beta"]),
+                   overrides=model.overrides,
+                   effects=[(REGISTRY["clamp_compliance"], {"stiffness": proto["clamp_stiffness_N_m3"]})])
+    return fem.statespace(static=True)
+
+
+def analog_factor(model: Model, noise_gains=ANALOG_NOISE_GAINS, r_in=ANALOG_R_IN):
+    """The analog loop's factor (Section 3.6.1, the control-gap study's analog loop): one pole at
+    ``GBW / noise gain`` per TL074 stage and the sensing high-pass ``s R C_p / (1 + s R C_p)`` of the
+    sensor patch (its blocked capacitance from the model) loaded by ``R_in``; a ``control.StateSpace``.
+
+    References
+    ----------
+    Thesis Section 3.6.1, Figure 73; ``avc.gap.control`` (op-amp poles, sensing chain).
+    """
+    import control
+
+    from avc.gap.control import TL07X_GBW_HZ
+    from avc.gap.frf import blocked_capacitance
+    plant = _piezo_plant(model)
+    if not plant.sensors:
+        raise InvalidRequestError("the model needs a sensor electrode", file=model.path)
+    tau = abs(blocked_capacitance(plant, plant.sensors[0])) * r_in
+    poles = [2 * np.pi * TL07X_GBW_HZ / g for g in noise_gains]
+    # the chain u -> high-pass -> stage poles, one state each: x0' = (u - x0) / tau, y0 = u - x0;
+    # x_i' = p_i (y_{i-1} - x_i), y = x_last
+    n = 1 + len(poles)
+    A, B, C = np.zeros((n, n)), np.zeros((n, 1)), np.zeros((1, n))
+    A[0, 0], B[0, 0] = -1 / tau, 1 / tau
+    for i, p in enumerate(poles, 1):
+        A[i, i] = -p
+        if i == 1:
+            A[1, 0], B[1, 0] = -p, p
+        else:
+            A[i, i - 1] = p
+    C[0, -1] = 1.0
+    return control.ss(A, B, C, 0.0)
+
+
+#: How the report names the ROM among the design plants.
+ROM_SOURCE = "the fitted reduced-order model (evaluated, not designed for)"
+
+
+@dataclass
+class DesignPlants:
+    """The plants one controller is designed for, their names, the analog loop's factor, and the ROM
+    (evaluated beside them, not designed for)."""
+
+    plants: list
+    names: list
+    analog: object = None
+    sources: dict = field(default_factory=dict)
+    rom: object = None
+
+    def with_rom(self) -> "DesignPlants":
+        """The same plants with the ROM first (for the evaluation of a controller)."""
+        if self.rom is None:
+            return self
+        return DesignPlants([self.rom] + self.plants, ["ROM"] + self.names, self.analog, self.sources)
+
+
+def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None, rayleigh=RAYLEIGH,
+                  input=None, output=None, electrodes="open") -> DesignPlants:
+    """The full model (:func:`full_plant`, with ``n_modes``, ``rayleigh``, the channel ``input`` ->
+    ``output`` and the ``electrodes``) and, for the model the prototypes were diagnosed for
+    (``use_prototypes="auto"``; ``True`` forces them, ``False`` leaves them out), the three
+    prototypes' diagnosed models (:data:`PROTOTYPES`, the default channel); the analog factor of
+    :func:`analog_factor`; the ROM (when given) kept beside them for evaluation.
+    """
+    plants = [full_plant(model, n_modes, rayleigh, input, output, electrodes)]
+    names, sources = ["full model"], {}
+    if rom is not None:
+        sources["ROM"] = ROM_SOURCE
+    sources["full model"] = f"{model.path.name}: modes + static correction, Rayleigh {tuple(rayleigh)}"
+    protos = prototypes() if use_prototypes else []
+    if use_prototypes == "auto":
+        protos = [p for p in protos if p["model"] == model.path.resolve()]
+    for p in protos:
+        plants.append(prototype_plant(model, p, n_modes))
+        names.append(p["name"])
+        sources[p["name"]] = (f"clamp {p['clamp_stiffness_N_m3']:.3g} N/m^3, Rayleigh ({p['rayleigh_alpha']:.3g}, "
+                              f"{p['rayleigh_beta']:.3g}) from avc diagnose ({PROTOTYPES.name})")
+    return DesignPlants(plants, names, analog_factor(model) if analog else None, sources, rom)
+
+
+def design(plants, names=None, analog=None, **options):
+    """Design a controller for every plant at once (:func:`avc.tuning.design.design`; defaults
+    :data:`avc.tuning.defaults.DESIGN`). ``plants`` may be a :class:`DesignPlants`.
+
+    References
+    ----------
+    ``docs/control.md`` (the design on the full model).
+    """
+    from avc.tuning.design import design as run
+    if isinstance(plants, DesignPlants):
+        plants, names, analog = plants.plants, plants.names, plants.analog if analog is None else analog
+    return run(plants, names=names, analog=analog, **options)
+
+
+def h2_design(plants, names=None, analog=None, **options):
+    """The H2 (LQG) sweep on the modal model (:func:`avc.tuning.lqg.lqg_designs`) under the design's
+    limits: a ``DesignResult`` (family ``"H2 (LQG)"``; ``settings["sweep"]`` holds every design of the
+    sweep with its worst Ms and damping), or ``None`` when no design meets the limits."""
+    import time
+
+    from avc.threads import limited
+    from avc.tuning.design import DesignProblem, DesignResult
+    from avc.tuning.lqg import lqg_designs
+    if isinstance(plants, DesignPlants):
+        plants, names, analog = plants.plants, plants.names, plants.analog if analog is None else analog
+    t0 = time.perf_counter()
+    with limited():
+        prob = DesignProblem(plants, names=names, analog=analog, **{**options, "controller": "pd"})
+        best, table = lqg_designs(prob, f_max_hz=BAND_HZ[1])
+    if best is None:
+        return None
+    c, checks = best
+    return DesignResult(c, "H2 (LQG)", "damping", min(min(ch.target_zeta) for ch in checks), checks, [],
+                        "sweep", 1, time.perf_counter() - t0, [],
+                        prob._settings() | {"controller": "H2 (LQG)", "sweep": [list(t) for t in table]})
+
+
+def tradeoff(plants, ms_limits, names=None, analog=None, **options):
+    """Designs at each Ms limit (:func:`avc.tuning.search.tradeoff`)."""
+    from avc.threads import limited
+    from avc.tuning.search import tradeoff as run
+    with limited():
+        return run(plants, ms_limits, names=names, analog=analog, **options)
+
+
+def evaluate(plants, controller, names=None, analog=None, **options):
+    """Per-mode closed-loop frequency and damping (continuous, sampled, analog), peak attenuation, Ms
+    and stability of ``controller`` on every plant (:func:`avc.tuning.evaluate.evaluate`), with the
+    design defaults' delay, sampling time, limits and target modes."""
+    from avc.threads import limited
+    from avc.tuning.defaults import DESIGN
+    from avc.tuning.evaluate import evaluate as run
+    if isinstance(plants, DesignPlants):
+        plants, names, analog = plants.plants, plants.names, plants.analog if analog is None else analog
+    opt = {k: DESIGN[k] for k in ("delay", "pade_order", "ts", "ms_max", "disturbance", "rails")}
+    opt["targets"] = DESIGN["target_modes"]
+    opt.update(options)
+    with limited():
+        return run(plants, controller, names=names, analog=analog, band_hz=BAND_HZ, **opt)
+
+
+def plant_gain_ratio(model: Model) -> float:
+    """Table 24's static tip displacement for 1 V over this model's: the factor that maps the thesis's
+    gains to the same loop gain here (``docs/simulate.md``; 0.2240 on thesis_plate)."""
+    from avc.simulate import loop_system
+    from avc.simulate.piezo import static_gain
+    ls = loop_system(_piezo_plant(model))
+    return THESIS_TIP_1V / static_gain(ls.system, ls.system.outputs.index("tip"))
+
+
+def thesis_controllers(model: Model, delay=None):
+    """The thesis's PDs (eqs. 3.18, 3.19) mapped by :func:`plant_gain_ratio`, in this sign convention
+    (the printed law with the raw sensor acts as ``-Kp + Kd s``, ``docs/simulate.md``), with their
+    2 kHz sensor filter: ``C(s) = (-r Kp + r Kd s) w_c / (s + w_c)``. Returns ``({label: controller},
+    ratio)``."""
+    from avc.tuning.controllers import SectionController
+    from avc.tuning.defaults import DESIGN
+    ratio = plant_gain_ratio(model)
+    wc = 2 * np.pi * THESIS_FILTER_HZ
+    out = {}
+    for label, (kp, kd) in THESIS_PDS.items():
+        kp, kd = ratio * kp, ratio * kd
+        out[f"{label} (mapped)"] = SectionController(
+            "thesis PD", (("kp", -kp), ("kd", kd), ("filter_hz", THESIS_FILTER_HZ)), kd * wc,
+            ((-(kp + kd * wc) * wc, wc),), (), DESIGN["delay"] if delay is None else delay, DESIGN["pade_order"])
+    return out, ratio
 
 
 @dataclass
@@ -427,10 +685,14 @@ def step_response(system, controller, duration=0.1, amplitude=8.0, points=20001)
 
 
 def _controller_dict(c):
-    if c is None:
-        return None
-    return {"kp": float(c.kp), "kd": float(c.kd), "tau": None if c.tau is None else float(c.tau),
-            "delay": float(c.delay)}
+    from avc.tuning.controllers import controller_dict
+    return controller_dict(c)
+
+
+def describe_controller(c) -> str:
+    """One line: the law and its parameters (``avc.tuning.controllers.describe``)."""
+    from avc.tuning.controllers import describe
+    return describe(c)
 
 
 @dataclass
@@ -463,17 +725,28 @@ class Simulation:
 
 
 def discrete_controller(controller, dt=SAMPLE_S, law=LAW):
-    """The sampled loop's PD for a continuous ``PDController``: the textbook (backward) law by
-    default (``law="thesis"``: eq. 3.17 as printed), the sensor low-pass at the derivative
-    filter's corner ``1/(2 pi tau)`` when that lies below the Nyquist frequency (eq. 3.15; none
-    otherwise). ``avc simulate`` and ``avc run`` build their sampled PD here.
+    """The sampled loop's controller for a continuous one, as ``avc run``, ``avc simulate`` and the
+    design's sampled-loop constraint use it.
+
+    ``law="tustin"`` (the default): any ``C(s)`` with sections (a ``PDController`` included), its
+    realisation discretised by Tustin's rule, the command computed from the samples up to the
+    previous one, +-12 V rails (:class:`avc.tuning.sampled.SampledController`). ``"backward"`` or
+    ``"thesis"`` (a PD only): :class:`avc.simulate.DiscretePD` with the textbook backward difference
+    or eq. 3.17 as printed, the sensor low-pass at the derivative filter's corner ``1/(2 pi tau)``
+    when that lies below the Nyquist frequency (eq. 3.15).
 
     References
     ----------
-    Thesis eqs. 3.15-3.17 (``avc.simulate.DiscretePD``).
+    Thesis Section 3.6.3 (the 20 us loop); Franklin, Powell & Workman (1998), Section 6.3.
     """
+    if law == "tustin":
+        from avc.tuning.sampled import SampledController
+        return SampledController(controller, dt)
     from avc.simulate import DiscretePD
-    corner = None if controller.tau is None else 1.0 / (2 * np.pi * controller.tau)
+    if not hasattr(controller, "kp") or not hasattr(controller, "kd"):
+        raise InvalidRequestError(f"the {law!r} law is a PD's; this controller needs law='tustin'", key="law")
+    tau = getattr(controller, "tau", None)
+    corner = None if tau is None else 1.0 / (2 * np.pi * tau)
     cutoff = corner if corner is not None and corner < 0.45 / dt else None
     return DiscretePD(controller.kp, controller.kd, dt, law, cutoff_hz=cutoff)
 
@@ -504,10 +777,9 @@ def sampled_plant(model: Model, method=SIM_METHOD, dt=SAMPLE_S, n_modes=SIM_MODE
     """
     from avc.progress import Stages
     from avc.simulate import loop_system
-    from avc.systems.plant import PiezoPlant
     with Stages(f"avc.sampled_plant {model.name}", 2, progress) as stages:
         stages.step("plant")
-        piezo = PiezoPlant(model.structure, rayleigh=rayleigh)
+        piezo = _piezo_plant(model, rayleigh=rayleigh)
         if not piezo.part.inputs or not piezo.sensors:
             raise InvalidRequestError("the model needs an actuator and a sensor electrode", file=model.path)
         ls = loop_system(piezo, polarity=polarity)
@@ -516,15 +788,22 @@ def sampled_plant(model: Model, method=SIM_METHOD, dt=SAMPLE_S, n_modes=SIM_MODE
     return SampledPlant(plant, method, ls.sensor, ls.actuator, int(ls.sign))
 
 
-def sampled_stability(sampled: SampledPlant, controller) -> dict:
-    """Largest closed-loop ``|z|`` of the linear sampled loop (modal plant) under ``controller``,
-    its frequency, and whether the loop is stable (``|z| < 1``)."""
-    from avc.simulate import closed_loop_poles
-    pd = discrete_controller(controller, sampled.plant.ts)
-    z = closed_loop_poles(sampled.plant, pd, sampled.sensor, sampled.actuator)
-    worst = z[np.argmax(np.abs(z))]
-    return {"max_abs_z": float(abs(worst)), "stable": bool(abs(worst) < 1),
-            "f_hz": float(abs(np.angle(worst)) / (2 * np.pi * pd.ts))}
+def sampled_stability(sampled: SampledPlant, controller, law=LAW) -> dict:
+    """Largest closed-loop ``|z|`` of the linear sampled loop (the ZOH modal plant of
+    :func:`sampled_plant`) under :func:`discrete_controller` (``law``), its frequency, and whether
+    the loop is stable (``|z| < 1``); the loop as ``avc.simulate.simulate_loop`` runs it."""
+    from avc.tuning.sampled import sampled_radius
+    if law != "tustin":
+        from avc.simulate import closed_loop_poles
+        pd = discrete_controller(controller, sampled.plant.ts, law)
+        z = closed_loop_poles(sampled.plant, pd, sampled.sensor, sampled.actuator)
+        worst = z[np.argmax(np.abs(z))]
+        return {"max_abs_z": float(abs(worst)), "stable": bool(abs(worst) < 1),
+                "f_hz": float(abs(np.angle(worst)) / (2 * np.pi * pd.ts))}
+    lin = sampled.plant.linear_model()
+    i, j = lin.ports.sensor_index(sampled.sensor), lin.ports.input_index(sampled.actuator)
+    radius, f = sampled_radius(lin.Ad, lin.Bd[:, j], lin.C[i], lin.D[i, j], controller, lin.ts)
+    return {"max_abs_z": radius, "stable": bool(radius < 1), "f_hz": f}
 
 
 def simulate(sampled: SampledPlant, controller, n_steps=SIM_STEPS, step_volts=STEP_VOLTS, law=LAW,
@@ -537,14 +816,20 @@ def simulate(sampled: SampledPlant, controller, n_steps=SIM_STEPS, step_volts=ST
     ----------
     Thesis Section 3.6.3, Figure 92 (8 V step, 10,000 steps of 20 us).
     """
+    from avc.errors import UnstableError
     from avc.progress import Stages
     from avc.simulate import simulate_loop
     from avc.simulate.post import loop_metrics
     pd = None if controller is None else discrete_controller(controller, sampled.plant.ts, law)
+    if pd is not None:
+        check = sampled_stability(sampled, controller, law)
+        if not check["stable"]:
+            raise UnstableError(f"the sampled loop is unstable at Ts = {pd.ts:g} s ({describe_controller(controller)}): "
+                                f"closed-loop pole |z| = {check['max_abs_z']:.6f} near {check['f_hz']:.0f} Hz")
     with Stages("avc.simulate", 1, progress) as stages:
         stages.step(f"{n_steps} steps, {sampled.method} plant")
         r = simulate_loop(sampled.plant, pd, n_steps, step_volts, sensor=sampled.sensor,
-                          actuator=sampled.actuator)
+                          actuator=sampled.actuator, check=False)
     metrics = loop_metrics(r, signals=(sampled.sensor, "tip")) if n_steps * sampled.plant.ts >= 0.05 else {}
     return Simulation(r, sampled.method, pd, sampled.sensor, sampled.sensor_sign, metrics)
 
@@ -593,6 +878,54 @@ def netlists(plant_tf, controller, opamp="tl07x") -> Netlists:
                     design, analog, plant_tf)
 
 
+@dataclass
+class ControllerCircuit:
+    """A designed controller as op-amp sections (:mod:`avc.circuits.realise`): the realisation with
+    ideal parts, its deck, its standard parts (E24 resistors, E12 capacitors) and the controller."""
+
+    name: str
+    realisation: object
+    netlist: object
+    standard: object
+    controller: object
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "implements": self.realisation.implements,
+                "opamps": self.netlist.opamp_count(), "out_of_range": [list(map(str, p)) for p in
+                                                                    self.realisation.out_of_range()],
+                "standard": self.standard.to_dict()}
+
+
+def controller_circuit(name, controller, opamp="tl07x", series="E24") -> ControllerCircuit:
+    """The op-amp realisation of ``controller`` (without its loop delay) realising ``+C(s)``: a PPF by
+    one Tow-Thomas low-pass per filter, a D controller by a differentiator with its filter, an IRC by
+    a lossy integrator, any other (a PD, an H2 controller) by partial fractions
+    (:func:`avc.circuits.realise.realise`); the biquads compensated for the op-amp's bandwidth.
+
+    References
+    ----------
+    Thesis Section 2.3.5 (op-amp stages); ``docs/circuits.md`` (the realisation, E-series parts).
+    """
+    from avc.circuits.opamp import IdealOpAmp, tl07x
+    from avc.circuits.realise import irc, ppf, realise, velocity_feedback
+    from avc.circuits.standard import standard_parts
+    amp = tl07x() if opamp == "tl07x" else IdealOpAmp()
+    gbw = getattr(amp, "gbw_hz", None)
+    family = getattr(controller, "family", None)
+    params = dict(getattr(controller, "params", ()) or ())
+    if family == "PPF":                      # C = -sum g w^2 / (s^2 + 2 zeta w s + w^2)
+        k = len(params) // 3
+        r = ppf([(-params[f"g{i}"], params[f"w{i}"], params[f"zeta{i}"]) for i in range(1, k + 1)],
+                name=name, gbw_hz=gbw)
+    elif family == "IRC":                    # C = -Gamma / (s + Gamma d)
+        r = irc(-params["gamma"], params["gamma"] * params["d"], name=name)
+    elif getattr(controller, "kp", None) == 0 and controller.tau is not None:
+        r = velocity_feedback(controller.kd, controller.tau, name=name)
+    else:
+        r = realise(controller, name=name, gbw_hz=gbw)
+    return ControllerCircuit(name, r, r.netlist(amp), standard_parts(r, series), controller)
+
+
 def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
     """Run both decks in ngspice and compare with python-control.
 
@@ -617,6 +950,22 @@ def spice_check(nets: Netlists, f_hz=BAND_HZ, t_end=0.05, t_step=5e-6) -> dict:
                     "step_nrmse": nrmse(tf_step(nets.plant, t), y), "points": int(f2.size),
                     "t_end_s": t_end},
             "curves": {"pd": (f, v), "rlc_ac": (f2, v2), "rlc_step": (t, y)}}
+
+
+def spice_check_controller(circuit: ControllerCircuit, f_hz=BAND_HZ) -> dict:
+    """The deck of a :class:`ControllerCircuit` in ngspice (its op-amp model): the AC response
+    against python-control's ``C(j w)`` of the controller without its delay (peak relative error),
+    and the realisation's own model of the circuit (ideal op-amps) against the same."""
+    import control
+
+    from avc.circuits.compare import peak_relative_error
+    from avc.circuits.ngspice import AC
+    from avc.circuits.ngspice import simulate as spice
+    f, v = spice(circuit.netlist, [AC(f_hz[0], f_hz[1], 100)]).ac("out")
+    exact = control.frequency_response(circuit.controller.tf, 2 * np.pi * f).complex.ravel()
+    return {"ac_peak_relative_error": peak_relative_error(exact, v),
+            "ideal_peak_relative_error": peak_relative_error(exact, circuit.realisation.frequency_response(f)),
+            "points": int(f.size), "curve": (f, v)}
 
 
 def run(model=None, out="report", overrides=(), quick=False, progress=True, replace_failed=False):

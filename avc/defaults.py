@@ -24,10 +24,12 @@ STEP_VOLTS = 8.0
 SIM_STEPS = 10_000
 SIM_MODES = 40
 SIM_METHOD = "modal"
-#: The sampled PD law (textbook backward difference, ``avc.simulate.DiscretePD``) and the sensor
-#: polarity (the sign that makes the actuator -> sensor static gain positive, so that ``u = -C y``
-#: is negative feedback).
-LAW = "backward"
+#: The sampled controller: ``tustin``, the continuous controller's realisation discretised by
+#: Tustin's rule (``avc.tuning.sampled.SampledController``, the loop the design constrains); a PD
+#: may also run the textbook ``backward`` difference or eq. 3.17 as printed (``thesis``) of
+#: ``avc.simulate.DiscretePD``. And the sensor polarity (the sign that makes the actuator -> sensor
+#: static gain positive, so that ``u = -C y`` is negative feedback).
+LAW = "tustin"
 POLARITY = "positive"
 #: Settling band of Table 22 (absolute, V).
 SETTLING_BAND_V = 70e-3

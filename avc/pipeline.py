@@ -18,8 +18,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import pickle
 import sys
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,13 +32,19 @@ from avc import api
 from avc.errors import InvalidRequestError, NumericalError, UserError
 from avc.io.files import atomic_write
 from avc.progress import silenced
+from avc.tuning.defaults import DESIGN
 
-#: Run options, settable with ``--set run.NAME=VALUE``.
+#: Run options, settable with ``--set run.NAME=VALUE``; the design's come from
+#: :data:`avc.tuning.defaults.DESIGN` (``prototypes``: 1 designs for the diagnosed prototypes too,
+#: 0 for the nominal model only; ``controllers``: 1 designs D, PPF, IRC and the H2 sweep beside the
+#: PD; ``tradeoff_points``: Ms limits of the PD trade-off curve, 0 for none).
 OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "points": 2000,
-           "ms_max": 2.0, "kp_max": 1000.0, "kd_max": 0.1, "dt_s": 20e-6, "steps": 10_000,
-           "sim_modes": 40, "full_steps": 1000, "step_volts": 8.0, "mode_pictures": 3}
+           "ms_max": DESIGN["ms_max"], "starts": DESIGN["starts"], "scan": DESIGN["scan"], "prototypes": 1,
+           "controllers": 1, "tradeoff_points": 9, "dt_s": 20e-6, "steps": 10_000,
+           "sim_modes": 40, "full_steps": 1000, "step_volts": DESIGN["disturbance"], "mode_pictures": 3,
+           "parallel": 1}
 #: What ``--quick`` changes.
-QUICK = {"points": 400, "steps": 2500, "full_steps": 200}
+QUICK = {"points": 400, "steps": 2500, "full_steps": 200, "starts": 2, "scan": 64, "tradeoff_points": 5}
 #: The values each option may take: (integer?, smallest, largest, why); a limit name of
 #: :mod:`avc.io.limits` as the largest is read from there.
 RULES = {
@@ -54,6 +63,7 @@ RULES = {
     "full_steps": (True, 10, "steps", "full-order steps of the check"),
     "step_volts": (False, -1e3, 1e3, "disturbance step (V)"),
     "mode_pictures": (True, 0, 50, "mode-shape pictures"),
+    "parallel": (True, 0, 1, "1: work beside the steps in worker processes (Linux, 2 or more cores); 0: none"),
 }
 _OPEN = {"ms_max", "kp_max", "kd_max"}          # the smallest value itself is not allowed
 
@@ -89,10 +99,91 @@ class RunResult:
         return next(s for s in self.steps if s.name == name)
 
 
+class _Jobs:
+    """Work done beside the steps in forked worker processes (Linux with two or more cores): each job's
+    outcome (its value, or the ``UserError``/``NumericalError`` it raised) comes back pickled through a
+    pipe; at most :data:`WORKERS` run at once, and a job started while they are busy runs at once in
+    the run's own process (the run never waits for a free worker). Disabled (``run.parallel = 0``, no
+    ``fork``, one core), every job runs when it is started. A job's inputs are the parent's memory at
+    the fork: it may use any object, and returns only what pickles."""
+
+    def __init__(self, enabled):
+        self.enabled = bool(enabled) and hasattr(os, "fork") and sys.platform.startswith("linux") \
+            and (os.cpu_count() or 1) > 1
+        self.jobs, self.running = {}, []
+
+    def start(self, key, fn):
+        self._reap()
+        if not self.enabled or len(self.running) >= WORKERS:
+            self.jobs[key] = _outcome(fn)
+            return
+        sys.stdout.flush()
+        sys.stderr.flush()
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:                                    # the worker: do the job, send the outcome, end
+            os.close(r)
+            for k in self.running:                      # the other workers' pipes are the parent's
+                os.close(self.jobs[k][1])
+            self.enabled, self.jobs, self.running = False, {}, []     # its own jobs run in it
+            try:
+                data = pickle.dumps(_outcome(fn))
+            except BaseException:                       # noqa: B036 - a bug (or an interrupt) goes back as text
+                data = pickle.dumps(("bug", traceback.format_exc()))
+            with os.fdopen(w, "wb") as f:
+                f.write(data)
+            os._exit(0)
+        os.close(w)
+        self.jobs[key] = (pid, r)
+        self.running.append(key)
+
+    def _reap(self):
+        """Collect the workers that have sent their outcome (without waiting for the others)."""
+        import select
+        for key in list(self.running):
+            ready, _, _ = select.select([self.jobs[key][1]], [], [], 0)
+            if ready:
+                self._finish(key)
+
+    def _finish(self, key):
+        pid, r = self.jobs[key]
+        with os.fdopen(r, "rb") as f:
+            data = f.read()
+        os.waitpid(pid, 0)
+        self.running.remove(key)
+        self.jobs[key] = pickle.loads(data) if data else ("bug", "the worker process ended without a result")
+
+    def result(self, key):
+        """The job's value; its ``UserError``/``NumericalError`` raised again; a bug as RuntimeError."""
+        if key in self.running:
+            self._finish(key)
+        kind, value = self.jobs.pop(key)
+        if kind == "ok":
+            return value
+        if kind == "error":
+            raise value
+        raise RuntimeError(f"a worker process of avc run failed:\n{value}")
+
+    def pending(self):
+        return list(self.jobs)
+
+
+#: Worker processes at once beside the run's own (the run and its longest jobs share two cores).
+WORKERS = 2
+
+
+def _outcome(fn):
+    try:
+        return ("ok", fn())
+    except (UserError, NumericalError) as exc:
+        return ("error", exc)
+
+
 class _Context:
     def __init__(self, folder, options, progress):
         self.dir, self.opt, self.progress = folder, options, progress
         self.values, self.files = {}, []
+        self.jobs = _Jobs(options.get("parallel", 1))
 
     def write(self, name, text):
         atomic_write(self.dir / name, text)
@@ -101,6 +192,16 @@ class _Context:
     def added(self, *names):
         self.files.extend(names)
         return names
+
+    def figure(self, name, fn, *args, **kwargs):
+        """Figure ``name`` of the folder drawn by ``fn(*args, **kwargs)`` in a worker (:class:`_Jobs`);
+        every figure is waited for before the report is written."""
+        self.jobs.start(f"figure {name}", lambda: fn(*args, **kwargs) and None)
+        self.files.append(name)
+
+    def wait_figures(self):
+        for key in [k for k in self.jobs.pending() if k.startswith("figure ")]:
+            self.jobs.result(key)
 
 
 def run_options(overrides, quick=False):
@@ -160,7 +261,14 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
             folder.check(failed_out)                # where a failed run would go: checked now
         ctx = _Context(folder.staging, opt, progress)
         with silenced():                # its own step lines, not the API's bars
-            records = _run_steps(ctx, model, model_keys)
+            if ctx.jobs.enabled:
+                # the run and its workers share the cores: one BLAS/OpenMP thread each (AVC_THREADS
+                # or --threads ask for more), or their threads spin against each other
+                from avc.threads import limited
+                with limited():
+                    records = _run_steps(ctx, model, model_keys)
+            else:
+                records = _run_steps(ctx, model, model_keys)
         status = _exit_status(records)
         _write_outputs(ctx, records, model, overrides, quick)
         folder.status = "ok" if status == 0 else "failed"
@@ -172,19 +280,36 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
 def _run_steps(ctx, model, model_keys):
     records = [StepRecord(name, title, needs) for name, title, needs, _ in STEPS]
     by_name = {r.name: r for r in records}
+    fns = {name: fn for name, _, _, fn in STEPS}
     t_run = time.perf_counter()
-    for i, (rec, (_, _, _, fn)) in enumerate(zip(records, STEPS), 1):
+    number = {r.name: i for i, r in enumerate(records, 1)}
+
+    def tag(rec):
+        return f"{number[rec.name]:2d}/{len(records)}"
+
+    def launch_ready():
+        """Start the background steps whose needs are done (in a worker: see :data:`BACKGROUND`)."""
+        for rec in records:
+            if rec.name in BACKGROUND and rec.status == "pending" and ctx.jobs.enabled \
+                    and all(by_name[n].status == "ok" for n in rec.needs):
+                rec.status = "running"
+                _say(ctx, f"{tag(rec)} {rec.title} (in a worker) ...")
+                ctx.jobs.start(f"step {rec.name}", _step_job(ctx, fns[rec.name]))
+
+    for rec in records:
+        if rec.status == "running":
+            continue
         missing = [n for n in rec.needs if by_name[n].status != "ok"]
         if missing:
             rec.status = "skipped"
             rec.message = "needs " + ", ".join(f"'{n}' ({by_name[n].status})" for n in missing)
-            _say(ctx, f"{i:2d}/{len(records)} {rec.name}: skipped ({rec.message})")
+            _say(ctx, f"{tag(rec)} {rec.name}: skipped ({rec.message})")
             continue
         if rec.name != "build":          # a model that cannot be built gives one error line only
-            _say(ctx, f"{i:2d}/{len(records)} {rec.title} ...")
+            _say(ctx, f"{tag(rec)} {rec.title} ...")
         t0 = time.perf_counter()
         try:
-            rec.summary = fn(ctx, model, model_keys) if rec.name == "build" else fn(ctx)
+            rec.summary = fns[rec.name](ctx, model, model_keys) if rec.name == "build" else fns[rec.name](ctx)
             rec.status = "ok"
         except (UserError, NumericalError) as exc:
             if rec.name == "build":
@@ -192,10 +317,74 @@ def _run_steps(ctx, model, model_keys):
             rec.status, rec.message = "failed", f"{type(exc).__name__}: {exc}"
             rec.numerical = isinstance(exc, NumericalError)
         rec.seconds = time.perf_counter() - t0
-        _say(ctx, f"{i:2d}/{len(records)} {rec.name}: {rec.status} in {rec.seconds:.1f} s"
+        _say(ctx, f"{tag(rec)} {rec.name}: {rec.status} in {rec.seconds:.1f} s"
                   + (f" ({rec.message})" if rec.message else ""))
-    _say(ctx, f"all steps: {time.perf_counter() - t_run:.1f} s")
+        if rec.name == "build" and ctx.jobs.enabled:
+            _prefetch_design_plants(ctx)
+        launch_ready()
+    in_workers = [rec.name for rec in records if rec.status == "running"]
+    for rec in records:
+        if rec.status == "running":
+            try:
+                rec.summary, files, rec.seconds = ctx.jobs.result(f"step {rec.name}")
+                ctx.files.extend(files)
+                rec.status = "ok"
+            except (UserError, NumericalError) as exc:
+                rec.status, rec.message = "failed", f"{type(exc).__name__}: {exc}"
+                rec.numerical = isinstance(exc, NumericalError)
+            _say(ctx, f"{tag(rec)} {rec.name}: {rec.status} in {rec.seconds:.1f} s (in a worker)"
+                      + (f" ({rec.message})" if rec.message else ""))
+    ctx.wait_figures()
+    ctx.values["wall_s"] = time.perf_counter() - t_run
+    ctx.values["in_workers"] = in_workers
+    _say(ctx, f"all steps: {ctx.values['wall_s']:.1f} s")
     return records
+
+
+#: Steps run in a worker process beside the others when ``run.parallel`` is 1 (:class:`_Jobs`): no
+#: later step reads what they leave in the context, only their files and their summary.
+BACKGROUND = ("tradeoff", "loop_margins", "step_reduced", "full_check")
+
+
+def _step_job(ctx, fn):
+    """A background step as a job: ``(summary, files written, seconds)`` (its figures drawn in the
+    worker)."""
+    def job():
+        t0 = time.perf_counter()
+        first = len(ctx.files)
+        summary = fn(ctx)
+        return summary, ctx.files[first:], time.perf_counter() - t0
+    return job
+
+
+def _prefetch_design_plants(ctx):
+    """Start the design plants (the full model and the diagnosed prototypes: four modal analyses, the
+    ROM not needed) in a worker right after the build, for the tune step (:func:`_design_plants`)."""
+    model = ctx.values["model"]
+    use = "auto" if ctx.opt["prototypes"] else False
+    ctx.jobs.start("design plants", lambda: _plants_data(api.design_plants(model, use_prototypes=use)))
+    ctx.values["design plants prefetched"] = True
+
+
+def _plants_data(plants):
+    """The matrices of a :class:`avc.api.DesignPlants` (what pickles: python-control systems do not)."""
+    def mats(sys):
+        return None if sys is None else tuple(np.asarray(m, float) for m in (sys.A, sys.B, sys.C, sys.D))
+    return {"plants": [mats(p) for p in plants.plants], "names": plants.names, "analog": mats(plants.analog),
+            "sources": plants.sources}
+
+
+def _design_plants(ctx):
+    """The design plants of the run, from the worker that started after the build or built here."""
+    import control
+    use = "auto" if ctx.opt["prototypes"] else False
+    rom = ctx.values["plant"]
+    if not ctx.values.pop("design plants prefetched", False):
+        return api.design_plants(ctx.values["model"], rom=rom, use_prototypes=use)
+    d = ctx.jobs.result("design plants")
+    return api.DesignPlants([control.ss(*m) for m in d["plants"]], d["names"],
+                            None if d["analog"] is None else control.ss(*d["analog"]),
+                            {"ROM": api.ROM_SOURCE, **d["sources"]}, rom)
 
 
 def _say(ctx, text):
@@ -228,9 +417,8 @@ def _modes(ctx):
     ctx.values["modes"] = r
     for i in range(min(int(ctx.opt["mode_pictures"]), len(r.frequencies_hz))):
         name = f"mode{i + 1}.png"
-        plot_mode(m.structure, r.shapes[:, i], ctx.dir / name,
-                  f"mode {i + 1}: {r.frequencies_hz[i]:.2f} Hz ({r.kinds[i]})")
-        ctx.added(name)
+        ctx.figure(name, plot_mode, m.structure, r.shapes[:, i], ctx.dir / name,
+                   f"mode {i + 1}: {r.frequencies_hz[i]:.2f} Hz ({r.kinds[i]})")
     write_mesh(m.structure, ctx.dir / "modes.vtu", r.shapes)
     ctx.added("modes.vtu")
     return {"modes": [{"f_hz": float(f), "kind": k} for f, k in zip(r.frequencies_hz, r.kinds)]}
@@ -245,8 +433,9 @@ def _frf(ctx):
     write_frf(ctx.dir / "frf.csv", r.frd)
     modes = ctx.values.get("modes")
     marks = [] if modes is None else [x for x in modes.frequencies_hz if f[0] <= x <= f[-1]]
-    plot_bode(r.frd, ctx.dir / "frf.png", f"{r.input} -> {r.output}, Rayleigh {r.rayleigh}", marks)
-    ctx.added("frf.csv", "frf.png")
+    ctx.added("frf.csv")
+    ctx.figure("frf.png", plot_bode, r.frd, ctx.dir / "frf.png", f"{r.input} -> {r.output}, Rayleigh {r.rayleigh}",
+               marks)
     return r.to_dict()
 
 
@@ -259,8 +448,8 @@ def _fit(ctx):
     r = api.fit(frd, int(ctx.opt["poles"]), ctx.opt["zeros"])
     summary = r.to_dict()
     write_tf_json(ctx.dir / "fit.json", r.tf, **summary)
-    plot_fit(frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent:.2f} %")
-    ctx.added("fit.json", "fit.png")
+    ctx.added("fit.json")
+    ctx.figure("fit.png", plot_fit, frd, r, ctx.dir / "fit.png", f"{r.n_poles}-pole ROM: fit {r.fit_percent:.2f} %")
     sign = api.polarity(r.tf)
     static = ctx.values["frf"].static_gain
     if sign * static <= 0:
@@ -275,8 +464,7 @@ def _fit(ctx):
 def _margins(ctx):
     from avc.plots.control import plot_margins
     a = api.margins(ctx.values["plant"])
-    plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_plant.png")
-    ctx.added("margins_plant.png")
+    ctx.figure("margins_plant.png", plot_margins, a.loop, a.margins, a.sensitivity, ctx.dir / "margins_plant.png")
     return a.to_dict()
 
 
@@ -286,11 +474,127 @@ def _zn(ctx):
     return d.to_dict()
 
 
+def _design_options(ctx) -> dict:
+    o = ctx.opt
+    return {"ms_max": o["ms_max"], "starts": int(o["starts"]), "scan": int(o["scan"]), "ts": o["dt_s"],
+            "disturbance": o["step_volts"]}
+
+
 def _tune(ctx):
-    r = api.tune(ctx.values["plant"], ms_max=ctx.opt["ms_max"], kp_bounds=(0.0, ctx.opt["kp_max"]),
-                 kd_bounds=(0.0, ctx.opt["kd_max"]))
+    from avc.tuning.design import check_options
+    check_options(**_design_options(ctx))          # refused before the plants are built
+    plants = _design_plants(ctx)
+    ctx.values["design_plants"] = plants
+    r = api.tune(plants, controller="pd", **_design_options(ctx))
+    ctx.values["designs"] = {"PD": r}
     ctx.values["tuned"] = r.controller
-    return r.to_dict()
+    rom = api.evaluate([plants.rom], r.controller, names=["ROM"], analog=plants.analog, ms_max=ctx.opt["ms_max"],
+                       ts=ctx.opt["dt_s"], disturbance=ctx.opt["step_volts"])[0]
+    return r.to_dict() | {"sources": plants.sources, "rom_check": rom.to_dict()}
+
+
+def _designs(ctx):
+    """D, PPF and IRC designed like the PD, the H2 sweep, and every controller evaluated on every
+    plant: the comparison, the per-mode table and the closed-loop FRF overlay."""
+    from avc.errors import NumericalError, UserError
+    from avc.plots.control import plot_closed_loop_frf
+    plants, designs = ctx.values["design_plants"], dict(ctx.values["designs"])
+    failed = {}
+    if ctx.opt["controllers"]:
+        opts = _design_options(ctx)
+        # the PPF (the longest) first, into a free worker if there is one; the others meanwhile here
+        jobs = {"PPF": lambda: api.design(plants, controller="ppf", **opts),
+                "D": lambda: api.design(plants, controller="d", **opts),
+                "IRC": lambda: api.design(plants, controller="irc", **opts),
+                "H2 (LQG)": lambda: api.h2_design(plants, **opts)}
+        for name, job in jobs.items():
+            ctx.jobs.start(f"design {name}", job)
+        for name in ("D", "PPF", "IRC", "H2 (LQG)"):
+            try:
+                r = ctx.jobs.result(f"design {name}")
+            except (UserError, NumericalError) as exc:
+                failed[name] = f"{type(exc).__name__}: {exc}"
+                continue
+            if r is None:
+                failed[name] = "no design of the sweep meets the limits"
+            else:
+                designs[name] = r
+    ctx.values["designs"] = designs
+    controllers = {name: r.controller for name, r in designs.items()}
+    thesis, ratio = _thesis(ctx)
+    others = dict(thesis)
+    if ctx.values.get("zn") is not None and ctx.values["zn"].tau is not None:
+        others["Ziegler-Nichols"] = ctx.values["zn"]
+    evaluated = plants.with_rom()
+    checks = {name: api.evaluate(evaluated, c, ms_max=ctx.opt["ms_max"], ts=ctx.opt["dt_s"],
+                                 disturbance=ctx.opt["step_volts"])
+              for name, c in {**controllers, **others}.items()}
+    # the closed-loop FRF of the full model under every designed controller
+    from avc.analysis.response import LoopResponse
+    full = plants.plants[plants.names.index("full model")]
+    w = 2 * np.pi * np.geomspace(ctx.opt["fmin_hz"], ctx.opt["fmax_hz"], 1500)
+    g = LoopResponse(full)(w)
+    closed = {name: g / (1 + c.response(w) * g) for name, c in controllers.items()
+              if all(ch.stable for ch in checks[name])}
+    ctx.figure("closed_loop_frf.png", plot_closed_loop_frf, w, g, closed, ctx.dir / "closed_loop_frf.png",
+               "full model: disturbance at the actuator -> sensor, open loop and each design")
+    ctx.write("closed_loop_frf.csv", _csv({"f_hz": w / (2 * np.pi), "open_dB": 20 * np.log10(np.abs(g))}
+                                          | {f"{k.replace(' ', '_')}_dB": 20 * np.log10(np.abs(h))
+                                             for k, h in closed.items()}))
+
+    def worst(name):          # over the plants designed for (the ROM is evaluated, not designed for)
+        return min(min(ch.target_zeta) for ch in checks[name] if ch.name in plants.names)
+    pd = worst("PD")
+    ok = [n for n in controllers if all(ch.ok for ch in checks[n] if ch.name in plants.names)]
+    best = max(ok, key=worst) if ok else None
+    return {"designs": {name: r.to_dict() for name, r in designs.items()}, "failed": failed,
+            "evaluation": {name: [ch.to_dict() for ch in chs] for name, chs in checks.items()},
+            "laws": {name: api.describe_controller(c) for name, c in {**controllers, **others}.items()},
+            "plants": evaluated.names, "design_plants": plants.names, "plant_gain_ratio": ratio,
+            "designed": list(controllers),
+            "pd_worst_zeta": pd, "best": best, "best_worst_zeta": None if best is None else worst(best),
+            "goal_met": best is not None and worst(best) >= 2 * pd}
+
+
+def _thesis(ctx):
+    """The thesis's PDs mapped by the plant-gain ratio (:func:`avc.api.thesis_controllers`), once."""
+    if "thesis" not in ctx.values:
+        ctx.values["thesis"] = api.thesis_controllers(ctx.values["model"], delay=ctx.opt["dt_s"])
+    return ctx.values["thesis"]
+
+
+def _tradeoff(ctx):
+    """The PD designed on the full model at a sequence of Ms limits, with all the limits and with the
+    Ms limit and stability only; the chosen PD and the thesis's mapped PDs evaluated on the same loop."""
+    from avc.plots.control import plot_tradeoff
+    n = int(ctx.opt["tradeoff_points"])
+    if n <= 0:
+        return {"points": [], "skipped": "run.tradeoff_points = 0"}
+    plants = ctx.values["design_plants"]
+    full = plants.plants[plants.names.index("full model")]
+    limits = sorted({float(np.round(x, 2)) for x in np.geomspace(1.2, 12.0, n)} | {float(ctx.opt["ms_max"])})
+    # each limit's design starts from the previous one and from the default start (no scan)
+    opts = _design_options(ctx) | {"starts": 1, "scan": 0}
+    opts.pop("ms_max")
+    # the curve with the Ms limit and stability only first: where its design meets every limit, it is
+    # the other curve's design too
+    loose = api.tradeoff([full], limits, names=["full model"], controller="pd", **(opts | {"rails": None}))
+    curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
+                                         controller="pd", reuse=loose, **opts),
+              "Ms and stability only": loose}
+    thesis, ratio = _thesis(ctx)
+    marks, rows = {}, []
+    for label, c in {"chosen PD (all plants)": ctx.values["tuned"], **thesis}.items():
+        ch = api.evaluate([full], c, names=["full model"], analog=plants.analog, ts=ctx.opt["dt_s"],
+                          disturbance=ctx.opt["step_volts"])[0]
+        if ch.stable_continuous:
+            marks[label] = (ch.Ms, min(ch.target_zeta))
+        rows.append({"label": label, "Ms": ch.Ms, "worst_zeta": min(ch.target_zeta), "stable": ch.stable,
+                     "stable_analog": ch.stable_analog, "peak_actuator": ch.peak_actuator,
+                     "law": api.describe_controller(c)})
+    ctx.figure("tradeoff.png", plot_tradeoff, {k: [(ms, z) for _, ms, z, _ in c.points()] for k, c in curves.items()},
+               marks, ctx.dir / "tradeoff.png", f"PD on the full model (thesis gains mapped by {ratio:.4f})")
+    return {"curves": {k: c.to_dict() for k, c in curves.items()}, "marks": rows, "plant_gain_ratio": ratio}
 
 
 def _controllers(ctx) -> dict:
@@ -299,14 +603,20 @@ def _controllers(ctx) -> dict:
 
 
 def _loop_margins(ctx):
+    """Margins and sensitivity of the Ziegler-Nichols and the tuned PD on the ROM, and of the tuned PD
+    on the full model (with its exact loop delay)."""
     from avc.plots.control import plot_margins
     out = {}
     for label, c in _controllers(ctx).items():
         a = api.margins(ctx.values["plant"], c)
         out[label] = a.to_dict()
         if label == "tuned":
-            plot_margins(a.loop, a.margins, a.sensitivity, ctx.dir / "margins_tuned.png")
-            ctx.added("margins_tuned.png")
+            ctx.figure("margins_tuned.png", plot_margins, a.loop, a.margins, a.sensitivity,
+                       ctx.dir / "margins_tuned.png")
+    plants = ctx.values.get("design_plants")
+    if plants is not None and "tuned" in out:
+        full = plants.plants[plants.names.index("full model")]
+        out["tuned, full model"] = api.margins(full, ctx.values["tuned"]).to_dict()
     return out
 
 
@@ -317,11 +627,10 @@ def _step_reduced(ctx):
     runs = {"open loop": api.step_response(ctx.values["plant"], PDController(0.0, 0.0), amplitude=volts)}
     runs.update({label: api.step_response(ctx.values["plant"], c, amplitude=volts)
                  for label, c in _controllers(ctx).items()})
-    plot_step_responses(runs, ctx.dir / "step_reduced.png")
+    ctx.figure("step_reduced.png", plot_step_responses, runs, ctx.dir / "step_reduced.png")
     t = next(iter(runs.values())).t
     cols = {"time_s": t} | {f"{k.replace(' ', '_')}_sensor_V": r.y for k, r in runs.items()}
     ctx.write("step_reduced.csv", _csv(cols))
-    ctx.added("step_reduced.png")
     return {k: r.metrics for k, r in runs.items()}
 
 
@@ -336,8 +645,7 @@ def _simulate(ctx):
     sim = api.simulate(sampled, ctx.values["tuned"], int(ctx.opt["steps"]), ctx.opt["step_volts"])
     ctx.values["simulation"] = sim
     ctx.write("simulation.csv", _csv(sim.columns()))
-    plot_simulation(sim, ctx.dir / "simulation.png")
-    ctx.added("simulation.png")
+    ctx.figure("simulation.png", plot_simulation, sim, ctx.dir / "simulation.png")
     return sim.to_dict() | {"sampled_stability": stability}
 
 
@@ -348,8 +656,7 @@ def _full_check(ctx):
     full = api.simulate(full_plant, ctx.values["tuned"], n, ctx.opt["step_volts"])
     modal = api.simulate(ctx.values["sampled"], ctx.values["tuned"], n, ctx.opt["step_volts"])
     ctx.write("simulation_full.csv", _csv(full.columns()))
-    plot_simulation(modal, ctx.dir / "simulation_full.png", full=full)
-    ctx.added("simulation_full.png")
+    ctx.figure("simulation_full.png", plot_simulation, modal, ctx.dir / "simulation_full.png", full=full)
     return {"steps": n, "nrmse_modal_vs_full": api.compare_simulations(full, modal),
             "peak_actuator_V": float(np.max(np.abs(full.result.actuator)))}
 
@@ -367,22 +674,45 @@ def _netlists(ctx):
            "rlc": rlc_standard(nets.rlc_design, nets.rlc.opamp, "E24", band)}
     for key, net in (("pd", nets.pd), ("rlc", nets.rlc)):
         ctx.write(f"{key}.bom.csv", bom_csv(bill_of_materials(net, std[key].parts)))
-        plot_schematic(net, ctx.dir / f"{key}_schematic.png")
-        ctx.added(f"{key}_schematic.png")
+        ctx.figure(f"{key}_schematic.png", plot_schematic, net, ctx.dir / f"{key}_schematic.png")
+    # every other designed controller as op-amp sections (avc.circuits.realise)
+    from avc.circuits.spice import write_spice
+    circuits = {}
+    for name, r in ctx.values.get("designs", {}).items():
+        if name == "PD":
+            continue
+        slug = _CIRCUIT_FILES.get(name, name.lower())
+        cc = api.controller_circuit(name, r.controller)
+        ctx.write(f"{slug}.cir", write_spice(cc.netlist))
+        ctx.write(f"{slug}.bom.csv", bom_csv(bill_of_materials(cc.netlist, cc.standard.choices)))
+        ctx.figure(f"{slug}_schematic.png", plot_schematic, cc.netlist, ctx.dir / f"{slug}_schematic.png")
+        circuits[name] = cc
+    ctx.values["circuits"] = circuits
     v = nets.pd_values
     return {"pd": {"r_in": v.r_in, "r_p": v.r_p, "c_d": v.c_d, "r_d": v.r_d, "c_f": v.c_f,
                    "kp": v.kp, "kd": v.kd, "filter_hz": v.filter_hz, "opamps": nets.pd.opamp_count()},
             "rlc_modes": len(nets.rlc_design.modes), "rlc_opamps": nets.rlc.opamp_count(),
-            "decks": list(nets.decks()), "standard": {k: d.to_dict() for k, d in std.items()}}
+            "decks": list(nets.decks()) + [f"{_CIRCUIT_FILES.get(n, n.lower())}.cir" for n in circuits],
+            "standard": {k: d.to_dict() for k, d in std.items()},
+            "controllers": {n: dict(cc.to_dict(), deck=f"{_CIRCUIT_FILES.get(n, n.lower())}.cir")
+                            for n, cc in circuits.items()}}
+
+
+#: Deck names of the designed controllers' circuits.
+_CIRCUIT_FILES = {"D": "d", "PPF": "ppf", "IRC": "irc", "H2 (LQG)": "h2"}
 
 
 def _spice(ctx):
     from avc.plots.pipeline import plot_spice
     nets = ctx.values["netlists"]
-    check = api.spice_check(nets, (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"]))
-    plot_spice(check, nets, ctx.dir / "spice.png")
-    ctx.added("spice.png")
-    return {k: v for k, v in check.items() if k != "curves"}
+    band = (ctx.opt["fmin_hz"], ctx.opt["fmax_hz"])
+    check = api.spice_check(nets, band)
+    controllers = {name: api.spice_check_controller(cc, band) for name, cc in ctx.values.get("circuits", {}).items()}
+    ctx.figure("spice.png", plot_spice, check, nets, ctx.dir / "spice.png",
+               {n: c["curve"] for n, c in controllers.items()},
+               {n: cc.controller for n, cc in ctx.values.get("circuits", {}).items()})
+    return {k: v for k, v in check.items() if k != "curves"} | {
+        "controllers": {n: {k: v for k, v in c.items() if k != "curve"} for n, c in controllers.items()}}
 
 
 def _csv(columns: dict) -> str:
@@ -397,7 +727,9 @@ STEPS = (
     ("fit", "reduced-order model by tfest", ("frf",), _fit),
     ("margins", "margins and sensitivity of the plant", ("fit",), _margins),
     ("ziegler_nichols", "Ziegler-Nichols PD", ("fit",), _zn),
-    ("tune", "CasADi PD tuning", ("fit",), _tune),
+    ("tune", "PD designed for damping on the full model and the prototypes", ("fit",), _tune),
+    ("designs", "D, PPF, IRC and H2 designs; every controller on every plant", ("tune",), _designs),
+    ("tradeoff", "PD trade-off: target-mode damping against Ms", ("tune",), _tradeoff),
     ("loop_margins", "margins of the controlled loops", ("tune",), _loop_margins),
     ("step_reduced", "closed-loop step response of the ROM (python-control)", ("tune",), _step_reduced),
     ("simulate", "full model in the sampled loop (modal path)", ("tune",), _simulate),
@@ -412,6 +744,8 @@ def _write_outputs(ctx, records, model, overrides, quick):
                "options": ctx.opt, "polarity": ctx.values.get("polarity"),
                "exit_status": _exit_status(records),
                "timings_s": {r.name: round(r.seconds, 3) for r in records},
+               "wall_s": round(ctx.values.get("wall_s", sum(r.seconds for r in records)), 3),
+               "in_workers": ctx.values.get("in_workers", []),
                "steps": {r.name: r.to_dict() for r in records}}
     ctx.write("results.json", json.dumps(_plain(results), indent=2) + "\n")
     report = build_report(ctx, records)

@@ -61,6 +61,8 @@ WORKS = {
     "ref-antoulas-2005": r"Antoulas",
     "ref-moheimani-fleming-2006": r"Moheimani",
     "ref-roache-1998": r"Roache",
+    "ref-preumont-2011": r"Preumont",
+    "ref-zhou-doyle-glover-1996": r"Zhou, Doyle",
 }
 THESIS = r"\bthesis"
 

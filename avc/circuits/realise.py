@@ -337,14 +337,16 @@ def _assemble(implements, pairs, lows, highs, direct, target=None, gbw_hz=None):
 # ------------------------------------------------------------------ decomposition
 
 def as_system(controller):
-    """``(control system, delay)`` of a controller: a ``control`` TF/SS, or an object with
-    ``to_tf()``, ``tf`` or ``transfer_function()`` (and optionally ``delay`` in seconds)."""
+    """``(control system, delay)`` of a controller: an object with ``to_tf()`` (``C(s)`` without its
+    delay: avc's controllers, which are also python-control transfer functions with the delay's
+    Pade approximant), a ``control`` TF/SS, or an object with ``tf`` or ``transfer_function()``
+    (and optionally ``delay`` in seconds)."""
     import control
     delay = float(getattr(controller, "delay", 0.0) or 0.0)
-    if isinstance(controller, (control.TransferFunction, control.StateSpace)):
-        system = controller
-    elif callable(getattr(controller, "to_tf", None)):
+    if callable(getattr(controller, "to_tf", None)):
         system = controller.to_tf()
+    elif isinstance(controller, (control.TransferFunction, control.StateSpace)):
+        system = controller
     elif isinstance(getattr(controller, "tf", None), control.TransferFunction):
         system = controller.tf
     elif callable(getattr(controller, "transfer_function", None)):
@@ -458,7 +460,11 @@ def realise(controller, name="C(s)", gbw_hz=None):
     reals = [m for m in modes if m.real]
     w = [m.wn for m in modes] or [1.0]
     high = _forms(pairs, reals, direct, np.geomspace(min(w) / 100, max(w) * 100, 400))
-    direct = direct + sum(m.b / m.wn for m, h in zip(reals, high) if h)
+    moved = [m.b / m.wn for m, h in zip(reals, high) if h]
+    scale = abs(direct) + sum(abs(x) for x in moved)
+    direct = direct + sum(moved)
+    if abs(direct) <= NEGLIGIBLE * scale:        # a feedthrough the differentiator form cancels (a D law)
+        direct = 0.0
     lows = [(m.wn, m.b) for m, h in zip(reals, high) if not h]
     highs = [(m.wn, -m.b / m.wn) for m, h in zip(reals, high) if h]
     what = f"+{check_text(name, 'name')} (order {len(pairs) * 2 + len(reals)})"

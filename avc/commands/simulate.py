@@ -16,10 +16,9 @@ def register(subparsers, common):
     p = subparsers.add_parser(
         "simulate", parents=[common], help="time simulation of a model in the sampled PD loop (HHT-alpha)",
         description="Step disturbance on the actuator voltage, the model in the sampled PD loop with the "
-                    "defaults of avc run and avc.api.simulate (the same functions): the backward-difference "
-                    "law, the sensor read with positive polarity, the sensor low-pass at the derivative "
-                    "filter's corner 1/(2 pi tau) when --tau is given (eq. 3.15), saturation at the op-amp "
-                    "rails; the modal path or the full model by HHT-alpha. Writes "
+                    "defaults of avc run and avc.api.simulate (the same functions): the PD (with its filter "
+                    "--tau) discretised by Tustin's rule, the sensor read with positive polarity, saturation "
+                    "at the op-amp rails; the modal path or the full model by HHT-alpha. Writes "
                     "time_s,sensor_V,tip_m,actuator_V.")
     p.add_argument("model", metavar="MODEL", help="model file (TOML) with an actuator and a sensor electrode")
     p.add_argument("--controller", choices=("none", "p", "d", "pd"), default="pd",
@@ -28,10 +27,12 @@ def register(subparsers, common):
     p.add_argument("--kd", type=within(-1e3, 1e3, "a derivative gain (s)"), default=0.0,
                    help="derivative gain (V s/V)")
     p.add_argument("--tau", type=within(1e-12, 1.0, "a time constant (s)"), default=None,
-                   help="derivative filter time constant (s), as avc tune prints it: the sampled loop's "
-                        "sensor low-pass at 1/(2 pi tau) (default: none, an ideal derivative)")
-    p.add_argument("--law", choices=("backward", "thesis"), default=d.LAW,
-                   help=f"the textbook backward difference (default {d.LAW}) or eq. 3.17 as printed (thesis)")
+                   help="derivative filter time constant (s), as avc tune prints it: C(s) = Kp + Kd s / "
+                        "(1 + tau s) (default: none, an ideal derivative)")
+    p.add_argument("--law", choices=("tustin", "backward", "thesis"), default=d.LAW,
+                   help="tustin (default, as avc run and the design's sampled loop): the PD with its filter "
+                        "discretised by Tustin's rule; backward: the textbook backward difference with the "
+                        "sensor low-pass at 1/(2 pi tau); thesis: eq. 3.17 as printed")
     p.add_argument("--polarity", choices=("positive", "raw"), default=d.POLARITY,
                    help="read the sensor with the sign that makes its static gain from the actuator positive "
                         f"(default {d.POLARITY}: u = -C y is then negative feedback) or as the model gives it")
@@ -99,7 +100,7 @@ def run_simulate(args) -> int:
     pd = sim.controller
     summary = {"model": s.spec["model"]["name"], "dofs": s.n_dofs, "method": args.method, "steps": n,
                "controller": {"kind": args.controller, "kp": kp, "kd": kd, "tau": controller.tau if controller else None,
-                              "law": args.law, "cutoff_hz": pd.cutoff_hz if pd is not None else None},
+                              "law": args.law, "cutoff_hz": getattr(pd, "cutoff_hz", None)},
                "polarity": args.polarity, "sensor_sign": sampled.sensor_sign,
                "peak_actuator_V": float(np.max(np.abs(sim.result.actuator))),
                "signals": {name: {"settling_s": m["settling_s"] if np.isfinite(m["settling_s"]) else None,
