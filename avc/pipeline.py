@@ -421,7 +421,8 @@ def _modes(ctx):
                    f"mode {i + 1}: {r.frequencies_hz[i]:.2f} Hz ({r.kinds[i]})")
     write_mesh(m.structure, ctx.dir / "modes.vtu", r.shapes)
     ctx.added("modes.vtu")
-    return {"modes": [{"f_hz": float(f), "kind": k} for f, k in zip(r.frequencies_hz, r.kinds)]}
+    return {"modes": [{"f_hz": float(f), "kind": k} for f, k in zip(r.frequencies_hz, r.kinds)],
+            "electrodes": "open"}
 
 
 def _frf(ctx):

@@ -69,6 +69,13 @@ def test_coarse_run_writes_a_complete_report(coarse_run):
     assert all(s["status"] == "ok" for s in results["steps"].values())
     assert set(results["timings_s"]) == set(results["steps"])
     assert not list(out.parent.glob(".report.*"))       # no temporary folder left
+    # issue 18: the mode table names its electrical condition; one table of steps, status and times;
+    # a ROM whose static gain is off the model's by more than 2 % is pointed out
+    assert "Electrical condition: **open**" in md
+    assert "| all steps (wall time) |" in md and "## Timings" not in md
+    steps = results["steps"]
+    off = steps["fit"]["result"]["dc_gain_raw"] / steps["frf"]["result"]["static_gain"] - 1
+    assert ("static gain is" in md and "off the model's" in md) == (abs(off) > 0.02), off
 
 
 @pytest.mark.slow

@@ -20,10 +20,16 @@ def build_report(ctx, records) -> Report:
     """The report of a run: the step table, one section per step, timings and files."""
     model = ctx.values.get("model")
     rep = Report(f"avc report: {model.name if model else 'run'}")
-    rep.paragraph("Steps (a failed step keeps its message; the steps that need it are skipped):")
+    workers = set(ctx.values.get("in_workers", ()))
+    total = ctx.values.get("wall_s", sum(r.seconds for r in records))
+    rep.paragraph("Steps and their times (a failed step keeps its message; the steps that need it are skipped"
+                  + ("; the steps marked (worker) ran in a worker process beside the others, `run.parallel`, "
+                     "so the step times add up to more than the wall time" if workers else "") + "):")
     rep.table(["step", "status", "time (s)", "message"],
-              [[r.name, f"**{r.status}**" if r.status != "ok" else r.status, f"{r.seconds:.2f}",
-                escape(r.message) if r.message else ""] for r in records])
+              [[r.name + (" (worker)" if r.name in workers else ""),
+                f"**{r.status}**" if r.status != "ok" else r.status, f"{r.seconds:.2f}",
+                escape(r.message) if r.message else ""] for r in records]
+              + [["all steps (wall time)", "", f"{total:.2f}", ""]])
     for i, r in enumerate(records, 1):
         rep.heading(f"{i}. {r.title[0].upper()}{r.title[1:]}")
         if r.status != "ok":
@@ -31,14 +37,6 @@ def build_report(ctx, records) -> Report:
             continue
         SECTIONS[r.name](rep, r.summary, ctx)
     _verdicts(rep, {r.name: r.summary for r in records if r.status == "ok"}, ctx)
-    rep.heading("Timings")
-    workers = set(ctx.values.get("in_workers", ()))
-    if workers:
-        rep.paragraph("The steps marked (worker) ran in a worker process beside the others (`run.parallel`), "
-                      "so the step times add up to more than the wall time of the run.")
-    total = ctx.values.get("wall_s", sum(r.seconds for r in records))
-    rep.table(["step", "time (s)"], [[r.name + (" (worker)" if r.name in workers else ""), f"{r.seconds:.2f}"]
-                                     for r in records] + [["all steps (wall time)", f"{total:.2f}"]])
     rep.heading("Files in this folder")
     rep.table(["file", "what"], [[f"[{f}]({f})", _what(f)] for f in ctx.files + ["report.md", "report.html"]])
     return rep
@@ -106,7 +104,21 @@ def _build(rep, s, ctx):
                   f"{s['dofs']} DOFs. Overrides: {over}.")
 
 
+#: What each electrical condition of the modal analysis means (avc.cuf.electrodes).
+_CONDITIONS = {"open": "sensor electrodes floating (open circuit), actuator electrodes grounded "
+                       "(a voltage source at 0 V), as the loop sees the plate",
+               "short": "every electrode at 0 V (short-circuited patches)",
+               "thesis": "every potential free except the grounded faces (Table 6's conditions)"}
+
+
+#: Relative difference of the ROM's and the model's static gains above which the report says so.
+STATIC_GAIN_TOLERANCE = 0.02
+
+
 def _modes(rep, s, ctx):
+    cond = s.get("electrodes", "open")
+    rep.paragraph(f"Electrical condition: **{cond}**, {_CONDITIONS.get(cond, cond)}. The condition moves the "
+                  "bending frequencies by about 1 % (`avc modal --electrodes short|open|thesis`; docs/cuf.md).")
     rep.table(["mode", "f (Hz)", "kind"], [[i, f"{m['f_hz']:.3f}", m["kind"]]
                                           for i, m in enumerate(s["modes"], 1)])
     for f in [f for f in ctx.files if f.startswith("mode") and f.endswith(".png")]:
@@ -135,6 +147,13 @@ def _fit(rep, s, ctx):
                   f"`u = -C(s) y` around G = {s['polarity']:+d} x ROM (static gain "
                   f"{s['dc_gain_loop']:.4g} V/V): margins, tuning, the circuits and the time "
                   "simulation (whose sensor is read with the same sign) use this one polarity.")
+    mismatch = s["dc_gain_raw"] / static - 1 if static else 0.0
+    if abs(mismatch) > STATIC_GAIN_TOLERANCE:
+        rep.paragraph(f"**The ROM's static gain is {mismatch:+.1%} off the model's.** The fit weights the "
+                      f"{ctx.opt['fmin_hz']:g}-{ctx.opt['fmax_hz']:g} Hz band and does not hold s = 0: below "
+                      f"{ctx.opt['fmin_hz']:g} Hz the ROM is not the model, and a controller's static action "
+                      "(Kp, the static deflection of eqs. 2.80-2.84) on the ROM is off by as much. The designs "
+                      "below are checked on the full model, which carries the exact static gain.")
     rep.table(["mode", "wn (rad/s)", "f (Hz)", "zeta (1e-3)", "residue r (1e-3)"],
               [[i, f"{m['wn_rad_s']:.5g}", f"{m['f_hz']:.5g}", f"{1e3 * m['zeta']:.4g}",
                 f"{1e3 * m['residue']:.4g}"] for i, m in enumerate(s["modes"], 1)])
