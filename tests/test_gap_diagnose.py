@@ -145,7 +145,6 @@ def test_cli_bad_input_exits_2(tmp_path, capsys, args, text):
     assert not (out / "report.json").exists()
 
 
-@pytest.mark.slow
 def test_cli_diagnose_hostile_names_stay_text(tmp_path):
     """Issue 16: a prototype, table and source named with Markdown/HTML (``<script>``, ``|``, a
     ``javascript:`` link, ``$`` for matplotlib's mathtext) are written as literal text: no raw tag, every

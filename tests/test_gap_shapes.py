@@ -73,6 +73,7 @@ def test_frequency_alone_mispairs_mac_recovers(shapes):
     assert all(p["mac"] > 0.99 and not p["low_mac"] for p in out["pairs"]) and out["unpaired"] == []
 
 
+@pytest.mark.slow
 def test_diagnose_pairs_by_mac_and_reports(tmp_path, shapes):
     """The whole diagnosis with shapes: the model's 12 modes sampled at the points, paired by MAC,
     MAC > 0.99 for the right pairs; the table states no kinds, so its rows are labelled by their MAC
@@ -92,6 +93,7 @@ def test_diagnose_pairs_by_mac_and_reports(tmp_path, shapes):
     assert "| 3 | 500.0 | torsion 1 | 460.1 |" in md and "MAC < 0.8" not in md
 
 
+@pytest.mark.slow
 def test_low_mac_is_flagged(tmp_path, shapes):
     """Measured 'torsion 1' replaced by a shape no model mode resembles (alternating signs along the
     points): its pair is flagged in the JSON and the Markdown."""
@@ -149,6 +151,7 @@ def test_cli_bad_shapes_exit_2(tmp_path, capsys, shapes, case, text):
     assert "shapes.csv:" in err.strip().splitlines()[-1] and not (out / "report.json").exists()
 
 
+@pytest.mark.slow
 def test_shapes_enter_the_ranking(tmp_path, shapes):
     """With measured shapes the likelihood has one shape residual per fitted mode beside its frequency
     (the relative shape error after the best scale, over sigma_shape = 3 %): n doubles.  The coarse
