@@ -6,7 +6,9 @@ script refuses to run otherwise, since the ``avc`` command sets none).  In the s
 * ``avc run --out DIR`` as a subprocess, every step's time read from its ``results.json``;
 * the same job in this process through the API (``avc.api.run``): each step's benchmark;
 * one modal analysis of the same model (build + 10 modes), so that "the whole job costs N modal
-  analyses" does not depend on the machine's speed or load.
+  analyses" does not depend on the machine's speed or load;
+* the command with ``--set run.parallel=0`` (every step in turn, no worker processes): the baseline
+  of the workers' gain.
 
 Targets (issue 14): every step of the command within 1.5x of its in-process time (steps under 0.5 s
 are compared with 0.25 s added to both, as their times are at the resolution of a loaded machine), and
@@ -31,14 +33,16 @@ THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "AV
 SLACK_S = 0.25
 
 
-def _command(out: Path) -> tuple[float, dict]:
+def _command(out: Path, *extra) -> tuple[float, dict]:
     env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS}
     t0 = time.perf_counter()
-    r = subprocess.run(["avc", "run", "--out", str(out)], env=env, capture_output=True, text=True, timeout=3600)
+    r = subprocess.run(["avc", "run", *extra, "--out", str(out)], env=env, capture_output=True, text=True,
+                       timeout=3600)
     wall = time.perf_counter() - t0
     if r.returncode not in (0, 2, 3):
         raise RuntimeError(r.stderr)
-    return wall, json.loads((out / "results.json").read_text())["timings_s"]
+    results = json.loads((out / "results.json").read_text())
+    return wall, results["timings_s"], results.get("in_workers", [])
 
 
 def _api(out: Path) -> tuple[float, dict]:
@@ -61,7 +65,8 @@ def main():
         for k in range(2):
             cmd.append(_command(Path(d) / f"cmd{k}"))
             inproc.append(_api(Path(d) / f"api{k}"))
-    wall_cmd, steps_cmd = min(cmd, key=lambda r: r[0])
+        wall_seq = _command(Path(d) / "sequential", "--set", "run.parallel=0")[0]
+    wall_cmd, steps_cmd, workers = min(cmd, key=lambda r: r[0])
     wall_api, steps_api = min(inproc, key=lambda r: r[0])
     rows, worst = [], 0.0
     for name, t_api in steps_api.items():
@@ -82,6 +87,10 @@ Every step of the command within 1.5x of its in-process time: **{"met" if worst 
 (worst {worst:.2f}). The whole command: {wall_cmd:.1f} s ({wall_cmd / t_modal:.0f} modal analyses), including
 Python's start-up and the imports; target 40 s on a quiet machine:
 **{"met" if wall_cmd <= 40 else "not met"}**{"" if load0 < 0.5 and load1 < 1.5 else " (the machine was not quiet)"}.
+The steps marked in `results.json` as run in a worker (`{", ".join(workers) or "none"}`) run beside the
+others, so the step times add up to more than the wall time. Baseline in the same run: the command with
+`--set run.parallel=0` (every step in turn) took {wall_seq:.1f} s: the workers take the run to
+{wall_cmd / wall_seq:.2f} of it.
 """
     write_section("bench_pipeline", "The main job: avc run as a user runs it (issues 10, 14)", body)
     print(body)
