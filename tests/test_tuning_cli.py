@@ -62,3 +62,20 @@ def test_frequency_data_cannot_be_designed_for_damping(reference, tmp_path, caps
     write_frf(tmp_path / "g.csv", control.frequency_response(rom(reference), w))
     assert main(["tune", str(tmp_path / "g.csv"), "--controller", "pd"]) == 2
     assert "needs a rational plant" in capsys.readouterr().err
+
+
+def test_the_loop_polarity_is_the_design_default(reference, tmp_path, capsys):
+    """Issue 18: `avc tune fit.json --gain -1` and `avc tune fit.json` on a ROM of negative static gain
+    (the model's raw sensor sign) design the same controller (the loop polarity of
+    avc.tuning.defaults.DESIGN), the one api.tune designs from the positive ROM (1e-9: deterministic)."""
+    from avc import api
+    write_tf_json(tmp_path / "neg.json", -rom(reference))
+    quick = ["--starts", "2", "--scan", "32", "--json"]
+    assert main(["tune", str(tmp_path / "neg.json"), "--gain", "-1", *quick]) == 0
+    flipped = json.loads(capsys.readouterr().out)["controller"]
+    assert main(["tune", str(tmp_path / "neg.json"), *quick]) == 0
+    raw = json.loads(capsys.readouterr().out)["controller"]
+    r = api.tune(rom(reference), starts=2, scan=32)
+    for key in ("kp", "kd", "tau"):
+        assert flipped[key] == pytest.approx(raw[key], rel=1e-9) and raw[key] == pytest.approx(
+            getattr(r.controller, key), rel=1e-9), key
