@@ -230,7 +230,7 @@ def _headline(name, value, freq, unit, scale=1.0):
     text = f"{name} {value * scale:.4g}{unit}"
     if name == "gain margin":
         text += f" ({20 * _log10(value):.2f} dB)"
-    return text + f" at {freq:.6g} rad/s"
+    return text + f" at {freq:.6g} rad/s ({freq / (2 * np.pi):.5g} Hz)"
 
 
 def _margins_text(source, m, s) -> str:
@@ -245,17 +245,18 @@ def _margins_text(source, m, s) -> str:
     if not m.stable:
         lines.append("the loop is unstable: these are the crossings nearest to -1, not margins "
                      "of a stable loop")
-    lines.append(f"{'gain crossover (rad/s)':>24} {'PM (deg)':>10} {'DM (us)':>10}")
+    hz = 1 / (2 * np.pi)
+    lines.append(f"{'gain crossover (rad/s)':>24} {'(Hz)':>11} {'PM (deg)':>10} {'DM (us)':>10}")
     for w, pm, dm in zip(m.pm_frequencies, m.phase_margins, m.delay_margins):
-        lines.append(f"{w:>24.6g} {pm:>10.2f} {dm * 1e6:>10.1f}")
-    lines.append(f"{'phase crossover (rad/s)':>24} {'GM':>10} {'GM (dB)':>10}")
+        lines.append(f"{w:>24.6g} {w * hz:>11.5g} {pm:>10.2f} {dm * 1e6:>10.1f}")
+    lines.append(f"{'phase crossover (rad/s)':>24} {'(Hz)':>11} {'GM':>10} {'GM (dB)':>10}")
     for w, gm in zip(m.gm_frequencies, m.gain_margins):
-        lines.append(f"{w:>24.6g} {gm:>10.4g} {20 * _log10(gm):>10.2f}")
-    lines.append(f"{'|S| peak (rad/s)':>24} {'dB':>10} {'1/M':>10}")
+        lines.append(f"{w:>24.6g} {w * hz:>11.5g} {gm:>10.4g} {20 * _log10(gm):>10.2f}")
+    lines.append(f"{'|S| peak (rad/s)':>24} {'(Hz)':>11} {'dB':>10} {'1/M':>10}")
     for p in s.peaks:
-        lines.append(f"{p.w_rad_s:>24.6g} {p.dB:>10.2f} {p.radius:>10.3f}")
-    lines.append(f"Ms = {s.Ms:.4g} ({20 * _log10(s.Ms):.2f} dB) at {s.w_ms:.6g} rad/s;  "
-                 f"Mt = {s.Mt:.4g} at {s.w_mt:.6g} rad/s")
+        lines.append(f"{p.w_rad_s:>24.6g} {p.w_rad_s * hz:>11.5g} {p.dB:>10.2f} {p.radius:>10.3f}")
+    lines.append(f"Ms = {s.Ms:.4g} ({20 * _log10(s.Ms):.2f} dB) at {s.w_ms:.6g} rad/s ({s.w_ms * hz:.5g} Hz);  "
+                 f"Mt = {s.Mt:.4g} at {s.w_mt:.6g} rad/s ({s.w_mt * hz:.5g} Hz)")
     lines += [f"warning: {w}" for w in m.warnings + s.warnings]
     return "\n".join(lines)
 
