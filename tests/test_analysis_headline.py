@@ -95,9 +95,11 @@ def _table(text, head):
     rows = []
     for line in lines[start:]:
         parts = line.split()
-        if len(parts) != 3 or not re.match(r"^[\d.e+-]+$", parts[0]):
+        if len(parts) != 4 or not re.match(r"^[\d.e+-]+$", parts[0]):
             break
-        rows.append([float(p) for p in parts])
+        w, f_hz, a, b = (float(p) for p in parts)
+        assert f_hz == pytest.approx(w / (2 * np.pi), rel=1e-4)      # Hz beside rad/s (issue 18)
+        rows.append([w, a, b])
     return rows
 
 
