@@ -222,7 +222,7 @@ def test_coarse_run_control_design_sections(coarse_run):
     tuned = steps["tune"]["result"]["controller"]
     assert steps["loop_margins"]["result"]["tuned"]["controller"] == tuned
     model = api.build("models/thesis_plate.toml", [("beam.breaks_mm", [0, 8, 38, 68, 108]), ("section.nx", 2)])
-    rom = api.loop_plant(api.fit(api.frf(model, f_hz=np.geomspace(45, 2000, 400)).frd, poles=8).tf)
+    rom = api.loop_plant(api.fit(api.frf(model, freqs_hz=np.geomspace(45, 2000, 400)).frd, poles=8).tf)
     plants = api.design_plants(model, rom=rom)
     for name in ("PD", "PPF"):
         c = controller_from_dict(designs["designs"][name]["controller"])
