@@ -27,11 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from avc.defaults import RAYLEIGH as RAYLEIGH_TABLE_11
 from avc.errors import InvalidRequestError
 from avc.simulate.plants import SecondOrderPlant, StateSpacePlant
 from avc.systems.second_order import SecondOrderSystem
 
-RAYLEIGH_TABLE_11 = (4.5, 2.25e-6)
 POLARITIES = ("raw", "positive")
 TIP = {"tip": "tip_uz"}
 
