@@ -41,7 +41,7 @@ References
 ----------
 Thesis Sections 3.1 (mesh of 11 B3 elements and L9 sections), 3.6.3 (Table 24:
 the mesh study); L. F. Richardson (1911) and P. J. Roache, *Verification and
-Validation in Computational Science and Engineering* (1998), Ch. 5 (error of a
+Validation in Computational Science and Engineering* (1998), its fifth chapter (error of a
 coarse solution from one refinement); docs/validation-solid.md (the 3D solid
 nominal of the thesis plate).
 """
