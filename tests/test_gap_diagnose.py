@@ -195,3 +195,12 @@ def test_cli_diagnose_confines_manifest_paths(tmp_path, capsys):
     assert "prototype.p.modal[0].file" in capsys.readouterr().err and not out.exists()
     assert main([*argv, "--allow-outside"]) == 2                    # now read: the bad --holdout is what fails
     assert "held-out modes" in capsys.readouterr().err and not out.exists()
+
+
+def test_plot_files_get_plain_unique_names():
+    """A prototype's plot files carry its name only when it is a plain, unique file name; otherwise
+    ``prototype<N>``, never the same stem twice (a plain name may equal a generated one)."""
+    from avc.gap.report import _stems
+    stems = _stems(["prot1", "../x", "prototype2", "a b", "prot1"[:4], "x" * 80])
+    assert stems[0] == "prot1" and stems[2] == "prototype2" and stems[4] == "prot"
+    assert len(set(stems)) == len(stems) and all(s.startswith("prototype") for s in (stems[1], stems[3], stems[5]))

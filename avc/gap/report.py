@@ -47,8 +47,11 @@ def _stems(names) -> list:
     """A plot-file stem per prototype: its name when plain and unique, else ``prototype<N>``."""
     out = []
     for i, n in enumerate(names):
-        stem = n if _PLAIN.match(str(n)) and names.count(n) == 1 else f"prototype{i + 1}"
-        out.append(stem if stem not in out else f"prototype{i + 1}")
+        stem, k = (n if _PLAIN.match(str(n)) and names.count(n) == 1 else f"prototype{i + 1}"), i + 1
+        while stem in out:                      # a plain name may be another's generated one
+            k += len(names)
+            stem = f"prototype{k}"
+        out.append(stem)
     return out
 
 
