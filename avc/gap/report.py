@@ -44,13 +44,17 @@ def write_report(diagnoses, out_dir, plots: bool = True) -> dict:
 
 
 def _stems(names) -> list:
-    """A plot-file stem per prototype: its name when plain and unique, else ``prototype<N>``."""
+    """A plot-file stem per prototype: its name when plain and unique, else ``prototype<N>`` (a number no
+    plain name of the report takes)."""
+    plain = [n if _PLAIN.match(str(n)) and names.count(n) == 1 else None for n in names]
+    used = {n for n in plain if n}
     out = []
-    for i, n in enumerate(names):
-        stem, k = (n if _PLAIN.match(str(n)) and names.count(n) == 1 else f"prototype{i + 1}"), i + 1
-        while stem in out:                      # a plain name may be another's generated one
+    for i, n in enumerate(plain):
+        k = i + 1
+        while n is None and f"prototype{k}" in used:
             k += len(names)
-            stem = f"prototype{k}"
+        stem = n or f"prototype{k}"
+        used.add(stem)
         out.append(stem)
     return out
 
