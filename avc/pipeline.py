@@ -494,7 +494,6 @@ def _tune(ctx):
 def _designs(ctx):
     """D, PPF and IRC designed like the PD, the H2 sweep, and every controller evaluated on every
     plant: the comparison, the per-mode table and the closed-loop FRF overlay."""
-    from avc.errors import NumericalError, UserError
     from avc.plots.control import plot_closed_loop_frf
     plants, designs = ctx.values["design_plants"], dict(ctx.values["designs"])
     failed = {}

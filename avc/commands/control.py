@@ -69,7 +69,7 @@ def register(subparsers, common):
     t.add_argument("--ts", type=within(0.0, 1.0, "a time step (s)"), default=DESIGN["ts"],
                    help=f"sampled-loop time step (s, default {DESIGN['ts']:g}; 0: no sampled loop)")
     t.add_argument("--objective", choices=("damping", "peak", "decay"), default=None,
-                   help=f"damping of the target modes (default), their peak attenuation, or their decay "
+                   help="damping of the target modes (default), their peak attenuation, or their decay "
                         "rate; the settling tuning: decay (default) or the band's peak of y/d")
     t.add_argument("--ms-max", type=within(1.0, 100.0, "an Ms limit"), default=DESIGN["ms_max"],
                    help=f"sensitivity limit on every plant (default {DESIGN['ms_max']:g})")
