@@ -259,6 +259,7 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
         if failed_out is not None:
             folder.check(failed_out)                # where a failed run would go: checked now
         ctx = _Context(folder.staging, opt, progress)
+        _import_libraries(ctx)
         if ctx.jobs.enabled:
             # the run and its workers share the cores: one BLAS/OpenMP thread each (AVC_THREADS or
             # --threads ask for more), or their threads spin against each other
@@ -273,6 +274,24 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
         if status and failed_out is not None:
             folder.retarget(failed_out)
     return RunResult(folder.path, records, ctx.values, status)
+
+
+#: The modules the steps use (the figures' matplotlib, CasADi, python-control, the solvers): imported
+#: before the first step, so that a step's time is its work, the same from the command as from a
+#: script that has imported them (``bench_pipeline``), and the workers inherit them.
+_LIBRARIES = ("avc.plots.modes", "avc.plots.systems", "avc.plots.identify", "avc.plots.control",
+              "avc.plots.pipeline", "avc.plots.circuits", "avc.tuning.design", "avc.tuning.lqg",
+              "avc.tuning.controllers", "avc.identify", "avc.simulate", "avc.circuits.realise",
+              "avc.circuits.standard", "avc.circuits.ngspice", "avc.cuf.export", "avc.gap.control",
+              "scipy.sparse.linalg", "casadi")
+
+
+def _import_libraries(ctx):
+    import importlib
+    t0 = time.perf_counter()
+    for name in _LIBRARIES:
+        importlib.import_module(name)
+    ctx.values["imports_s"] = time.perf_counter() - t0
 
 
 def _run_steps(ctx, model, model_keys):
@@ -742,6 +761,7 @@ def _write_outputs(ctx, records, model, overrides, quick):
                "exit_status": _exit_status(records),
                "timings_s": {r.name: round(r.seconds, 3) for r in records},
                "wall_s": round(ctx.values.get("wall_s", sum(r.seconds for r in records)), 3),
+               "imports_s": round(ctx.values.get("imports_s", 0.0), 3),
                "in_workers": ctx.values.get("in_workers", []),
                "steps": {r.name: r.to_dict() for r in records}}
     ctx.write("results.json", json.dumps(_plain(results), indent=2) + "\n")

@@ -86,7 +86,8 @@ same run: one modal analysis (build + 10 modes), best of 3: {t_modal:.2f} s.
 Every step of the command within 1.5x of its in-process time: **{"met" if worst <= 1.5 else "not met"}**
 (worst {worst:.2f}). The whole command: {wall_cmd:.1f} s ({wall_cmd / t_modal:.0f} modal analyses), including
 Python's start-up and the imports; target 40 s on a quiet machine:
-**{"met" if wall_cmd <= 40 else "not met"}**{"" if load0 < 0.5 and load1 < 1.5 else " (the machine was not quiet)"}.
+**{"met" if wall_cmd <= 40 else "not met"}**{"" if load0 < 0.5 else " (the machine was not quiet)"} (quiet: load average
+below 0.5 at the start; the load at the end is the benchmark's own, the run and its worker processes).
 The steps marked in `results.json` as run in a worker (`{", ".join(workers) or "none"}`) run beside the
 others, so the step times add up to more than the wall time. Baseline in the same run: the command with
 `--set run.parallel=0` (every step in turn) took {wall_seq:.1f} s: the workers take the run to

@@ -37,8 +37,9 @@ def build_report(ctx, records) -> Report:
         rep.paragraph("The steps marked (worker) ran in a worker process beside the others (`run.parallel`), "
                       "so the step times add up to more than the wall time of the run.")
     total = ctx.values.get("wall_s", sum(r.seconds for r in records))
-    rep.table(["step", "time (s)"], [[r.name + (" (worker)" if r.name in workers else ""), f"{r.seconds:.2f}"]
-                                     for r in records] + [["all steps (wall time)", f"{total:.2f}"]])
+    rep.table(["step", "time (s)"], [["imports (before the steps)", f"{ctx.values.get('imports_s', 0.0):.2f}"]]
+              + [[r.name + (" (worker)" if r.name in workers else ""), f"{r.seconds:.2f}"] for r in records]
+              + [["all steps (wall time)", f"{total:.2f}"]])
     rep.heading("Files in this folder")
     rep.table(["file", "what"], [[f"[{f}]({f})", _what(f)] for f in ctx.files + ["report.md", "report.html"]])
     return rep
