@@ -29,7 +29,8 @@ def build_report(ctx, records) -> Report:
               [[r.name + (" (worker)" if r.name in workers else ""),
                 f"**{r.status}**" if r.status != "ok" else r.status, f"{r.seconds:.2f}",
                 escape(r.message) if r.message else ""] for r in records]
-              + [["all steps (wall time)", "", f"{total:.2f}", ""]])
+              + [["imports (before the steps)", "", f"{ctx.values.get('imports_s', 0.0):.2f}", ""],
+                 ["all steps (wall time)", "", f"{total:.2f}", ""]])
     for i, r in enumerate(records, 1):
         rep.heading(f"{i}. {r.title[0].upper()}{r.title[1:]}")
         if r.status != "ok":
