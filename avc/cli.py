@@ -74,7 +74,7 @@ def _set_help(parser, name: str) -> None:
         pos = {a.dest for a in parser._actions if not a.option_strings}
         kind = "model" if "model" in pos else "system" if "system" in pos else "options"
         own = copy.copy(action)
-        own.help = _SET_HELP[kind].format(example=_SET_EXAMPLE.get(name.split()[0], "kp=1.5"))
+        own.help = _SET_HELP[kind].format(example=_SET_EXAMPLE.get(name, "kp=1.5"))
         parser._actions[i] = own
         for opt in own.option_strings:
             parser._option_string_actions[opt] = own
@@ -108,15 +108,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _remember_parsers(parser):
-    """Each subcommand's parser as the default ``_parser``: ``--set name=value`` converts and
-    checks ``value`` as that parser's option ``--name`` would (:func:`apply_option_overrides`)."""
+def subcommands(parser, prefix=()):
+    """``(name words, parser)`` of every subcommand of ``parser``, depth first
+    (``(("netlist", "pd"), <parser>)``)."""
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for name, sub in action.choices.items():
-                sub.set_defaults(_parser=sub)
-                _set_help(sub, name)
-                _remember_parsers(sub)
+                yield prefix + (name,), sub
+                yield from subcommands(sub, prefix + (name,))
+
+
+def _remember_parsers(parser):
+    """Each subcommand's parser as the default ``_parser``: ``--set name=value`` converts and
+    checks ``value`` as that parser's option ``--name`` would (:func:`apply_option_overrides`);
+    and its own ``--set`` help (:func:`_set_help`)."""
+    for words, sub in subcommands(parser):
+        sub.set_defaults(_parser=sub)
+        _set_help(sub, words[0])
 
 
 def parse_value(text: str):

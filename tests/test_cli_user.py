@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from avc.cli import build_parser, main
+from avc.cli import build_parser, main, subcommands
 
 ROOT = Path(__file__).resolve().parent.parent
 MODEL = str(ROOT / "models" / "thesis_plate.toml")
@@ -131,16 +131,7 @@ BAD_INPUT = {
 }
 
 
-def _subcommands(parser, prefix=()):
-    """(name words, parser) of every subcommand, depth first."""
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for name, sub in action.choices.items():
-                yield prefix + (name,), sub
-                yield from _subcommands(sub, prefix + (name,))
-
-
-COMMANDS = {" ".join(words): sub for words, sub in _subcommands(build_parser())}
+COMMANDS = {" ".join(words): sub for words, sub in subcommands(build_parser())}
 
 
 def test_commands_are_discovered():

@@ -6,18 +6,10 @@ import argparse
 
 import pytest
 
-from avc.cli import build_parser, main
+from avc.cli import build_parser, main, subcommands
 
 
-def _subparsers(parser, prefix=()):
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for name, sub in action.choices.items():
-                yield prefix + (name,), sub
-                yield from _subparsers(sub, prefix + (name,))
-
-
-COMMANDS = {" ".join(k): p for k, p in _subparsers(build_parser())}
+COMMANDS = {" ".join(k): p for k, p in subcommands(build_parser())}
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
