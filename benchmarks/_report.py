@@ -38,6 +38,7 @@ def write_section(name: str, title: str, body: str, doc: Path = DOC) -> None:
     block = (f"<!-- BEGIN {name} -->\n## {title}\n\n"
              f"_Written by `benchmarks/{name}.py` on {stamp} ({machine()})._\n\n"
              f"{body.strip()}\n<!-- END {name} -->")
+    block = _linked(block)
     text = doc.read_text(encoding="utf-8") if doc.exists() else HEADER
     pattern = re.compile(rf"<!-- BEGIN {re.escape(name)} -->.*?<!-- END {re.escape(name)} -->", re.S)
     if pattern.search(text):
@@ -45,6 +46,15 @@ def write_section(name: str, title: str, body: str, doc: Path = DOC) -> None:
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
     atomic_write(doc, text if text.endswith("\n") else text + "\n")
+
+
+def _linked(text: str) -> str:
+    """``text`` with its thesis citations linked to docs/references.md, as every docs page is
+    (``docs/check_references.py``)."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "docs"))
+    from check_references import linked
+    return linked(text)
 
 
 def table(headers, rows) -> str:
