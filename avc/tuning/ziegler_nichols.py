@@ -12,10 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
-
-from avc.analysis.margins import allmargin
-from avc.analysis.response import LoopResponse
 from avc.errors import InvalidRequestError
 
 #: Table 2: (Kp / Ku, Ti / Tu, Td / Tu)
@@ -99,6 +95,8 @@ def ultimate_gain(loop, pm_threshold_deg=3.0, *, omega=None) -> UltimateGain:
     ----------
     Thesis Section 3.5: ``Ku = 16.52`` at 3 deg, ``Tu = 348.2 us``.
     """
+    from avc.analysis.margins import allmargin          # scipy: loaded on use, not when the command
+    from avc.analysis.response import LoopResponse      # line reads avc.tuning.defaults
     resp = loop if isinstance(loop, LoopResponse) else LoopResponse(loop)
     m = allmargin(resp, omega=omega)
     if np.isfinite(m.gm):
@@ -116,6 +114,7 @@ def ultimate_gain(loop, pm_threshold_deg=3.0, *, omega=None) -> UltimateGain:
 
 
 def _threshold_candidates(resp, w, thr):
+    from scipy.optimize import brentq, minimize_scalar
     pm = lambda x: np.abs(np.degrees(np.angle(-resp(np.atleast_1d(x)))))
     inv = lambda x: 1.0 / np.abs(resp(np.atleast_1d(x)))
     below = pm(w) <= thr
