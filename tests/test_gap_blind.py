@@ -111,18 +111,35 @@ def test_blind_single_effect_suite(surrogate, truth):
     assert min(vis) < 6 and max(vis) > 50
 
 
+@pytest.fixture(scope="module")
+def pair_run(surrogate, truth):
+    """The 12 seeded two-effect cases (each effect visible alone), fitted on all six modes."""
+    return run_blind(surrogate, truth, [s for s in SUITE if s.kind == "pair"], FIT, HOLD, [(n,) for n in NAMES],
+                     splits=SPLITS, n_workers=2, progress=False)
+
+
+def _pair_misses(run):
+    return [(sorted(c.hidden), d.ranking[:3]) for c, d in zip(run.cases, run.diagnoses)
+            if not score(c, d)["hit"]]
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="9 / 12 measured since the tip mass has its inset (drawn like every "
                    "parameter): a 1.0 g mass 8.8 mm from the end with a 1.08 mm substrate is diagnosed as PZT "
                    "stiffness + patch thickness + tip mass (docs/gap-blind.md)")
-def test_blind_two_effect_suite(surrogate, truth):
-    """12 seeded two-effect cases (each effect visible alone), fitted on all six modes: both hidden effects among
-    the first three of the diagnosis (forward selection, then the rest by what each adds) in >= 80 %."""
-    run = run_blind(surrogate, truth, [s for s in SUITE if s.kind == "pair"], FIT, HOLD, [(n,) for n in NAMES],
-                    splits=SPLITS, n_workers=2, progress=False)
-    assert run.summary["pair"]["cases"] == 12
-    assert run.summary["pair"]["hits"] >= 10, [(list(c.hidden), d.ranking[:3]) for c, d in
-                                               zip(run.cases, run.diagnoses)]
+def test_blind_two_effect_suite(pair_run):
+    """Acceptance (issue 9): both hidden effects among the first three of the diagnosis (forward selection,
+    then the rest by what each adds) in >= 80 % of the two-effect cases."""
+    assert pair_run.summary["pair"]["cases"] == 12
+    assert pair_run.summary["pair"]["hits"] >= 10, _pair_misses(pair_run)
+
+
+@pytest.mark.slow
+def test_blind_two_effect_suite_does_not_fall_below_the_measured(pair_run):
+    """The measured two-effect score (9 / 12, docs/gap-blind.md) holds while the acceptance above is not met:
+    a regression fails here, not silently inside the expected failure."""
+    assert pair_run.summary["pair"]["cases"] == 12
+    assert pair_run.summary["pair"]["hits"] >= 9, _pair_misses(pair_run)
 
 
 @pytest.mark.slow
