@@ -298,17 +298,25 @@ def fit(frd, poles=8, zeros=None, max_iter=300, progress=None):
 
 
 def polarity(system) -> int:
-    """Sign of the static gain of ``system`` (+1 or -1)."""
+    """Sign of the static gain of ``system`` (+1 or -1; to its first output when it has several)."""
     import control
-    dc = float(np.real(control.dcgain(system)))
+    dc = float(np.real(np.ravel(control.dcgain(system))[0]))
     if not np.isfinite(dc) or dc == 0:
         raise InvalidRequestError(f"the plant's static gain is {dc}; the loop polarity is undefined")
     return 1 if dc > 0 else -1
 
 
 def loop_plant(system):
-    """``system`` times the sign of its static gain: the plant of the loop ``u = -C y``."""
-    return polarity(system) * system
+    """``system`` times the sign of its static gain (to its first output, the loop's sensor): the plant
+    of the loop ``u = -C y``; a state space keeps its signal names."""
+    import control
+    sign = polarity(system)
+    if sign > 0:
+        return system
+    if isinstance(system, control.StateSpace):
+        return control.ss(system.A, -system.B, system.C, -system.D, inputs=system.input_labels,
+                          outputs=system.output_labels)
+    return -system
 
 
 @dataclass
@@ -441,11 +449,13 @@ THESIS_PDS = {"eq. 3.18 PD": (29.22, 1.25e-3), "eq. 3.19 PD": (1.0, 6.6e-4)}
 THESIS_FILTER_HZ = 2000.0
 
 
-def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output=None, electrodes="open"):
+def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output=None, electrodes="open",
+               signals=()):
     """The full model's loop plant: ``n_modes`` modes (default
     :data:`avc.tuning.defaults.FULL_MODEL_MODES`) with the static correction of the truncated ones
     (exact at s = 0), from ``input`` (default the first actuator) to ``output`` (default the first
-    sensor), times the sign of its static gain (:func:`loop_plant`).
+    sensor), times the sign of its static gain (:func:`loop_plant`); ``signals`` adds further
+    outputs after it (probe outputs such as ``tip_uz``: signals a settling limit can name).
 
     References
     ----------
@@ -457,8 +467,14 @@ def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output
     if not plant.part.inputs or output is None:
         raise InvalidRequestError("the model needs an actuator and a sensor electrode (or name them)",
                                   file=model.path)
-    system = plant.select(plant.part.inputs[:1], [output])
+    system = plant.select(plant.part.inputs[:1], [output, *_signals(signals, output)])
     return loop_plant(system.to_statespace(n_modes=n_modes or FULL_MODEL_MODES))
+
+
+def _signals(signals, output):
+    if isinstance(signals, str):
+        signals = [signals]
+    return [s for s in dict.fromkeys(signals) if s != output]
 
 
 def prototypes(path=PROTOTYPES) -> list:
@@ -475,14 +491,16 @@ def prototypes(path=PROTOTYPES) -> list:
     return [dict(p, model=model) for p in data.get("prototype", [])]
 
 
-def prototype_plant(model: Model, proto: dict, n_modes=None):
-    """The loop plant of ``model`` with a diagnosed prototype's clamp and Rayleigh damping."""
+def prototype_plant(model: Model, proto: dict, n_modes=None, signals=()):
+    """The loop plant of ``model`` with a diagnosed prototype's clamp and Rayleigh damping (and the
+    further outputs ``signals``, as :func:`full_plant`)."""
     from avc.gap.control import FemPlant
     from avc.gap.effects import REGISTRY
     from avc.tuning.defaults import FULL_MODEL_MODES
     fem = FemPlant(model.path, n_modes or FULL_MODEL_MODES, (proto["rayleigh_alpha"], proto["rayleigh_beta"]),
                    overrides=model.overrides,
-                   effects=[(REGISTRY["clamp_compliance"], {"stiffness": proto["clamp_stiffness_N_m3"]})])
+                   effects=[(REGISTRY["clamp_compliance"], {"stiffness": proto["clamp_stiffness_N_m3"]})],
+                   signals=signals)
     return fem.statespace(static=True)
 
 
@@ -542,14 +560,14 @@ class DesignPlants:
 
 
 def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None, rayleigh=RAYLEIGH,
-                  input=None, output=None, electrodes="open") -> DesignPlants:
+                  input=None, output=None, electrodes="open", signals=()) -> DesignPlants:
     """The full model (:func:`full_plant`, with ``n_modes``, ``rayleigh``, the channel ``input`` ->
-    ``output`` and the ``electrodes``) and, for the model the prototypes were diagnosed for
+    ``output``, the ``electrodes`` and the further outputs ``signals``) and, for the model the prototypes were diagnosed for
     (``use_prototypes="auto"``; ``True`` forces them, ``False`` leaves them out), the three
     prototypes' diagnosed models (:data:`PROTOTYPES`, the default channel); the analog factor of
     :func:`analog_factor`; the ROM (when given) kept beside them for evaluation.
     """
-    plants = [full_plant(model, n_modes, rayleigh, input, output, electrodes)]
+    plants = [full_plant(model, n_modes, rayleigh, input, output, electrodes, signals)]
     names, sources = ["full model"], {}
     if rom is not None:
         sources["ROM"] = ROM_SOURCE
@@ -558,7 +576,7 @@ def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_
     if use_prototypes == "auto":
         protos = [p for p in protos if p["model"] == model.path.resolve()]
     for p in protos:
-        plants.append(prototype_plant(model, p, n_modes))
+        plants.append(prototype_plant(model, p, n_modes, signals))
         names.append(p["name"])
         sources[p["name"]] = (f"clamp {p['clamp_stiffness_N_m3']:.3g} N/m^3, Rayleigh ({p['rayleigh_alpha']:.3g}, "
                               f"{p['rayleigh_beta']:.3g}) from avc diagnose ({PROTOTYPES.name})")

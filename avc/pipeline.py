@@ -43,7 +43,7 @@ OPTIONS = {"poles": 8, "zeros": None, "fmin_hz": 45.0, "fmax_hz": 2000.0, "point
            "ms_max": DESIGN["ms_max"], "starts": DESIGN["starts"], "scan": DESIGN["scan"], "prototypes": 1,
            "controllers": 1, "tradeoff_points": 9, "dt_s": 20e-6, "steps": 10_000,
            "sim_modes": 40, "full_steps": 1000, "step_volts": DESIGN["disturbance"], "mode_pictures": 3,
-           "parallel": 1}
+           "parallel": 1, "settling_max": DESIGN["settling_max"]}
 #: What ``--quick`` changes.
 QUICK = {"points": 400, "steps": 2500, "full_steps": 200, "starts": 2, "scan": 64, "tradeoff_points": 5}
 #: The values each option may take: (integer?, smallest, largest, why); a limit name of
@@ -65,8 +65,10 @@ RULES = {
     "step_volts": (False, -1e3, 1e3, "disturbance step (V)"),
     "mode_pictures": (True, 0, 50, "mode-shape pictures"),
     "parallel": (True, 0, 1, "1: work beside the steps in worker processes (Linux, 2 or more cores); 0: none"),
+    "settling_max": (False, 0.0, 1e3, "settling-time limit (s) of the sensor voltage within 70 mV after the step, "
+                                      "for every design (default: none)"),
 }
-_OPEN = {"ms_max", "kp_max", "kd_max"}          # the smallest value itself is not allowed
+_OPEN = {"ms_max", "kp_max", "kd_max", "settling_max"}          # the smallest value itself is not allowed
 
 
 @dataclass
@@ -493,7 +495,7 @@ def _zn(ctx):
 def _design_options(ctx) -> dict:
     o = ctx.opt
     return {"ms_max": o["ms_max"], "starts": int(o["starts"]), "scan": int(o["scan"]), "ts": o["dt_s"],
-            "disturbance": o["step_volts"]}
+            "disturbance": o["step_volts"], "settling_max": o["settling_max"]}
 
 
 def _tune(ctx):

@@ -71,8 +71,10 @@ def test_gain_signs_are_free_unless_bounded(G):
     printed law acts); bounded to Kp >= 0 it stays in the bound. The bounded set is inside the free one;
     the local optima the design finds differ by a few % (the free one at least 95 % of the bounded one:
     the damping objective is not differentiable where closed-loop poles meet, docs/control.md)."""
-    free = design(G, controller="pd", **FAST)
-    bounded = design(G, controller="pd", bounds={"kp": (0.0, 1e3)}, **FAST)
+    # three starts from 128 points: from two of 48 the free design can end at the local optimum near Kp = 0
+    opts = {"starts": 3, "scan": 128}
+    free = design(G, controller="pd", **opts)
+    bounded = design(G, controller="pd", bounds={"kp": (0.0, 1e3)}, **opts)
     assert free.controller.kp < 0 <= bounded.controller.kp
     assert free.value >= 0.95 * bounded.value
     print(f"\nfree {free.to_dict()['law']} {free.value:.4g}; Kp >= 0: {bounded.to_dict()['law']} {bounded.value:.4g}")

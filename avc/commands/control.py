@@ -69,9 +69,10 @@ def register(subparsers, common):
                         f"{','.join(map(str, DESIGN['target_modes']))})")
     t.add_argument("--ts", type=within(0.0, 1.0, "a time step (s)"), default=DESIGN["ts"],
                    help=f"sampled-loop time step (s, default {DESIGN['ts']:g}; 0: no sampled loop)")
-    t.add_argument("--objective", choices=("damping", "peak", "decay"), default=None,
-                   help="damping of the target modes (default), their peak attenuation, or their decay "
-                        "rate; the settling tuning: decay (default) or the band's peak of y/d")
+    t.add_argument("--objective", choices=("damping", "peak", "decay", "settling"), default=None,
+                   help="damping of the target modes (default), their peak attenuation, their decay rate, or "
+                        "the shortest settling time of --settling-signal (a bisection of damping designs "
+                        "under a settling limit); the settling tuning: decay (default) or the band's peak of y/d")
     t.add_argument("--ms-max", type=within(1.0, 100.0, "an Ms limit"), default=DESIGN["ms_max"],
                    help=f"sensitivity limit on every plant (default {DESIGN['ms_max']:g})")
     t.add_argument("--kp-min", type=KP, default=None,
@@ -99,6 +100,16 @@ def register(subparsers, common):
                    help=f"local solves (default {DESIGN['starts']}, as avc run's run.starts)")
     t.add_argument("--scan", type=natural, default=DESIGN["scan"],
                    help=f"points of the scan the starts come from (default {DESIGN['scan']}, run.scan)")
+    st = t.add_argument_group("settling time after the step disturbance, in the sampled loop (docs/control.md)")
+    st.add_argument("--settling-max", type=within(1e-6, 1e3, "a settling time (s)"), default=None,
+                    help="the designed loop settles within this time (s; default: no limit)")
+    st.add_argument("--settling-signal", default=None, metavar="NAME",
+                    help=f"the signal that settles (default {DESIGN['settling_signal']}): sensor, command or "
+                         "actuator (V), a probe output of a model file such as tip_uz (m), or modal (ln 50 "
+                         "over the target modes' slowest decay)")
+    st.add_argument("--settling-band", type=within(0.0, 1e6, "a band"), default=None,
+                    help="half-width of the band, in the signal's unit (default 70 mV for the sensor, 2 %% of "
+                         "the open loop's largest deviation for a probe output)")
     g = t.add_argument_group("the PD settling tuning (selected by frequency data or by one of these)")
     g.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None,
                    help="peak actuator voltage (V) for the step disturbance (default: no limit)")
@@ -297,10 +308,15 @@ def run_tune(args) -> int:
     system = load_system(args.system, args)
     if not _settling_tuning(args, system):
         return _run_design(args, system)
-    if args.objective == "damping" or args.target_modes is not None:
-        raise InvalidRequestError("the damping objective and target modes belong to the design (not the PD "
-                                  "settling tuning of frequency data or --band-*/--wc-max/--v-max)",
+    if args.objective in ("damping", "settling") or args.target_modes is not None:
+        raise InvalidRequestError("the damping and settling objectives and target modes belong to the design (not "
+                                  "the PD settling tuning of frequency data or --band-*/--wc-max/--v-max)",
                                   key="--objective")
+    own = [o for o, v in (("--settling-max", args.settling_max), ("--settling-signal", args.settling_signal),
+                          ("--settling-band", args.settling_band)) if v is not None]
+    if own:
+        raise InvalidRequestError(f"{own[0]} belongs to the design (docs/control.md), not the PD settling tuning of "
+                                  "frequency data or --band-*/--wc-max/--v-max", key=own[0])
     for name, default in (("kp_min", 0.0), ("kp_max", 1000.0), ("kd_min", 0.0), ("kd_max", 1.0),
                           ("delay", 0.0), ("disturbance", 1.0), ("objective", "decay")):
         if getattr(args, name) is None:
@@ -354,7 +370,7 @@ def design_options(args) -> dict:
     controller = args.controller or DESIGN["controller"]
     options = {"controller": controller, "ms_max": args.ms_max, "ts": args.ts or None, "starts": args.starts,
                "scan": args.scan}
-    for name in ("objective", "delay", "disturbance"):
+    for name in ("objective", "delay", "disturbance", "settling_max", "settling_signal", "settling_band"):
         if getattr(args, name) is not None:
             options[name] = getattr(args, name)
     if args.target_modes is not None:
@@ -392,11 +408,23 @@ def _model_design_plants(args):
     rayleigh = parse_rayleigh(args.rayleigh)
     default = args.input is None and args.output is None and args.electrodes == "open" \
         and tuple(rayleigh) == tuple(api.RAYLEIGH)
+    from avc.tuning.settling import LOOP_SIGNALS
+    signal = args.settling_signal
     plants = api.design_plants(model, use_prototypes="auto" if default else False, n_modes=args.modes,
-                               rayleigh=rayleigh, input=args.input, output=args.output, electrodes=args.electrodes)
+                               rayleigh=rayleigh, input=args.input, output=args.output, electrodes=args.electrodes,
+                               signals=() if signal in (None, "modal", *LOOP_SIGNALS) else (signal,))
     if args.gain != 1.0:
-        plants.plants = [args.gain * p for p in plants.plants]
+        plants.plants = [_scaled(p, args.gain) for p in plants.plants]
     return plants
+
+
+def _scaled(plant, k):
+    """``k`` times a plant's input, keeping its signal names."""
+    import control
+    if isinstance(plant, control.StateSpace):
+        return control.ss(plant.A, k * plant.B, plant.C, k * plant.D, inputs=plant.input_labels,
+                          outputs=plant.output_labels)
+    return k * plant
 
 
 def _run_design(args, system) -> int:
@@ -440,6 +468,10 @@ def _design_text(source, r) -> str:
                      + ("" if c.radius is None else f" (largest |z| {c.radius:.6f})")
                      + ("" if c.analog_abscissa is None else f", analog {c.stable_analog}")
                      + ("" if c.peak_actuator is None else f"; peak |u + d| {c.peak_actuator:.3g} V"))
+        if c.settling is not None:
+            st = c.settling
+            lines.append(f"settling of {st.signal} within {st.band:.3g} of its final value {st.final:.4g}: "
+                         + (f"{1e3 * st.time:.4g} ms" if np.isfinite(st.time) else "not settled within the record"))
     return "\n".join(lines)
 
 

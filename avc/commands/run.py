@@ -19,8 +19,7 @@ def register(subparsers, common):
                     "writes DIR-failed instead (unless --replace-failed). --set KEY=VALUE overrides a model "
                     "key; --set run.NAME=VALUE a run option (poles, zeros, fmin_hz, fmax_hz, points, "
                     "ms_max, starts, scan, prototypes, controllers, tradeoff_points, dt_s, steps, sim_modes, "
-                    "full_steps, step_volts, "
-                    "mode_pictures). Exit status 2 or 3 when a step failed (the report says which).")
+                    "full_steps, step_volts, mode_pictures, parallel, settling_max). Exit status 2 or 3 when a step failed (the report says which).")
     p.add_argument("model", metavar="MODEL", nargs="?", default=None,
                    help="model file (default: models/thesis_plate.toml)")
     p.add_argument("--out", metavar="DIR", default="report", help="report folder (default: report)")

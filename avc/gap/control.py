@@ -198,7 +198,7 @@ class FemPlant:
     prototype's fitted clamp).
     """
 
-    def __init__(self, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), overrides=(), effects=()):
+    def __init__(self, model, n_modes: int = 60, rayleigh=(4.5, 2.25e-6), overrides=(), effects=(), signals=()):
         from avc.gap.effects import build
         from avc.gap.predict import read_raw
         from avc.systems.plant import PiezoPlant
@@ -207,11 +207,14 @@ class FemPlant:
         if len(plant.part.inputs) != 1 or len(plant.sensors) != 1:
             raise InvalidRequestError(f"the control gap needs one actuator and one sensor electrode; {model} has "
                                       f"{plant.part.inputs} and {plant.sensors}", key="electrodes")
-        self.modal = plant.select(plant.part.inputs, plant.sensors).modal(n_modes)
+        extra = [s for s in dict.fromkeys([signals] if isinstance(signals, str) else signals)
+                 if s not in plant.sensors]
+        self.modal = plant.select(plant.part.inputs, plant.sensors + extra).modal(n_modes)
         full = self.modal.to_statespace(static_correction=True)
-        self.sign = 1.0 if float(np.real(full.dcgain())) > 0 else -1.0
+        self.sign = 1.0 if float(np.real(np.ravel(full.dcgain())[0])) > 0 else -1.0
         self.f_hz = self.modal.frequencies_hz
-        self.feedthrough = float(self.sign * full.D[0, 0])
+        self.feedthrough = self.sign * np.asarray(full.D, float)[:, :1]
+        self.outputs = list(full.output_labels)
 
     def statespace(self, above_hz: float = 0.0, static: bool = False):
         """The modes above ``above_hz`` (all by default), plus the truncated modes' static part."""
@@ -223,8 +226,8 @@ class FemPlant:
         A = np.asarray(full.A)[np.ix_(idx, idx)]
         B = np.asarray(full.B)[idx]
         C = np.asarray(full.C)[:, idx]
-        D = np.array([[self.feedthrough if static else 0.0]])
-        return control.ss(A, self.sign * B, C, D)
+        D = self.feedthrough if static else np.zeros_like(self.feedthrough)
+        return control.ss(A, self.sign * B, C, D, outputs=self.outputs)
 
 
 def delay_for_limit(loop: Loop, target: float, t_max: float = 200e-6, rtol: float = 1e-3) -> float:

@@ -15,7 +15,8 @@ FAMILIES = ("pd", "d", "ppf", "irc")
 #: Keyword defaults of :func:`avc.tuning.design.design` (and so of the API, the CLI and the run).
 DESIGN = {
     "controller": "pd",          # pd, d, ppf, irc
-    "objective": "damping",      # damping, peak (attenuation in dB), decay (modal settling)
+    "objective": "damping",      # damping, peak (attenuation in dB), decay (modal settling), settling
+                                 # (the shortest settling time of settling_signal, by bisection on it)
     "target_modes": (2, 3),      # among the modes the actuator-sensor pair sees, by frequency
     "ms_max": 2.0,               # on every plant, continuous loop with the delay
     "delay": 20e-6,              # loop delay of the continuous loop (one sample)
@@ -23,7 +24,10 @@ DESIGN = {
     "ts": 20e-6,                 # the sampled loop (Tustin controller, ZOH plant)
     "disturbance": 8.0,          # step on the actuator (V), Section 3.6.2.2
     "rails": 12.0,               # |u + d| <= rails (V), the TL074 supplies
-    "settling_max": None,        # s: modal 2 % settling time of the target modes, ln(50) / decay
+    "settling_max": None,        # s: settling time limit of settling_signal after the step disturbance
+    "settling_signal": "sensor", # sensor, command, actuator, a further output of the plants (tip_uz), or
+                                 # modal (ln(50) / decay of the target modes); avc.tuning.settling
+    "settling_band": None,       # in the signal's unit; default 70 mV (sensor), 2 % of the open-loop peak
     "starts": 4,                 # local solves from the best points of a space-filling scan
     "scan": 256,                 # points of that scan
     "bounds": {},                # per-parameter (lo, hi) overrides, e.g. {"kp": (0, 1000)}

@@ -13,8 +13,15 @@ Objectives (``objective=``):
 * ``"peak"``: minimise the worst peak of ``|G / (1 + C G)|`` around each target mode relative to
   the open loop's (the attenuation in dB is ``-10 log10`` of it);
 * ``"decay"``: maximise the slowest decay rate ``-Re lambda`` of the target modes (the modal 2 %
-  settling time is ``ln 50`` over it); ``settling_max`` bounds that settling time under any
-  objective.
+  settling time is ``ln 50`` over it);
+* ``"settling"``: the shortest settling time of ``settling_signal`` that a design meets, by bisection
+  on ``settling_max`` (each step a damping design under that limit; :func:`fastest`).
+
+``settling_max`` bounds the settling time of ``settling_signal`` after the step disturbance, in the
+sampled loop (:mod:`avc.tuning.settling`: the loop's sensor, command or actuator voltage, or a
+further output of the plants such as the tip displacement, within ``settling_band``), under any
+objective; ``settling_signal="modal"`` bounds the target modes' modal settling time ``ln 50 / decay``
+instead.
 
 Constraints, on every plant given (the nominal full model, the prototypes' diagnosed models, ...):
 
@@ -97,11 +104,18 @@ class DesignResult:
     def worst_ms(self) -> float:
         return max(c.Ms for c in self.checks)
 
+    @property
+    def worst_settling(self) -> float:
+        """The longest settling time of the settling signal over the plants (s; ``nan`` when the
+        design did not compute it: no sampled loop or ``settling_signal="modal"``)."""
+        times = [c.settling.time for c in self.checks if c.settling is not None]
+        return max(times) if times else float("nan")
+
     def to_dict(self) -> dict:
         from avc.tuning.controllers import controller_dict
         return {"controller": controller_dict(self.controller), "law": describe(self.controller),
                 "family": self.family, "objective": self.objective, "value": self.value,
-                "worst_zeta": self.worst_zeta, "worst_ms": self.worst_ms,
+                "worst_zeta": self.worst_zeta, "worst_ms": self.worst_ms, "worst_settling": self.worst_settling,
                 "active": self.active, "status": self.status, "rounds": self.rounds,
                 "solve_time": self.solve_time, "starts": self.starts, "settings": self.settings,
                 "checks": [c.to_dict() for c in self.checks]}
@@ -118,11 +132,12 @@ def design(plants, **options) -> DesignResult:
     names : list of str, optional
         Names of the plants in the checks and messages.
     controller : {"pd", "d", "ppf", "irc"}
-    objective : {"damping", "peak", "decay"}
+    objective : {"damping", "peak", "decay", "settling"}
     target_modes : sequence of int
         The target modes, numbered among the modes the actuator-sensor pair sees (by frequency,
         1-based; default 2 and 3, the thesis's aim).
-    ms_max, delay, pade_order, ts, disturbance, rails, starts, scan, bounds, polarity
+    ms_max, delay, pade_order, ts, disturbance, rails, settling_max, settling_signal, settling_band, starts, scan,
+    bounds, polarity
         See :data:`avc.tuning.defaults.DESIGN`; ``ts=None`` drops the sampled loop;
         ``polarity="loop"`` (default) multiplies each plant by the sign of its static gain.
     analog : (A, B, C, D), optional
@@ -149,7 +164,59 @@ def design(plants, **options) -> DesignResult:
     """
     from avc.threads import limited
     with limited():
+        if options.get("objective") == "settling":
+            return fastest(plants, **options)
         return DesignProblem(plants, **options).solve()
+
+
+#: ``objective="settling"``: the bisection on the settling limit ends when its bracket is this narrow
+#: (relative), or after :data:`SETTLING_STEPS` designs.
+SETTLING_RTOL = 0.05
+SETTLING_STEPS = 10
+
+
+def fastest(plants, **options) -> DesignResult:
+    """``objective="settling"``: the damping design (within ``settling_max`` if given) sets the upper
+    end of the bracket (its worst settling time over the plants); each step designs for damping under
+    a settling limit halfway (geometrically) inside the bracket, warm-started from the last design
+    that met one, and moves the upper end to the settling time that design reaches or the lower end
+    to a limit no design meets. The result is the last design that met its limit, with its worst
+    settling time as the value and every step in ``settings["bisection"]``."""
+    from avc.tuning.search import _params_of
+    opts = {**options, "objective": "damping"}
+    t0 = time.perf_counter()
+    check_options(**{k: v for k, v in opts.items() if k in DESIGN})
+    if opts.get("settling_signal", DESIGN["settling_signal"]) == "modal":
+        raise InvalidRequestError("the settling objective is on a signal of the sampled loop; the modal "
+                                  "settling time is the decay objective", key="settling_signal")
+    if opts.get("ts", DESIGN["ts"]) is None:
+        raise InvalidRequestError("the settling objective needs the sampled loop (ts)", key="ts")
+    best = DesignProblem(plants, **opts).solve()
+    hi, lo = best.worst_settling, None
+    if not np.isfinite(hi):
+        raise ConvergenceError("the damping design's response does not settle within the longest record; "
+                               "no settling time to improve on")
+    steps = [{"limit": opts.get("settling_max"), "met": True, "settling": hi}]
+    extra = {k: v for k, v in opts.items() if k not in ("x0", "lazy", "max_rounds", "settling_max")}
+    # every limit in the NLP from the start: a step that fails must fail on its settling limit, not on a
+    # limit the constraint generation would have added one round later
+    kinds = ("sampled", "analog") + (("actuator",) if opts.get("rails", DESIGN["rails"]) is not None else ())
+    every = [(j, k) for j in range(len(best.checks)) for k in kinds]
+    while len(steps) <= SETTLING_STEPS and (lo is None or hi / lo > 1 + SETTLING_RTOL):
+        limit = hi / 2 if lo is None else float(np.sqrt(lo * hi))
+        try:
+            r = DesignProblem(plants, **extra, settling_max=limit, x0=_params_of(best), lazy=every,
+                              max_rounds=3).solve()
+        except (InvalidRequestError, ConvergenceError, UnstableError) as exc:
+            lo = limit
+            steps.append({"limit": limit, "met": False, "why": str(exc)[:300]})
+            continue
+        best, hi = r, min(limit, r.worst_settling)
+        steps.append({"limit": limit, "met": True, "settling": r.worst_settling})
+    best.objective, best.value = "settling", best.worst_settling
+    best.solve_time = time.perf_counter() - t0
+    best.settings = best.settings | {"objective": "settling", "bisection": steps}
+    return best
 
 
 def check_options(**options) -> dict:
@@ -162,9 +229,9 @@ def check_options(**options) -> dict:
     opt = {**DESIGN, **options}
     if opt["polarity"] not in ("loop", "raw"):
         raise InvalidRequestError(f"unknown polarity {opt['polarity']!r}; expected loop or raw", key="polarity")
-    if opt["objective"] not in ("damping", "peak", "decay"):
-        raise InvalidRequestError(f"unknown objective {opt['objective']!r}; expected damping, peak or decay",
-                                  key="objective")
+    if opt["objective"] not in ("damping", "peak", "decay", "settling"):
+        raise InvalidRequestError(f"unknown objective {opt['objective']!r}; expected damping, peak, decay or "
+                                  "settling", key="objective")
     if not opt["ms_max"] > 1:
         raise InvalidRequestError(f"Ms_max must exceed 1, got {opt['ms_max']}", key="ms_max")
     if opt["delay"] < 0 or (opt["ts"] is not None and not opt["ts"] > 0):
@@ -172,8 +239,16 @@ def check_options(**options) -> dict:
     for key in ("disturbance", "rails"):
         if opt[key] is not None and not (np.isfinite(opt[key]) and opt[key] > 0):
             raise InvalidRequestError(f"expected a positive voltage, got {opt[key]!r}", key=key)
-    if opt["settling_max"] is not None and not opt["settling_max"] > 0:
-        raise InvalidRequestError(f"a settling time must be > 0 s, got {opt['settling_max']!r}", key="settling_max")
+    for key in ("settling_max", "settling_band"):
+        if opt[key] is not None and not (isinstance(opt[key], (int, float)) and np.isfinite(opt[key])
+                                         and opt[key] > 0):
+            raise InvalidRequestError(f"expected a positive number, got {opt[key]!r}", key=key)
+    if not isinstance(opt["settling_signal"], str) or not opt["settling_signal"]:
+        raise InvalidRequestError(f"expected a signal name, got {opt['settling_signal']!r}", key="settling_signal")
+    if opt["settling_signal"] != "modal" and (opt["settling_max"] is not None or opt["objective"] == "settling"):
+        if opt["ts"] is None or opt["disturbance"] is None:
+            raise InvalidRequestError("a settling limit on a signal needs the sampled loop (ts) and the step "
+                                      "disturbance", key="settling_signal")
     if opt["rails"] is not None and opt["disturbance"] is not None and opt["disturbance"] >= opt["rails"]:
         raise InvalidRequestError(f"a {opt['disturbance']:g} V step already reaches the {opt['rails']:g} V rails",
                                   key="disturbance")
@@ -202,10 +277,29 @@ class DesignProblem:
         # (plant, "sampled" | "analog" | "actuator") constraints in the NLP: those a related design needed
         # (a trade-off's previous limit) from the start, the others once a candidate violates them
         self.lazy = {(int(j), str(k)) for j, k in lazy if int(j) < len(plants)}
+        self.settling_bands = self._settling_bands()
+        if opt["settling_max"] is not None and self.settling_bands:
+            self.lazy |= {(j, "settling") for j in range(len(plants))}
         self._symbolic()
         self.grids = [_nlp_grid(lp) for lp in self.loops]
         self.grid_version = 0          # counts the refinements: the caches of the grid's functions
         self.windows = [_windows(lp.plant, t) for lp, t in zip(self.loops, self.targets)]
+
+    def _settling_bands(self):
+        """The band of the settling signal on every plant (:mod:`avc.tuning.settling`), or ``[]`` when
+        the settling time is not computed (no sampled loop, the modal settling time)."""
+        from avc.tuning import settling
+        o = self.opt
+        if o["settling_signal"] == "modal" or not o["ts"] or o["disturbance"] is None:
+            return []
+        for lp in self.loops:                                     # a signal every plant has
+            settling.readout(lp, o["settling_signal"], lp.plant.A.shape[0] + 2)
+        return [o["settling_band"] or settling.default_band(lp, o["settling_signal"], o["disturbance"])
+                for lp in self.loops]
+
+    @property
+    def modal_settling(self) -> bool:
+        return self.opt["settling_max"] is not None and self.opt["settling_signal"] == "modal"
 
     # -- the controller as CasADi expressions -------------------------------------------------------
     def _symbolic(self):
@@ -263,7 +357,7 @@ class DesignProblem:
         targets = [(("block",) + lp.plant.blocks[b], kind, scale) for b in self.targets[j]]
         outs = [] if obj == "peak" else \
             targets + [(("block", n + a, n + b), kind, scale) for a, b in self.controller_blocks]
-        if self.opt["settling_max"] is not None:     # the decay of the target modes' own eigenvalues
+        if self.modal_settling:                      # the decay of the target modes' own eigenvalues
             outs += [(("same", k) if obj != "peak" else rule, "decay", 1e3)
                      for k, (rule, _, _) in enumerate(targets)]
         out = {"continuous": Spectrum(self._matrix(j, "continuous"), outs + [(("rightmost",), "real", 1e3)])}
@@ -283,40 +377,35 @@ class DesignProblem:
         lp, o = self.loops[j], self.opt
         matrix = self._matrix(j, "sampled")
         from avc.tuning.evaluate import actuator_steps
+        from avc.tuning.settling import UNSTABLE_VALUE, step_input
         steps = actuator_steps(lp)
-        n = lp.discrete[0].shape[0]
-        cache = {}
-
-        def evaluate(z):
-            key = np.asarray(z, float).tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = simulate(np.asarray(z, float).ravel())
-            return cache[key]
 
         def simulate(z):
             M, dMs = matrix(z)
             N = M.shape[0]
-            b = np.zeros(N)
-            b[:n], b[n] = lp.discrete[1][:, 0] * o["disturbance"], o["disturbance"]
+            b = step_input(lp, N, o["disturbance"])
             X = np.empty((steps + 1, N))
             x = np.zeros(N)
-            for k in range(steps + 1):
-                X[k] = x
-                x = M @ x + b
-            w = X[:, -1] + o["disturbance"]
-            k = int(np.argmax(np.abs(w)))
-            mu = np.empty((k, N))
-            e = np.zeros(N)
-            e[-1] = 1.0
-            MT = M.T
-            for i in range(k - 1, -1, -1):
-                mu[i] = e
-                e = MT @ e
-            G = mu.T @ X[:k]
-            grad = np.array([np.sum(dM * G) for dM in dMs])
-            return np.array([abs(w[k]) / o["rails"]]), (np.sign(w[k]) * grad / o["rails"])[None, :]
-        return evaluate
+            with np.errstate(over="ignore", invalid="ignore"):     # an unstable trial point of the solver
+                for k in range(steps + 1):
+                    X[k] = x
+                    x = M @ x + b
+                w = X[:, -1] + o["disturbance"]
+                k = int(np.argmax(np.abs(w)))
+                mu = np.empty((k, N))
+                e = np.zeros(N)
+                e[-1] = 1.0
+                MT = M.T
+                for i in range(k - 1, -1, -1):
+                    mu[i] = e
+                    e = MT @ e
+                G = mu.T @ X[:k]
+                grad = np.array([np.sum(dM * G) for dM in dMs]) * np.sign(w[k]) / o["rails"]
+            value = abs(w[k]) / o["rails"]
+            if not (np.isfinite(value) and np.all(np.isfinite(grad))):
+                return np.array([UNSTABLE_VALUE]), np.zeros((1, len(dMs)))
+            return np.array([value]), grad[None, :]
+        return _cached(simulate)
 
     @property
     def t_unit(self):
@@ -377,7 +466,7 @@ class DesignProblem:
                 out = cb(z)
                 k = len(spec.outputs)
                 if kind == "continuous":
-                    ns = len(self.targets[j]) if self.opt["settling_max"] is not None else 0
+                    ns = len(self.targets[j]) if self.modal_settling else 0
                     if k - 1 - ns > 0:
                         add(gs, t - out[:k - 1 - ns], -np.inf, 0.0, f"target {self.opt['objective']} "
                                                                        f"({self.names[j]})")
@@ -391,6 +480,15 @@ class DesignProblem:
                 cb = value_callback(f"actuator{j}", self._actuator(j), 1, nz)
                 self._callbacks.append(cb)
                 add(gs, cb(z), -np.inf, 1.0, f"|u + d| <= {self.opt['rails']:g} V ({self.names[j]})")
+            if (j, "settling") in self.lazy:
+                from avc.tuning import settling
+                o = self.opt
+                fn = settling.constraint(self.loops[j], self._matrix(j, "sampled"), o["settling_signal"],
+                                         o["disturbance"], self.settling_bands[j], o["settling_max"])
+                cb = value_callback(f"settling{j}", _cached(fn), 1, nz)
+                self._callbacks.append(cb)
+                add(gs, cb(z), -np.inf, 1.0, f"{o['settling_signal']} settled within {self.settling_bands[j]:.3g} "
+                                             f"by {o['settling_max']:g} s ({self.names[j]})")
         f = t if self.opt["objective"] == "peak" else -t
         lo, hi = fam.z_bounds()
         nlp = {"x": x, "f": f, "g": ca.vertcat(*gs)}
@@ -632,22 +730,41 @@ class DesignProblem:
         s["targets_hz"] = [[float(lp.plant.wn[b] / 2 / np.pi) for b in t] for lp, t in zip(self.loops, self.targets)]
         s["analog"] = self.loops[0].analog is not None
         s["lazy"] = sorted([j, k] for j, k in self.lazy)
+        s["settling_bands"] = list(self.settling_bands)
         return s
 
 
 def _loop_plant(plant, name):
-    """``plant`` times the sign of its static gain (the loop polarity of :func:`avc.api.loop_plant`)."""
+    """``plant`` times the sign of its static gain to the loop's sensor, its first output (the loop
+    polarity of :func:`avc.api.loop_plant`); the signal names are kept."""
+    import control
+
     from avc.tuning.plants import as_statespace
-    p = as_statespace(plant)
+    p = as_statespace(plant, outputs=True)
     A, B, C, D = (np.asarray(m, float) for m in (p.A, p.B, p.C, p.D))
     try:
-        dc = float(D[0, 0] - (C @ np.linalg.solve(A, B))[0, 0])
+        dc = float(D[0, 0] - (C[:1] @ np.linalg.solve(A, B))[0, 0])
     except np.linalg.LinAlgError:
         raise InvalidRequestError(f"the plant {name} has a pole at s = 0: its static gain, and so the loop "
                                   "polarity, is undefined") from None
     if not np.isfinite(dc) or dc == 0:
         raise InvalidRequestError(f"the plant {name} has the static gain {dc}: the loop polarity is undefined")
-    return p if dc > 0 else -p
+    if dc > 0:
+        return p
+    return control.ss(A, -B, C, -D, inputs=p.input_labels, outputs=p.output_labels)
+
+
+def _cached(fn):
+    """``fn`` remembering its last point (CasADi asks for the value and the Jacobian in turn)."""
+    cache = {}
+
+    def evaluate(z):
+        key = np.asarray(z, float).tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = fn(np.asarray(z, float).ravel())
+        return cache[key]
+    return evaluate
 
 
 def _distinct(results, rtol=1e-6):

@@ -90,6 +90,7 @@ class LoopCheck:
     w_worst: list = field(default_factory=list)
     abscissa_f_hz: float | None = None        # frequency of the continuous loop's rightmost pole
     analog_f_hz: float | None = None          # and of the analog loop's
+    settling: object = None                   # avc.tuning.settling.Settling of the design's signal
 
     @property
     def ok(self) -> bool:
@@ -124,8 +125,9 @@ class LoopCheck:
         return max(self.modes[i].peak_ratio for i in self.targets)
 
     def to_dict(self):
-        out = {k: v for k, v in self.__dict__.items() if k != "modes"}
+        out = {k: v for k, v in self.__dict__.items() if k not in ("modes", "settling")}
         out["modes"] = [m.to_dict() for m in self.modes]
+        out["settling"] = None if self.settling is None else self.settling.to_dict()
         out.update(ok=self.ok, stable=self.stable, stable_continuous=self.stable_continuous,
                    stable_sampled=self.stable_sampled, stable_analog=self.stable_analog,
                    target_zeta=self.target_zeta)
@@ -318,13 +320,26 @@ def evaluate(plants, controller, *, names=None, modes=None, targets=(2, 3), dela
 
 
 def verify(problem, controller):
-    """The checks of a :class:`~avc.tuning.design.DesignProblem`'s plants and limits (the modal
-    settling time of the targets, ``ln 50`` over their slowest decay, within 1 % of ``settling_max``)."""
+    """The checks of a :class:`~avc.tuning.design.DesignProblem`'s plants and limits: with its settling
+    signal, the settling time on every plant (:mod:`avc.tuning.settling`, in the check's ``settling``;
+    a violation above ``settling_max`` by more than 1 % and a sample); with the modal one, the target
+    modes' ``ln 50`` over their slowest decay within 1 % of ``settling_max``."""
+    from avc.tuning import settling
     o = problem.opt
     checks = [check_loop(lp, controller, modes=t, targets=list(range(len(t))), ms_max=o["ms_max"],
                          disturbance=o["disturbance"], rails=o["rails"])
               for lp, t in zip(problem.loops, problem.targets)]
-    if o["settling_max"] is not None:
+    K = controller.realisation()
+    for c, lp, band in zip(checks, problem.loops, problem.settling_bands):
+        if not c.stable_sampled:
+            continue
+        c.settling = settling.settling(lp, lp.matrix(K, "sampled"), o["settling_signal"], o["disturbance"], band)
+        t, limit = c.settling.time, o["settling_max"]
+        if limit is not None and t > limit * 1.01 + lp.ts:
+            c.violations.append(f"{o['settling_signal']} settles within {band:.3g} after {t:.4g} s > {limit:g} s "
+                                f"({c.name})" if np.isfinite(t) else
+                                f"{o['settling_signal']} does not settle within {band:.3g} ({c.name})")
+    if problem.modal_settling:
         for c in checks:
             ts = np.log(50) / min(c.target_decay)
             if ts > o["settling_max"] * 1.01:

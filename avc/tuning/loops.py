@@ -1,7 +1,8 @@
 """The loops a controller is checked in: continuous (with the loop delay), sampled, analog.
 
-A plant (a SISO ``control.StateSpace``, feedthrough allowed: the static part of the modes a modal
-model truncates) is put in a real modal form whose 2 x 2 blocks are its modes
+A plant (a ``control.StateSpace`` with one input, feedthrough allowed: the static part of the modes a
+modal model truncates; its first output is the loop's sensor, any further ones are signals the
+settling limit can name, :mod:`avc.tuning.settling`) is put in a real modal form whose 2 x 2 blocks are its modes
 (:class:`ModalPlant`), so that every closed-loop eigenvalue can be attributed to the plant modes by
 its participation factors. Around it, with ``u = -C y`` (:mod:`avc.tuning.controllers`):
 
@@ -47,11 +48,15 @@ DECOUPLED = 1e-12
 
 
 class ModalPlant:
-    """A stable SISO plant in real modal form: one 2 x 2 block per oscillatory mode.
+    """A stable plant (one input; the first output is the loop's sensor) in real modal form: one 2 x 2
+    block per oscillatory mode.
 
     Attributes
     ----------
     A, B, C, D : arrays
+        The actuator -> sensor plant.
+    signals, Cz, Dz : list of str, arrays
+        The further outputs' names and rows (:mod:`avc.tuning.settling`).
     blocks : list of (start, stop)
         State ranges of the modes, by increasing natural frequency; real poles are 1 x 1 blocks.
     wn, zeta : arrays
@@ -68,11 +73,11 @@ class ModalPlant:
     def __init__(self, plant, name=""):
         import control
         from avc.tuning.plants import as_statespace, real_modal_form
-        p = as_statespace(plant)
+        p = as_statespace(plant, outputs=True)
         A, B, C, D = (np.asarray(m, float) for m in (p.A, p.B, p.C, p.D))
         if np.any(np.linalg.eigvals(A).real >= 0):
             raise InvalidRequestError(f"the plant {name} is not stable; the design needs stable plants")
-        dc = float(D[0, 0] - (C @ np.linalg.solve(A, B))[0, 0])
+        dc = float(D[0, 0] - (C[:1] @ np.linalg.solve(A, B))[0, 0])
         if not dc > 0:
             raise InvalidRequestError(f"the plant {name} has the static gain {dc:.4g}: the loop u = -C y needs "
                                       "the loop plant, whose static gain is positive (multiply by -1: avc tune "
@@ -80,17 +85,22 @@ class ModalPlant:
         Am, Bm, Cm = real_modal_form(A, B, C)
         self.D = float(D[0, 0])
         self.name = name
+        self.signals = list(p.output_labels[1:])
         blocks, i, n = [], 0, Am.shape[0]
         while i < n:
             k = 2 if i + 1 < n and abs(Am[i, i + 1]) > 0 else 1
             blocks.append((i, i + k))
             i += k
-        coupling = np.array([np.linalg.norm(Bm[a:b]) * np.linalg.norm(Cm[:, a:b]) for a, b in blocks])
-        keep = coupling > DECOUPLED * coupling.max()
+        # a mode stays when it couples the input to the sensor or to any further output
+        coupling = np.array([[np.linalg.norm(Bm[a:b]) * np.linalg.norm(Cm[r, a:b]) for a, b in blocks]
+                             for r in range(Cm.shape[0])])
+        top = coupling.max(axis=1, keepdims=True)
+        keep = np.any(coupling > DECOUPLED * np.where(top > 0, top, np.inf), axis=0)
         self.decoupled = [complex(np.linalg.eigvals(Am[a:b, a:b])[0]) for (a, b), k in zip(blocks, keep) if not k]
         self.decoupled = [p if p.imag >= 0 else p.conjugate() for p in self.decoupled]
         idx = np.concatenate([np.arange(a, b) for (a, b), k in zip(blocks, keep) if k])
-        self.A, self.B, self.C = Am[np.ix_(idx, idx)], Bm[idx], Cm[:, idx]
+        self.A, self.B, self.C = Am[np.ix_(idx, idx)], Bm[idx], Cm[:1, idx]
+        self.Cz, self.Dz = Cm[1:, idx], D[1:, 0]       # the further outputs (signals)
         self.blocks, i = [], 0
         for (a, b), k in zip(blocks, keep):
             if k:

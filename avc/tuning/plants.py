@@ -8,8 +8,9 @@ from avc.analysis.response import LoopResponse
 from avc.errors import InvalidRequestError
 
 
-def as_statespace(plant):
-    """A SISO ``control.StateSpace`` from a proper TransferFunction or StateSpace."""
+def as_statespace(plant, outputs=False):
+    """A SISO ``control.StateSpace`` from a proper TransferFunction or StateSpace (``outputs=True``:
+    one input and one output or more)."""
     import control
     if isinstance(plant, control.TransferFunction):
         num = np.trim_zeros(np.asarray(plant.num[0][0], float), "f")
@@ -19,8 +20,10 @@ def as_statespace(plant):
         plant = control.tf2ss(plant)
     if not isinstance(plant, control.StateSpace):
         raise InvalidRequestError(f"expected a python-control plant, got {type(plant).__name__}")
-    if plant.ninputs != 1 or plant.noutputs != 1:
+    if plant.ninputs != 1 or (plant.noutputs != 1 and not outputs):
         raise InvalidRequestError("the plant must be SISO")
+    if plant.noutputs < 1:
+        raise InvalidRequestError("the plant has no output")
     return plant
 
 
