@@ -159,3 +159,31 @@ def test_the_full_models_sensor_settles_within_the_limit(models_dir):
     assert r.worst_settling <= 0.08 * 1.01 + TS and all(ch.ok for ch in r.checks)
     tip = api.design(plants, settling_signal="tip_uz").checks[0].settling
     assert tip.signal == "tip_uz" and 1e-7 < tip.band < 1e-6 and tip.time > free.worst_settling
+
+
+def test_avc_tune_takes_the_settling_limit_and_says_what_it_gives(reference, tmp_path, capsys):
+    """`avc tune ROM --settling-max T`: the design's JSON and text report the sensor's settling time,
+    within T; a signal the plant does not have and a settling option in the settling tuning of
+    frequency data exit 2 with one line naming the option."""
+    import json
+
+    from avc.cli import main
+    from avc.io.tfjson import write_tf_json
+    from test_analysis_plants import rom
+    path = tmp_path / "rom.json"
+    write_tf_json(path, rom(reference))
+    quick = ["--controller", "pd", "--starts", "2", "--scan", "64"]
+    assert main(["tune", str(path), *quick, "--json"]) == 0
+    free = json.loads(capsys.readouterr().out)["worst_settling"]
+    limit = round(0.6 * free, 4)
+    assert main(["tune", str(path), *quick, "--settling-max", str(limit), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["settings"]["settling_max"] == limit and out["worst_settling"] <= limit * 1.01 + TS
+    assert out["checks"][0]["settling"]["signal"] == "sensor" and out["checks"][0]["settling"]["band"] == 0.07
+    assert main(["tune", str(path), *quick, "--settling-max", str(limit)]) == 0
+    assert "settling of sensor within 0.07 of its final value" in capsys.readouterr().out
+    for args, expect in ((["--settling-max", "0.01", "--settling-signal", "tip_uz"], "unknown settling signal 'tip_uz'"),
+                         (["--band-min", "1", "--band-max", "2", "--settling-max", "0.01"], "--settling-max belongs")):
+        assert main(["tune", str(path), *(quick if "--band-min" not in args else []), *args]) == 2
+        err = capsys.readouterr().err
+        assert expect in err and len(err.strip().splitlines()) == 1, err

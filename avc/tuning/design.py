@@ -115,7 +115,7 @@ class DesignResult:
         from avc.tuning.controllers import controller_dict
         return {"controller": controller_dict(self.controller), "law": describe(self.controller),
                 "family": self.family, "objective": self.objective, "value": self.value,
-                "worst_zeta": self.worst_zeta, "worst_ms": self.worst_ms, "worst_settling": self.worst_settling,
+                "worst_zeta": self.worst_zeta, "worst_ms": self.worst_ms, "worst_settling": _json_time(self.worst_settling),
                 "active": self.active, "status": self.status, "rounds": self.rounds,
                 "solve_time": self.solve_time, "starts": self.starts, "settings": self.settings,
                 "checks": [c.to_dict() for c in self.checks]}
@@ -752,6 +752,11 @@ def _loop_plant(plant, name):
     if dc > 0:
         return p
     return control.ss(A, -B, C, -D, inputs=p.input_labels, outputs=p.output_labels)
+
+
+def _json_time(t):
+    """A time for JSON: ``None`` when not computed (nan), ``"inf"`` when not settled."""
+    return None if np.isnan(t) else (float(t) if np.isfinite(t) else "inf")
 
 
 def _cached(fn):

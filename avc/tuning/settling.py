@@ -14,8 +14,8 @@ settling time is the time after which ``|e|`` stays within the band: ``(k + 1) t
 sample ``k`` outside it. The record is as long as it needs to be: up to the sample after which the
 modal envelope ``sum_i |alpha_i| |mu_i|^k`` of ``e`` (over the eigenvalues ``mu_i`` of ``M``) is
 within the band, so no later sample can leave it; the samples are evaluated in blocks
-(``e(k + j) = c M^j (M^k X)``, one matrix product per block), so a record of 10^5 samples costs
-milliseconds.
+(``e(k + j) = c M^j (M^k X)``, one matrix product per block, none kept), so a record of 10^5 samples
+costs milliseconds.
 
 As a design constraint, settling within ``T`` is ``max_{k >= T / ts} |e(k)| <= band``: continuous in
 the controller's parameters (a settling time itself jumps when a peak crosses the band), with the
@@ -87,7 +87,7 @@ def step_input(loops, size: int, disturbance: float):
 
 
 def deviations(M, x0, c, k0, k1):
-    """``c M^k x0`` for ``k0 <= k < k1``, in blocks of :data:`BLOCK` samples."""
+    """``(k, c M^j x0 for k <= j < k + len)``: the samples ``k0 <= j < k1`` in blocks of :data:`BLOCK`."""
     L = min(BLOCK, max(k1 - k0, 1))
     O = np.empty((L, M.shape[0]))
     row = c.copy()
@@ -96,12 +96,10 @@ def deviations(M, x0, c, k0, k1):
         row = row @ M
     ML = np.linalg.matrix_power(M, L)
     x = np.linalg.matrix_power(M, k0) @ x0
-    out = np.empty(k1 - k0)
-    for s in range(0, k1 - k0, L):
-        m = min(L, k1 - k0 - s)
-        out[s:s + m] = O[:m] @ x
+    for s in range(k0, k1, L):
+        m = min(L, k1 - s)
+        yield s, O[:m] @ x
         x = ML @ x
-    return out
 
 
 def envelope_end(M, x0, c, band, start=0) -> int:
@@ -142,7 +140,8 @@ class Settling:
     samples: int
 
     def to_dict(self):
-        return dict(self.__dict__)
+        """JSON-ready (``inf``: the string ``"inf"``, as the margins write it)."""
+        return {k: (v if not isinstance(v, float) or np.isfinite(v) else str(v)) for k, v in self.__dict__.items()}
 
 
 def _state(loops, M, signal, disturbance):
@@ -167,7 +166,7 @@ def default_band(loops, signal, disturbance):
     none = (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)))
     M = sampled_matrix(loops.discrete, none)
     c, _, x_inf = _state(loops, M, signal, disturbance)
-    peak = float(np.max(np.abs(deviations(M, -x_inf, c, 0, actuator_steps(loops) + 1))))
+    peak = max(float(np.max(np.abs(e))) for _, e in deviations(M, -x_inf, c, 0, actuator_steps(loops) + 1))
     if not peak > 0:
         raise InvalidRequestError(f"the signal {signal} does not respond to the actuator of {loops.plant.name}; "
                                   "give settling_band", key="settling_band")
@@ -181,10 +180,13 @@ def settling(loops, M, signal, disturbance, band) -> Settling:
     end = envelope_end(M, -x_inf, c, band)
     if end > MAX_SAMPLES:
         return Settling(signal, band, float("inf"), final, float("nan"), 0)
-    e = deviations(M, -x_inf, c, 0, max(end, 1))
-    out = np.nonzero(np.abs(e) > band)[0]
-    t = 0.0 if out.size == 0 else (int(out[-1]) + 1) * loops.ts
-    return Settling(signal, band, t, final, float(np.max(np.abs(e))), int(e.size))
+    last, peak = -1, 0.0
+    for k, e in deviations(M, -x_inf, c, 0, max(end, 1)):
+        out = np.nonzero(np.abs(e) > band)[0]
+        if out.size:
+            last = k + int(out[-1])
+        peak = max(peak, float(np.max(np.abs(e))))
+    return Settling(signal, band, (last + 1) * loops.ts, final, peak, max(end, 1))
 
 
 def power_and_sum(P, Q, k):
@@ -214,14 +216,16 @@ def constraint(loops, matrix, signal, disturbance, band, t_max):
         stable = np.max(np.abs(np.linalg.eigvals(M))) < 1
         end = min(max(envelope_end(M, -x_inf, c, band, start=k0), k0 + 1), MAX_SAMPLES) if stable else k0 + 1
         with np.errstate(over="ignore", invalid="ignore"):
-            e = deviations(M, -x_inf, c, k0, end)
-            i = int(np.argmax(np.abs(e)))
-            k = k0 + i
+            k, ek = k0, 0.0                 # the largest deviation past t_max
+            for s, e in deviations(M, -x_inf, c, k0, end):
+                i = int(np.argmax(np.abs(e)))
+                if not abs(e[i]) <= abs(ek):
+                    k, ek = s + i, e[i]
             Pk, G = power_and_sum(M.T, np.outer(c, x_inf), k)
             rho = np.linalg.solve((np.eye(N) - M).T, Pk @ c)
             # e(k) = -c M^k x_inf: d e = -<dM, G> - rho^T dM x_inf
-            grad = np.array([-np.sum(dM * G) - rho @ (dM @ x_inf) for dM in dMs]) * np.sign(e[i]) / band
-        value = abs(e[i]) / band
+            grad = np.array([-np.sum(dM * G) - rho @ (dM @ x_inf) for dM in dMs]) * np.sign(ek) / band
+        value = abs(ek) / band
         if not (np.isfinite(value) and np.all(np.isfinite(grad))):
             return np.array([UNSTABLE_VALUE]), np.zeros((1, len(dMs)))
         return np.array([value]), grad[None, :]
