@@ -410,7 +410,7 @@ def tune_settling(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0
                   delay=20e-6, weight="default", band="modes 2-3", **options):
     """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
     unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
-    ``--band-*``, ``--wc-max``, ``--v-max``).
+    ``--band``, ``--wc-max-hz``, ``--v-max``; the command takes Hz, this function rad/s).
 
     Defaults: a tuned derivative filter, one 20 us sample of delay, ``|W T| < 1`` with
     :func:`uncertainty_weight`, the settling of modes 2-3 maximised. Returns a ``TuneResult``.

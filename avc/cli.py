@@ -158,7 +158,11 @@ def apply_option_overrides(args: argparse.Namespace) -> None:
     The value is converted and checked as the option itself would be (its type and choices), so
     ``--set gain=abc`` is refused as ``--gain abc`` is.
     """
-    actions = {a.dest: a for a in getattr(args, "_parser", argparse.ArgumentParser())._actions}
+    from avc.commands import _Deprecated
+    actions = {}
+    for a in getattr(args, "_parser", argparse.ArgumentParser())._actions:
+        if a.dest not in actions or isinstance(actions[a.dest], _Deprecated):   # the current spelling's unit
+            actions[a.dest] = a
     for item, (key, value) in zip(args.overrides, split_overrides(args.overrides)):
         attr = key.replace("-", "_")
         if attr in ("overrides", "func", "command", "_parser") or not hasattr(args, attr):

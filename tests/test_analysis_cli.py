@@ -11,6 +11,9 @@ from avc.io.frf import write_frf
 from avc.io.tfjson import write_tf_json
 from test_analysis_plants import rom
 
+#: the settling band of these tests, 2000-10000 rad/s, as --band takes it (Hz)
+BAND = f"{2000 / (2 * np.pi)!r},{10000 / (2 * np.pi)!r}"
+
 
 @pytest.fixture(scope="module")
 def files(reference, tmp_path_factory):
@@ -51,7 +54,7 @@ def test_margins_with_controller(files, capsys):
 
 def test_tune_json(files, capsys):
     assert main(["tune", str(files / "rom.json"), "--ms-max", "2", "--kd-max", "0.1",
-                 "--band-min", "2000", "--band-max", "10000", "--json"]) == 0
+                 "--band", BAND, "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert all(c["ok"] for c in out["checks"]) and out["checks"][0]["Ms"] <= 2.002
     assert out["decay_rate"] > 19.9     # open-loop 2nd mode: zeta wn = 6.284e-3 * 3168.8 (Table 13)
@@ -61,7 +64,7 @@ def test_tune_gain_flips_the_polarity(files, capsys, reference, tmp_path):
     """A plant with a negative static gain (like the model's -0.073 V/V) tuned with --gain -1
     gives the gains of the positive plant (to 1e-6); without it the output warns."""
     write_tf_json(tmp_path / "neg.json", -rom(reference))
-    args = ["--ms-max", "2", "--kd-max", "0.1", "--band-min", "2000", "--band-max", "10000", "--json"]
+    args = ["--ms-max", "2", "--kd-max", "0.1", "--band", BAND, "--json"]
     assert main(["tune", str(files / "rom.json")] + args) == 0
     pos = json.loads(capsys.readouterr().out)
     assert main(["tune", str(tmp_path / "neg.json"), "--gain", "-1"] + args) == 0
@@ -71,10 +74,58 @@ def test_tune_gain_flips_the_polarity(files, capsys, reference, tmp_path):
     assert "positive feedback at low frequency" in capsys.readouterr().out
 
 
+def test_tune_takes_hz_and_the_old_rad_s_spellings_with_a_warning(files, capsys):
+    """--band FMIN,FMAX and --wc-max-hz (Hz) design what the deprecated --band-min/--band-max/--wc-max
+    (rad/s) design (the same numbers to 1e-9: the values differ by a rounding); only the old spelling
+    warns, naming the new one; --help states the units and the defaults."""
+    common = ["tune", str(files / "rom.json"), "--ms-max", "2", "--kd-max", "0.1", "--json"]
+    assert main(common + ["--band", BAND, "--wc-max-hz", f"{2e4 / (2 * np.pi)!r}"]) == 0
+    out = capsys.readouterr()
+    new = json.loads(out.out)
+    assert "deprecated" not in out.err
+    assert main(common + ["--band-min", "2000", "--band-max", "10000", "--wc-max", "2e4"]) == 0
+    out = capsys.readouterr()
+    old = json.loads(out.out)
+    for option, instead in (("--band-min", "--band FMIN,FMAX (Hz)"), ("--band-max", "--band FMIN,FMAX (Hz)"),
+                            ("--wc-max", "--wc-max-hz (Hz)")):
+        assert f"warning: {option} is deprecated" in out.err and f"use {instead}" in out.err
+    assert new["band_rad_s"] == pytest.approx([2000, 10000], rel=1e-12)
+    assert old["band_rad_s"] == pytest.approx(new["band_rad_s"], rel=1e-12)
+    for key in ("kp", "kd", "decay_rate", "band_peak"):
+        assert old[key] == pytest.approx(new[key], rel=1e-9)
+    assert "|L| < 1 above 20000 rad/s (plant 0)" in new["active"] and old["active"] == new["active"]
+    # --set takes the option's current name and unit
+    assert main(common + ["--set", f"band={BAND}", "--set", f"wc_max_hz={2e4 / (2 * np.pi)!r}"]) == 0
+    assert json.loads(capsys.readouterr().out)["kd"] == new["kd"]
+    with pytest.raises(SystemExit):
+        main(["tune", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--band FMIN,FMAX settling band" in text and "(Hz; default: 0.9 x the lowest" in text
+    assert "--wc-max-hz F gain crossover limit (Hz; default: none)" in text
+    assert "--band-min" not in text and "--wc-max " not in text
+
+
+@pytest.mark.parametrize("args, expect", [
+    (["--band", "2000"], "--band: expected FMIN,FMAX (two frequencies in Hz)"),
+    (["--band", "1500,300"], "expected 1e-06 <= FMIN < FMAX <= 1e+12 (Hz)"),
+    (["--band-min", "2000"], "give both --band-min and --band-max"),
+    (["--band", "300,1500", "--band-min", "2000", "--band-max", "10000"], "give the band once"),
+    (["--band-min", "9000", "--band-max", "2000"], "expected --band-min below --band-max"),
+    (["--wc-max-hz", "-5"], "--wc-max-hz: expected a frequency (Hz)"),
+])
+def test_bad_settling_options_name_the_option(files, capsys, args, expect):
+    try:
+        code = main(["tune", str(files / "rom.json"), *args])
+    except SystemExit as exc:                 # argparse's own refusal of the value
+        code = exc.code
+    assert code == 2
+    assert expect in capsys.readouterr().err
+
+
 def test_tune_csv(files, capsys):
     """An FRF CSV is tuned directly (band-peak objective, Nyquist stability on the data)."""
-    assert main(["tune", str(files / "rom.csv"), "--kd-max", "0.1", "--band-min", "2000",
-                 "--band-max", "10000", "--tau-min", "1e-5", "--tau-max", "1e-3",
+    assert main(["tune", str(files / "rom.csv"), "--kd-max", "0.1", "--band", BAND, "--tau-min", "1e-5",
+                 "--tau-max", "1e-3",
                  "--delay", "2e-5"]) == 0
     text = capsys.readouterr().out
     assert "Nyquist, open loop assumed stable" in text and "Ms = 2" in text

@@ -41,7 +41,7 @@ def test_text_output_names_the_modes(rom_json, capsys):
     (["--controller", "pd", "--target-modes", "x"], "--target-modes"),
     (["--controller", "pd", "--v-max", "1"], "--v-max"),
     (["--controller", "ppf", "--kp-min", "0"], "gain bounds"),
-    (["--band-min", "1", "--band-max", "2", "--objective", "damping"], "belong to the design"),
+    (["--band", "1,2", "--objective", "damping"], "belong to the design"),
     (["--controller", "pd", "--ms-max", "0.9"], "expected an Ms limit from 1 to 100"),
 ])
 def test_bad_design_requests_exit_2_with_one_line(rom_json, capsys, args, expect):

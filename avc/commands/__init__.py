@@ -89,21 +89,41 @@ def workers(text) -> int:
 
 
 class _Deprecated(argparse.Action):
-    """An old spelling of an option: stores like the new one and warns on stderr."""
+    """An old spelling of an option: stores like the new one (through ``convert`` when the old
+    spelling took another unit) and warns on stderr."""
 
-    def __init__(self, option_strings, dest, new: str = "", **kwargs):
-        self.new = new
+    def __init__(self, option_strings, dest, new: str = "", convert=None, **kwargs):
+        self.new, self.convert = new, convert
         super().__init__(option_strings, dest, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
         import sys
         print(f"avc: warning: {option_string} is deprecated and will be removed in the next release; "
               f"use {self.new}", file=sys.stderr)
-        setattr(namespace, self.dest, values)
+        setattr(namespace, self.dest, values if self.convert is None else self.convert(values))
 
 
-def deprecated(parser, old: str, new: str, dest: str, **kwargs):
+def deprecated(parser, old: str, new: str, dest: str, convert=None, **kwargs):
     """Accept ``old`` as a deprecated alias of the option ``new`` (same ``dest``), hidden from
-    ``--help``; using it prints a warning naming the new spelling."""
-    parser.add_argument(old, dest=dest, action=_Deprecated, new=new, help=argparse.SUPPRESS,
+    ``--help``; using it prints a warning naming the new spelling. ``convert`` maps the old
+    spelling's value to the new one's (e.g. rad/s to Hz)."""
+    parser.add_argument(old, dest=dest, action=_Deprecated, new=new, convert=convert, help=argparse.SUPPRESS,
                         default=argparse.SUPPRESS, **kwargs)
+
+
+def rad_s_to_hz(w: float) -> float:
+    """An angular frequency (rad/s) in Hz."""
+    return w / (2 * math.pi)
+
+
+def frequency_band(low: float = 1e-6, high: float = 1e12):
+    """A type: ``FMIN,FMAX``, two finite frequencies (Hz) with ``low <= FMIN < FMAX <= high``."""
+    def check(text) -> tuple:
+        parts = str(text).split(",")
+        if len(parts) != 2:
+            raise argparse.ArgumentTypeError(f"expected FMIN,FMAX (two frequencies in Hz), got {str(text)!r}")
+        lo, hi = (_float(v) for v in parts)
+        if not low <= lo < hi <= high:
+            raise argparse.ArgumentTypeError(f"expected {low:g} <= FMIN < FMAX <= {high:g} (Hz), got {str(text)!r}")
+        return lo, hi
+    return check

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avc.commands import count, natural, within
+from avc.commands import count, deprecated, frequency_band, natural, rad_s_to_hz, within
 from avc.defaults import RAYLEIGH
 from avc.errors import InvalidRequestError
 from avc.tuning.defaults import BOUNDS, DESIGN, FAMILIES, FULL_MODEL_MODES
@@ -22,6 +22,8 @@ KD = within(-1e3, 1e3, "a derivative gain (s)")
 TAU = within(1e-12, 1.0, "a time constant (s)")
 DELAY = within(0.0, 1.0, "a delay (s)")
 RATE = within(1e-6, 1e12, "a frequency (rad/s)")
+HZ = within(1e-6, 1e12, "a frequency (Hz)")
+BAND = frequency_band()
 
 
 def register(subparsers, common):
@@ -53,7 +55,7 @@ def register(subparsers, common):
                     "avc.api.tune and avc run use them. SYSTEM is a fit JSON (avc fit), a model file "
                     "(the plants avc run designs for: the full model, and for thesis_plate the three "
                     "diagnosed prototypes, with the analog loop) or an FRF CSV. Frequency data, or "
-                    "--band-min/--band-max/--wc-max/--v-max, select the PD settling tuning instead "
+                    "--band/--wc-max-hz/--v-max, select the PD settling tuning instead "
                     "(tune_pd: the decay of the band's modes, Nyquist stability on data).")
     t.add_argument("system", metavar="SYSTEM", help="fit JSON (.json), FRF CSV (.csv) or model file (.toml)")
     _model_options(t)
@@ -102,11 +104,16 @@ def register(subparsers, common):
     g = t.add_argument_group("the PD settling tuning (selected by frequency data or by one of these)")
     g.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None,
                    help="peak actuator voltage (V) for the step disturbance (default: no limit)")
-    g.add_argument("--wc-max", type=RATE, default=None, help="gain crossover limit (rad/s; default: none)")
-    g.add_argument("--band-min", type=RATE, default=None,
-                   help="lower end of the settling band (rad/s; default: 0.8 x mode 2)")
-    g.add_argument("--band-max", type=RATE, default=None,
-                   help="upper end of the settling band (rad/s; default: 1.2 x mode 3)")
+    g.add_argument("--wc-max-hz", type=HZ, default=None, metavar="F",
+                   help="gain crossover limit (Hz; default: none): |L| < 1 above it")
+    g.add_argument("--band", type=BAND, default=None, metavar="FMIN,FMAX",
+                   help="settling band, the modes whose decay is maximised (Hz; default: 0.9 x the lowest "
+                        "to 1.1 x the highest resonance of the plant: its poles' damped frequencies, or the "
+                        "peaks of frequency data)")
+    deprecated(g, "--wc-max", "--wc-max-hz (Hz)", "wc_max_hz", rad_s_to_hz, type=RATE)
+    deprecated(g, "--band-min", "--band FMIN,FMAX (Hz)", "band_min_hz", rad_s_to_hz, type=RATE)
+    deprecated(g, "--band-max", "--band FMIN,FMAX (Hz)", "band_max_hz", rad_s_to_hz, type=RATE)
+    t.set_defaults(band_min_hz=None, band_max_hz=None)
     t.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     t.add_argument("--plot", metavar="PNG", help="write the closed-loop response plot")
     t.set_defaults(func=run_tune)
@@ -270,8 +277,7 @@ def _settling_tuning(args, system) -> bool:
     """Whether ``avc tune`` runs the PD settling tuning: frequency data, or one of its own options,
     and no ``--controller``."""
     import control
-    legacy = [o for o, v in (("--v-max", args.v_max), ("--wc-max", args.wc_max), ("--band-min", args.band_min),
-                             ("--band-max", args.band_max)) if v is not None]
+    legacy = _settling_options(args)
     if args.controller is not None:
         if legacy:
             raise InvalidRequestError(f"{', '.join(legacy)} belong to the PD settling tuning; the design limits "
@@ -284,6 +290,25 @@ def _settling_tuning(args, system) -> bool:
     return bool(legacy) or isinstance(system, control.FrequencyResponseData)
 
 
+def _settling_options(args) -> list:
+    """The options of the PD settling tuning that were given: ``--band`` (Hz; from the deprecated
+    ``--band-min``/``--band-max`` in rad/s, converted when parsed), ``--wc-max-hz``, ``--v-max``."""
+    lo, hi = args.band_min_hz, args.band_max_hz
+    if lo is not None or hi is not None:
+        if args.band is not None:
+            raise InvalidRequestError("give the band once: --band FMIN,FMAX (Hz), not also the deprecated "
+                                      "--band-min/--band-max", key="--band")
+        if lo is None or hi is None:
+            raise InvalidRequestError("give both --band-min and --band-max (or --band FMIN,FMAX in Hz)",
+                                      key="--band-min")
+        if not lo < hi:
+            raise InvalidRequestError(f"expected --band-min below --band-max, got {2 * np.pi * lo:g} and "
+                                      f"{2 * np.pi * hi:g} rad/s", key="--band-min")
+        args.band, args.band_min_hz, args.band_max_hz = (lo, hi), None, None
+    return [o for o, v in (("--v-max", args.v_max), ("--wc-max-hz", args.wc_max_hz), ("--band", args.band))
+            if v is not None]
+
+
 def run_tune(args) -> int:
     from avc.io.files import Outputs
     from avc.tuning import tune_pd
@@ -291,15 +316,14 @@ def run_tune(args) -> int:
     _apply_overrides(args)
     if args.gain == 0:
         raise InvalidRequestError("a loop gain of 0 leaves nothing to tune", key="--gain")
-    if Path(args.system).suffix.lower() == ".toml" and args.controller is None \
-            and all(v is None for v in (args.v_max, args.wc_max, args.band_min, args.band_max)):
+    if Path(args.system).suffix.lower() == ".toml" and args.controller is None and not _settling_options(args):
         return _run_design(args, None)
     system = load_system(args.system, args)
     if not _settling_tuning(args, system):
         return _run_design(args, system)
     if args.objective == "damping" or args.target_modes is not None:
         raise InvalidRequestError("the damping objective and target modes belong to the design (not the PD "
-                                  "settling tuning of frequency data or --band-*/--wc-max/--v-max)",
+                                  "settling tuning of frequency data or --band/--wc-max-hz/--v-max)",
                                   key="--objective")
     for name, default in (("kp_min", 0.0), ("kp_max", 1000.0), ("kd_min", 0.0), ("kd_max", 1.0),
                           ("delay", 0.0), ("disturbance", 1.0), ("objective", "decay")):
@@ -310,17 +334,14 @@ def run_tune(args) -> int:
         if args.tau_min is None or args.tau_max is None or tau is not None:
             raise InvalidRequestError("give --tau, or both --tau-min and --tau-max", key="--tau")
         tau = (args.tau_min, args.tau_max)
-    band = None
-    if args.band_min is not None or args.band_max is not None:
-        if args.band_min is None or args.band_max is None:
-            raise InvalidRequestError("give both --band-min and --band-max", key="--band-min")
-        band = (args.band_min, args.band_max)
+    band = None if args.band is None else tuple(2 * np.pi * f for f in args.band)
+    wc_max = None if args.wc_max_hz is None else 2 * np.pi * args.wc_max_hz
     with Outputs(inputs=[args.system]) as out:
         plot = out.file(args.plot, "--plot", (".png",))
         system = args.gain * system
         r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
                     kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
-                    v_max=args.v_max, disturbance=args.disturbance, wc_max=args.wc_max, band=band,
+                    v_max=args.v_max, disturbance=args.disturbance, wc_max=wc_max, band=band,
                     objective=args.objective)
         if plot:
             from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
@@ -459,11 +480,13 @@ def _tune_text(source, r) -> str:
     filt = "ideal derivative" if c.tau is None else f"tau = {c.tau:.4g} s"
     lines = [f"{source}: Kp = {c.kp:.6g}, Kd = {c.kd:.6g} s ({filt}, delay {c.delay:g} s)"]
     if r.decay_rate is not None:
-        lines.append(f"slowest decay in {r.band[0]:.5g}-{r.band[1]:.5g} rad/s: "
+        lines.append(f"slowest decay in {r.band[0] / (2 * np.pi):.5g}-{r.band[1] / (2 * np.pi):.5g} Hz "
+                     f"({r.band[0]:.5g}-{r.band[1]:.5g} rad/s): "
                      f"{r.decay_rate:.4g} 1/s (2 % modal settling {1e3 * r.settling_time:.3g} ms)")
     lines.append(f"band peak of |y/d| relative to the open loop: {r.band_peak:.4g}")
     lines.append(f"active: {', '.join(r.active) or 'none'}")
     for ch in r.checks:
         how = "eigenvalues and Nyquist" if ch.stable_eigenvalues else "Nyquist, open loop assumed stable"
-        lines.append(f"check: Ms = {ch.Ms:.4g} at {ch.w_ms:.6g} rad/s, stable ({how})")
+        lines.append(f"check: Ms = {ch.Ms:.4g} at {ch.w_ms:.6g} rad/s ({ch.w_ms / (2 * np.pi):.5g} Hz), "
+                     f"stable ({how})")
     return "\n".join(lines)
