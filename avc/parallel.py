@@ -4,7 +4,9 @@
     results = sweep(f1_of_thickness, [0.9e-3, 1.0e-3, 1.1e-3], n_workers=2)
 
 ``sweep`` maps a picklable function over items and returns the results in
-the items' order, with a progress bar (tqdm) while they arrive.  With
+the items' order, with a progress bar (tqdm) while they arrive, by the rule of
+:mod:`avc.progress` (``progress=None``: when stderr is a terminal; ``AVC_QUIET=1``
+silences it).  With
 ``scheduler="tcp://host:8786"`` it runs on that cluster; otherwise it starts a
 local cluster of ``n_workers`` processes (one thread each: the FEM's sparse
 solvers and BLAS are not thread-parallel in a useful way on 2 cores) and
@@ -37,7 +39,7 @@ class SweepNumericalError(SweepError, NumericalError):
 
 
 def sweep(fn, items, *, scheduler: str | None = None, n_workers: int | None = None,
-          progress: bool = True, desc: str = "sweep") -> list:
+          progress: bool | None = None, desc: str = "sweep") -> list:
     """``[fn(item) for item in items]`` through dask.distributed (see the module docstring)."""
     items = list(items)
     n_threads = threads()
@@ -80,8 +82,6 @@ def _call(fn, i, item, n_threads=1):
         raise kind(f"sweep item {i} ({item!r}) failed: {type(exc).__name__}: {exc}") from exc
 
 
-def _progress(iterable, enabled, desc, total=None):
-    if not enabled:
-        return iterable
-    from tqdm import tqdm
-    return tqdm(iterable, desc=desc, total=total, leave=False)
+def _progress(iterable, progress, desc, total=None):
+    from avc.progress import bar
+    return bar(iterable, desc=desc, total=total, unit="item", progress=progress, leave=False)

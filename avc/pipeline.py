@@ -31,7 +31,7 @@ import numpy as np
 from avc import api
 from avc.errors import InvalidRequestError, NumericalError, UserError
 from avc.io.files import atomic_write
-from avc.progress import silenced
+from avc.progress import quiet, silenced
 from avc.threads import limited
 from avc.tuning.defaults import DESIGN
 
@@ -260,7 +260,7 @@ def run_pipeline(model, out: Path, overrides=(), quick=False, progress=True,
         failed_out = Path(out).with_name(Path(out).name + "-failed") if keep_good else None
         if failed_out is not None:
             folder.check(failed_out)                # where a failed run would go: checked now
-        ctx = _Context(folder.staging, opt, progress)
+        ctx = _Context(folder.staging, opt, progress and not quiet())     # AVC_QUIET: no step lines
         _import_libraries(ctx)
         # one BLAS/OpenMP thread in the run and in its workers (AVC_THREADS or --threads ask for
         # more): their threads would spin against each other on the shared cores

@@ -44,3 +44,21 @@ def test_failure_keeps_its_category():
         sweep(bad_input_on_two, range(3), n_workers=0, progress=False)
     with pytest.raises(NumericalError, match=r"item 0 \(4\).*four diverges"):
         sweep(bad_input_on_two, [4], n_workers=0, progress=False)
+
+
+@pytest.mark.parametrize("workers", [0, 2])
+def test_progress_follows_the_quiet_switch(workers, capfd, monkeypatch):
+    """With AVC_QUIET=1 a sweep writes nothing to stderr, even with progress=True, in this process or
+    with a local cluster (its workers' output included: capfd reads the file descriptors); without it,
+    progress=True shows the bar, named by ``desc``; the default shows it only on a terminal."""
+    items = list(range(4))
+    monkeypatch.delenv("AVC_QUIET", raising=False)
+    capfd.readouterr()
+    assert sweep(square, items, n_workers=workers, progress=True, desc="squares") == [0, 1, 4, 9]
+    err = capfd.readouterr().err
+    assert "squares:" in err and "/4 " in err
+    assert sweep(square, items, n_workers=workers) == [0, 1, 4, 9]        # pytest's stderr is no terminal
+    assert capfd.readouterr().err == ""
+    monkeypatch.setenv("AVC_QUIET", "1")
+    assert sweep(square, items, n_workers=workers, progress=True, desc="squares") == [0, 1, 4, 9]
+    assert capfd.readouterr().err == ""

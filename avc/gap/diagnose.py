@@ -75,6 +75,7 @@ from avc.gap.localise import (
 from avc.gap.manifest import check_channels, load_manifest
 from avc.gap.predict import CONDITIONS, MissingModeError, Mode, Points, Predictor, read_raw
 from avc.io.model import validate_model
+from avc.progress import messages
 
 #: With surrogates, the leading candidates re-fitted (and re-ranked) on the FEM itself.
 REFIT = 3
@@ -139,7 +140,7 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
         candidates (which the surrogates represent exactly).
     frf_sigma : log-magnitude (Np) and phase (rad) uncertainty of the FRF residuals.
     candidates : names of the structural and damping effects to consider (default: all).
-    progress : callable taking one message, or None.
+    progress : callable taking one message, or None; silent while ``AVC_QUIET`` is set (:mod:`avc.progress`).
     cache : dict shared between calls (:func:`diagnose_all`) to re-use predictors and surrogates.
     model_form : estimate the model's form error per mode and add it to every residual
         (:mod:`avc.gap.modelform`); False: measurement uncertainty only.
@@ -147,7 +148,7 @@ def diagnose(model, manifest, holdout=(), prototype=None, overrides=(), modal_ta
         the structure (its modal tables by condition and label): raises the form error where the
         model misses it by more (:func:`avc.gap.modelform.estimate`).
     """
-    say = progress or (lambda _msg: None)
+    say = messages(progress)
     man = manifest if hasattr(manifest, "prototypes") else load_manifest(manifest)
     proto = man.prototype(prototype)
     holdout = sorted(int(h) for h in holdout)

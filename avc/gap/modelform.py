@@ -132,7 +132,8 @@ def estimate(predictor: Predictor, calibration=None, floor: float = FLOOR, progr
     in the predictor's mode order, or None.
     """
     from avc.gap.attribution import shape_error
-    say = progress or (lambda _m: None)
+    from avc.progress import messages
+    say = messages(progress)
     t0 = predictor.predict([])
     f0 = t0.f_hz
     parts, shape_parts = {}, {}

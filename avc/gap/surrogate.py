@@ -148,8 +148,8 @@ def cached(base, names, path, order: int = 11, order_2d: int = 7, mapper=None, p
             if str(data["fingerprint"]) == fp:
                 models = {n: (int(data[f"{n}.q"]), data[f"{n}.coef"]) for n in names}
                 return SurrogatePredictor(base, names, order, order_2d, _models=models)
-    if progress:
-        progress(f"building surrogates of {len(names)} candidates ({path.name} absent or stale)")
+    from avc.progress import messages
+    messages(progress)(f"building surrogates of {len(names)} candidates ({path.name} absent or stale)")
     s = SurrogatePredictor(base, names, order, order_2d, mapper=mapper)
     arrays = {"fingerprint": np.array(fp)}
     for n, (q, coef) in s.models.items():

@@ -2,7 +2,8 @@
 
 Every task is a picklable top-level function of one item, so the same code runs
 in this process (``n_workers=0``), on a local cluster (default) or on a
-cluster given by its scheduler address; progress is shown while results arrive.
+cluster given by its scheduler address; progress is shown while results arrive (by the rule of
+:mod:`avc.progress`: ``progress=None`` when stderr is a terminal, ``AVC_QUIET=1`` silences it).
 
     base, ranked = rank_parallel(Predictor("models/thesis_plate.toml"), measured, n_workers=2)
     run = run_blind(surrogate, truth, plan(20, 10, 1, seed=7, names=names), fit_idx, hold_idx)
@@ -21,7 +22,8 @@ from avc.gap.effects import REGISTRY
 from avc.parallel import sweep
 
 
-def mapper(scheduler: str | None = None, n_workers: int | None = None, progress: bool = True, desc: str = "gap"):
+def mapper(scheduler: str | None = None, n_workers: int | None = None, progress: bool | None = None,
+           desc: str = "gap"):
     """A ``map(fn, items)`` running through :func:`avc.parallel.sweep` with these options."""
     return functools.partial(_map, scheduler=scheduler, n_workers=n_workers, progress=progress, desc=desc)
 
@@ -41,7 +43,7 @@ def _fit(task):
 
 
 def rank_parallel(predictor, measured, candidates=None, fit_idx=None, hold_idx=(), alpha: float = 0.01,
-                  scheduler=None, n_workers=None, progress=True):
+                  scheduler=None, n_workers=None, progress=None):
     """:func:`avc.gap.attribution.rank` with one sweep item per candidate fit."""
     fit_idx = np.arange(len(measured.f_hz)) if fit_idx is None else np.asarray(fit_idx)
     hold_idx = np.asarray(hold_idx, dtype=int)
@@ -82,7 +84,7 @@ def _diagnose(task):
 
 
 def run_cases(predictor, cases, splits, candidates, sigma_model=None, scheduler=None, n_workers=None,
-              progress=True) -> BlindRun:
+              progress=None) -> BlindRun:
     """Diagnose given blind ``cases`` (e.g. :func:`avc.gap.blind.solid_cases`) on ``predictor`` as one sweep.
 
     ``splits`` maps a case kind to its ``(fit_idx, hold_idx)``; ``sigma_model`` (relative, per mode) is
@@ -97,7 +99,7 @@ def run_cases(predictor, cases, splits, candidates, sigma_model=None, scheduler=
 
 
 def run_blind(predictor, truth, specs, fit_idx, hold_idx, candidates=None, noise: float = 0.002,
-              sigma_f: float = 0.005, splits=None, scheduler=None, n_workers=None, progress=True) -> BlindRun:
+              sigma_f: float = 0.005, splits=None, scheduler=None, n_workers=None, progress=None) -> BlindRun:
     """Draw the cases of ``specs`` from ``truth`` and diagnose each on ``predictor``, both as sweeps.
 
     ``candidates`` default to every structural effect of the registry; ``splits`` maps a case kind to

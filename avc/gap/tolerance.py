@@ -237,7 +237,7 @@ class MonteCarlo:
 
 def monte_carlo(model, n_samples: int, seed: int = 0, overrides=(), tolerances: Tolerances | None = None,
                 scenarios=SCENARIOS, coarse: bool = True, check: int = 2, n_workers=None, scheduler=None,
-                progress: bool = True) -> MonteCarlo:
+                progress: bool | None = None) -> MonteCarlo:
     """Sample ``tolerances`` and predict the first three bending frequencies.
 
     ``coarse=False`` solves every sample on the model's own mesh (no correction, no checks).  With
