@@ -265,3 +265,68 @@ def test_frf_progress_names_its_stages(coarse, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert "avc.frf thesis_plate" in err and "exact response, 2 frequencies" in err
     assert "static gain" in err and "exact FRF" in err
+
+
+def test_build_and_modes_count_elements_and_solves(capsys, monkeypatch):
+    # api.build counts the section cells integrated and the beam elements assembled, api.modes the
+    # shifted solves of its Lanczos iterations, below the stage bar; progress=False, AVC_QUIET=1 and
+    # the same work called outside an API call (the library itself) show nothing
+    from avc.cuf.structure import load_structure
+    monkeypatch.delenv("AVC_QUIET", raising=False)
+    capsys.readouterr()
+    model = api.build(PLATE, COARSE, progress=True)
+    api.modes(model, progress=True)
+    err = capsys.readouterr().err
+    cells = sum(len(s.cells) for s in model.structure.sections.values())
+    total = cells + len(model.structure.beam.section)
+    assert "FEM assembly: 100%" in err and f"{total}/{total}" in err and "sparse K and M" in err
+    assert re.search(r"modal solve: [1-9]\d*solve", err) and "factorising" in err and "Lanczos, 10 modes" in err
+    api.modes(api.build(PLATE, COARSE, progress=False), progress=False)
+    load_structure(PLATE, COARSE).modal()
+    assert capsys.readouterr().err == ""
+    monkeypatch.setenv("AVC_QUIET", "1")
+    api.modes(api.build(PLATE, COARSE, progress=True), progress=True)
+    assert capsys.readouterr().err == ""
+
+
+def test_a_counter_costs_an_addition_and_redraws_a_few_times_a_second(capsys, monkeypatch):
+    # 200,000 counted items (far more than any assembly or modal solve counts) take well under a
+    # second shown, and the bar is redrawn at most once per INTERVAL (+ its first and last draw)
+    import time
+
+    from avc.progress import INTERVAL, Counter, showing
+    monkeypatch.delenv("AVC_QUIET", raising=False)
+    capsys.readouterr()
+    n = 200_000
+    for shown in (False, True):
+        with showing(shown):
+            t0 = time.perf_counter()
+            with Counter("items", total=n) as count:
+                for _ in range(n):
+                    count.add()
+            seconds = time.perf_counter() - t0
+        err = capsys.readouterr().err
+        assert count.n == n and seconds < 1.0
+        if shown:
+            assert f"{n}/{n}" in err and err.count("\r") <= 2 * (seconds / INTERVAL + 3)
+        else:
+            assert err == ""
+
+
+def test_quiet_silences_the_run_step_lines_and_progress_messages(tmp_path, capsys, monkeypatch):
+    # AVC_QUIET=1 is the one switch: avc run's step lines (here of its build step alone) and the
+    # message callbacks of avc diagnose (avc.progress.messages) are silent, as the bars are
+    from avc import pipeline
+    from avc.progress import messages
+    monkeypatch.setattr(pipeline, "STEPS", pipeline.STEPS[:1])
+    monkeypatch.setattr(pipeline, "_import_libraries", lambda ctx: None)
+    monkeypatch.setattr(pipeline, "_write_outputs", lambda *args: None)
+    said = []
+    for quiet, out in (("0", "loud"), ("1", "quiet")):
+        monkeypatch.setenv("AVC_QUIET", quiet)
+        capsys.readouterr()
+        pipeline.run_pipeline(PLATE, tmp_path / out, [("run.parallel", 0), *COARSE])
+        messages(said.append)(f"message {quiet}")
+        err = capsys.readouterr().err
+        assert ("[avc run]  1/1 build: ok in" in err) == (quiet == "0")
+    assert said == ["message 0"]

@@ -152,14 +152,17 @@ def _cell_functions(cell, expansion, center, scale):
 
 
 def section_groups(section: Section, expansion, materials: dict, points: SectionPoints,
-                   center, scale) -> list[CellGroups]:
+                   center, scale, count=None) -> list[CellGroups]:
     """Section integrals of every cell, combined with its material into cell groups.
 
     Taylor cells of equal field count share all terms and are summed into one
     group; Lagrange cells form one group each (stacked by node and field count).
+    ``count``: a :class:`avc.progress.Counter` of the cells integrated.
     """
     entries = []
     for cell in section.cells:
+        if count is not None:
+            count.add()
         mat = materials[cell.material]
         wq, F, Fx, Fz = _cell_functions(cell, expansion, center, scale)
         fd = np.stack([Fx, F, Fz])                      # F^(a) for a = x, y, z
@@ -229,13 +232,25 @@ class Assembly:
 
 def assemble(beam: BeamMesh, sections: dict[str, Section], expansion, materials: dict,
              integration: str = "full", tol: float = 1e-9) -> Assembly:
-    """Assemble the global stiffness and mass matrices of a CUF beam structure."""
-    points = SectionPoints(expansion, tol)
+    """Assemble the global stiffness and mass matrices of a CUF beam structure.
+
+    Progress (:class:`avc.progress.Counter`, shown inside a call that shows progress): the section
+    cells integrated, then the beam elements assembled, then the sparse conversion.
+    """
+    from avc.progress import Counter
     used = {name: sections[name] for name in dict.fromkeys(beam.section)}
+    with Counter("FEM assembly", total=sum(len(s.cells) for s in used.values()) + len(beam.section),
+                 unit="element") as count:
+        return _assemble(beam, used, expansion, materials, integration, tol, count)
+
+
+def _assemble(beam, used, expansion, materials, integration, tol, count) -> Assembly:
+    points = SectionPoints(expansion, tol)
     lo = np.min([s.bbox()[0] for s in used.values()], axis=0)
     hi = np.max([s.bbox()[1] for s in used.values()], axis=0)
     center, scale = (lo + hi) / 2, np.maximum((hi - lo) / 2, 1e-300)
-    groups = {name: section_groups(s, expansion, materials, points, center, scale)
+    count.note("section integrals")
+    groups = {name: section_groups(s, expansion, materials, points, center, scale, count)
               for name, s in used.items()}
     P = points.count
     nb = beam.etype.n_nodes
@@ -272,6 +287,7 @@ def assemble(beam: BeamMesh, sections: dict[str, Section], expansion, materials:
     dofmap = DofMap(node_beam, xyz, term, nfields, offset)
 
     L, L0 = beam.integrals(integration)
+    count.note("beam elements")
     rows, cols, vals = [], [], []
     mrows, mcols, mvals = [], [], []
     for name, glist in groups.items():
@@ -297,6 +313,8 @@ def assemble(beam: BeamMesh, sections: dict[str, Section], expansion, materials:
             nm = nb * m
             Mv = np.broadcast_to(Ml.reshape(B, G, 1, nm, nm), (B, G, 3, nm, nm))
             _scatter(mrows, mcols, mvals, mdof.reshape(B * G * 3, nm), Mv.reshape(-1))
+        count.add(len(els))
+    count.note(f"sparse K and M, {n_dofs} DOFs")
     K = _coo_to_csr(rows, cols, vals, n_dofs)
     M = _coo_to_csr(mrows, mcols, mvals, n_dofs)
     return Assembly(K, M, dofmap, center, scale, points, node_keys)

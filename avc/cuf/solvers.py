@@ -263,7 +263,16 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
     factor : ScaledFactor, optional
         A factorisation of ``K[free][:, free]`` (a restrained structure): used as the shift-invert
         operator with ``sigma = 0``, so that a caller that needs ``K^-1`` anyway factorises once.
+
+    Progress (:class:`avc.progress.Counter`, shown inside a call that shows progress): the
+    factorisation, then the Lanczos iterations counted by their shifted solves.
     """
+    from avc.progress import Counter
+    with Counter("modal solve", unit="solve") as count:
+        return _solve_modal(K, M, free, mechanical, n_modes, sigma, factor, count)
+
+
+def _solve_modal(K, M, free, mechanical, n_modes, sigma, factor, count):
     n = K.shape[0]
     is_mech = np.zeros(n, bool)
     is_mech[mechanical] = True
@@ -280,7 +289,7 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
     for pivot in (False, True):
         given = factor if (factor is not None and sigma is None and not pivot) else None
         w, shapes = _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, 0.0 if given else shifted,
-                                  pivot, given)
+                                  pivot, given, count)
         # K_cond is positive semi-definite: a clearly negative Rayleigh quotient means the
         # factorisation without row interchanges lost accuracy (seen with 10 um stiff layers)
         if np.min(w) > -1e-8 * np.max(np.abs(w)):
@@ -294,10 +303,12 @@ def solve_modal(K, M, free, mechanical, n_modes: int, sigma: float | None = None
     return freqs, shapes
 
 
-def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot, factor=None):
-    """Shift-invert Lanczos on the displacements, potentials condensed inside the solve."""
+def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot, factor, count):
+    """Shift-invert Lanczos on the displacements, potentials condensed inside the solve (``count``:
+    a :class:`avc.progress.Counter` of the solves)."""
     nu = len(fu)
     if factor is None:
+        count.note(f"factorising {K.shape[0]} DOFs" + (" with pivoting" if pivot else ""))
         A = sp.bmat([[Kuu - sigma * Muu, K[fu][:, fp]], [K[fp][:, fu], K[fp][:, fp]]], format="csc") \
             if len(fp) else sp.csc_matrix(Kuu - sigma * Muu)
         lu = factorize(A, "the shifted stiffness matrix", pivot)
@@ -310,6 +321,7 @@ def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot, factor
     size = nu + len(fp)
 
     def opinv(x):
+        count.add()
         rhs = np.zeros(size, dtype=np.result_type(x, float))
         rhs[iu] = np.ravel(x)
         return lu.solve(rhs)[iu]
@@ -319,6 +331,7 @@ def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot, factor
     try:
         # a fixed start vector: the same model gives the same modes to the last digit in every run
         v0 = np.random.default_rng(20261217).uniform(0.5, 1.5, nu)
+        count.note(f"Lanczos, {n_modes} modes")
         w, V = sla.eigsh(dummy, k=n_modes, M=Muu, sigma=sigma, which="LM", OPinv=OPinv, tol=1e-10, v0=v0)
     except sla.ArpackNoConvergence as exc:
         raise ConvergenceError(f"modal solver did not converge ({exc})") from None
