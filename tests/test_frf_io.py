@@ -95,7 +95,34 @@ def test_tf_json_round_trip_with_extra_keys(tmp_path):
     assert np.array_equal(back.den[0][0], tf.den[0][0])
 
 
+def test_tf_json_keeps_the_signal_names_and_reads_files_without_them(tmp_path):
+    """The fit JSON stores the input and output names (and a system name python-control did not make
+    up) and restores them as input_labels/output_labels; a file of an earlier release, without names,
+    still loads, with python-control's generic names."""
+    from avc import api
+    frd = control.frd(control.tf([5e6], [1.0, 20.0, 4e6]) (1j * np.geomspace(100, 1e4, 60)),
+                      np.geomspace(100, 1e4, 60), inputs="actuator", outputs="sensor", name="plate")
+    rom = api.fit(frd, poles=2, progress=False)
+    path = write_tf_json(tmp_path / "fit.json", rom.tf, **rom.to_dict())
+    doc = json.loads(path.read_text())
+    assert doc["inputs"] == ["actuator"] and doc["outputs"] == ["sensor"] and doc["name"] == "plate$fit"
+    back = read_tf_json(path)
+    assert back.input_labels == ["actuator"] and back.output_labels == ["sensor"] and back.name == "plate$fit"
+    np.testing.assert_array_equal(back.den[0][0], rom.tf.den[0][0])
+    plain = write_tf_json(tmp_path / "plain.json", control.tf([1.0], [1.0, 1.0]))
+    assert "name" not in json.loads(plain.read_text())           # python-control's sys[k] is no name
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"num": doc["num"], "den": doc["den"], "fit_percent": 99.0}))
+    loaded = read_tf_json(old)
+    assert loaded.input_labels == ["u[0]"] and loaded.output_labels == ["y[0]"]
+    np.testing.assert_array_equal(loaded.num[0][0], back.num[0][0])
+
+
 @pytest.mark.parametrize("text, key, words", [
+    ('{"num": [1], "den": [1, 2], "inputs": "actuator"}', "inputs", "a list of one signal name"),
+    ('{"num": [1], "den": [1, 2], "outputs": ["a", "b"]}', "outputs", "a list of one signal name"),
+    ('{"num": [1], "den": [1, 2], "outputs": [""]}', "outputs", "a list of one signal name"),
+    ('{"num": [1], "den": [1, 2], "name": 3}', "name", "the system's name"),
     ('{"den": [1, 2]}', "num", "missing key"),
     ('{"num": [1], "den": "1 2"}', "den", "non-empty list"),
     ('{"num": [1, "x"], "den": [1, 2]}', "num[1]", "finite number"),

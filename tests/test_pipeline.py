@@ -267,3 +267,14 @@ def test_one_design_through_the_command_the_api_and_the_run(coarse_run, capsys):
     for key in ("kp", "kd", "tau", "delay"):
         assert cli[key] == pytest.approx(run[key], rel=1e-9) and cli[key] == pytest.approx(getattr(r.controller, key),
                                                                                           rel=1e-9), key
+
+
+def test_the_run_fit_json_keeps_the_signal_names(coarse_run):
+    """fit.json names the ROM's signals after the model's electrodes; read back (avc tune, the API)
+    the transfer function has them as input_labels/output_labels."""
+    from avc.io.tfjson import read_tf_json
+    _, out = coarse_run
+    doc = json.loads((out / "fit.json").read_text())
+    assert doc["inputs"] == ["actuator"] and doc["outputs"] == ["sensor"]
+    tf = read_tf_json(out / "fit.json")
+    assert tf.input_labels == ["actuator"] and tf.output_labels == ["sensor"]

@@ -24,7 +24,7 @@ def register(subparsers, common):
     p.add_argument("--max-iter", type=count, default=300, help="IPOPT iteration limit")
     p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
     p.add_argument("-o", "--out", dest="output", metavar="FIT.json",
-                   help="write num, den, poles, modes and metrics to this JSON file")
+                   help="write num, den, the signal names, poles, modes and metrics to this JSON file")
     deprecated(p, "--output", "-o/--out", "output")
     p.add_argument("--plot", metavar="PNG", help="write a Bode plot of data against fit")
     p.set_defaults(func=run)
@@ -35,7 +35,7 @@ def run(args) -> int:
     from avc.errors import InvalidRequestError
     from avc.identify import tfest
     from avc.io.frf import read_frf
-    from avc.io.tfjson import tf_coefficients, write_tf_json
+    from avc.io.tfjson import signal_names, tf_coefficients, write_tf_json
 
     import numpy as np
 
@@ -64,7 +64,7 @@ def run(args) -> int:
             plot_fit(frd, result, plot)
     if args.json:
         num, den = tf_coefficients(result.tf)
-        print(json.dumps({"num": num, "den": den, **summary}, indent=2))
+        print(json.dumps({"num": num, "den": den, **signal_names(result.tf), **summary}, indent=2))
     else:
         print(_text(result, args.frf))
     return 0

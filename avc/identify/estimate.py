@@ -18,7 +18,6 @@ References
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,8 +118,9 @@ def _signal_names(frd):
     what the data do not name (python-control's generic system name ``sys[k]`` included)."""
     inputs = getattr(frd, "input_labels", None) or getattr(frd, "inputs", None)
     outputs = getattr(frd, "output_labels", None) or getattr(frd, "outputs", None)
+    from avc.io.tfjson import generic_name
     name = getattr(frd, "name", None)
-    if not isinstance(name, str) or not name or re.fullmatch(r"sys\[\d*\]", name):
+    if generic_name(name):
         name = None
     return (list(inputs) if isinstance(inputs, (list, tuple)) else None,
             list(outputs) if isinstance(outputs, (list, tuple)) else None, name)

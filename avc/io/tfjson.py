@@ -1,15 +1,19 @@
-"""SISO transfer functions as JSON: ``{"num": [...], "den": [...], ...}``.
+"""SISO transfer functions as JSON: ``{"num": [...], "den": [...], "inputs": [...], "outputs": [...], ...}``.
 
 Coefficients are listed highest power of ``s`` first (as
-:func:`control.tf` takes them).  Extra keys (poles, modes, fit metrics from
-``avc fit``) are kept beside ``num`` and ``den`` and ignored by
-:func:`read_tf_json`.
+:func:`control.tf` takes them).  ``inputs`` and ``outputs`` are the signal names
+(python-control's ``input_labels`` and ``output_labels``, e.g. ``["actuator"]`` and
+``["sensor"]``), ``name`` the system's name unless python-control gave it a generic
+one; :func:`read_tf_json` restores them, and reads files written without them (the
+generic names then).  Extra keys (poles, modes, fit metrics from ``avc fit``) are
+kept beside them and ignored by :func:`read_tf_json`.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -46,20 +50,37 @@ def write_tf_json(path, tf, **extra):
         Further top-level keys (e.g. ``poles``, ``modes``, ``fit_percent``).
     """
     num, den = tf_coefficients(tf)
-    if "num" in extra or "den" in extra:
-        raise InvalidRequestError("extra keys may not be named 'num' or 'den'")
-    doc = {"num": num, "den": den, **extra}
+    taken = [k for k in ("num", "den", "inputs", "outputs", "name") if k in extra]
+    if taken:
+        raise InvalidRequestError(f"extra keys may not be named {', '.join(map(repr, taken))}")
+    doc = {"num": num, "den": den, **signal_names(tf), **extra}
     return atomic_write(path, json.dumps(doc, indent=2) + "\n")
 
 
+def signal_names(tf) -> dict:
+    """``{"inputs": [...], "outputs": [...]}`` of a python-control system, and its ``name`` unless
+    python-control made it up (:func:`generic_name`)."""
+    names = {"inputs": list(tf.input_labels), "outputs": list(tf.output_labels)}
+    if not generic_name(tf.name):
+        names["name"] = tf.name
+    return names
+
+
+def generic_name(name) -> bool:
+    """Whether ``name`` names no system: empty, not a string, or python-control's ``sys[k]``."""
+    return not isinstance(name, str) or not name or re.fullmatch(r"sys\[\d*\]", name) is not None
+
+
 def read_tf_json(path):
-    """Read a transfer function written by :func:`write_tf_json` (or ``avc fit -o``).
+    """Read a transfer function written by :func:`write_tf_json` (or ``avc fit -o``), its signal
+    names and name restored (python-control's generic ones for a file without them).
 
     Raises
     ------
     DataFileError
         Missing file, invalid JSON, missing ``num``/``den``, non-numeric or
-        non-finite coefficient, zero leading denominator coefficient.
+        non-finite coefficient, zero leading denominator coefficient, names that
+        are not one non-empty string per signal.
     """
     import control
 
@@ -79,7 +100,26 @@ def read_tf_json(path):
     if den[0] == 0.0:
         raise DataFileError("leading denominator coefficient is zero", file=path, key="den")
     _check_scale(num, den, path)
-    return control.tf(num, den)
+    return control.tf(num, den, **_names(doc, path))
+
+
+def _names(doc, path) -> dict:
+    """The ``inputs``, ``outputs`` and ``name`` keys of ``doc`` as :func:`control.tf` takes them."""
+    out = {}
+    for key in ("inputs", "outputs"):
+        if key not in doc:
+            continue
+        value = doc[key]
+        if not (isinstance(value, list) and len(value) == 1 and isinstance(value[0], str) and value[0]):
+            raise DataFileError(f"expected a list of one signal name (a SISO transfer function), got "
+                                f"{excerpt(json.dumps(value), 60)}", file=path, key=key)
+        out[key] = value
+    if "name" in doc:
+        if not (isinstance(doc["name"], str) and doc["name"]):
+            raise DataFileError(f"expected the system's name (a string), got {excerpt(json.dumps(doc['name']), 60)}",
+                                file=path, key="name")
+        out["name"] = doc["name"]
+    return out
 
 
 def _check_scale(num, den, path):
