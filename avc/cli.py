@@ -121,10 +121,20 @@ def subcommands(parser, prefix=()):
 def _remember_parsers(parser):
     """Each subcommand's parser as the default ``_parser``: ``--set name=value`` converts and
     checks ``value`` as that parser's option ``--name`` would (:func:`apply_option_overrides`);
-    and its own ``--set`` help (:func:`_set_help`)."""
+    its own ``--set`` help (:func:`_set_help`); every default stated (:func:`_state_defaults`)."""
     for words, sub in subcommands(parser):
         sub.set_defaults(_parser=sub)
         _set_help(sub, words[0])
+        _state_defaults(sub)
+
+
+def _state_defaults(parser):
+    """An option whose help does not state its default (a value, not None or off) gets
+    ``(default: VALUE)`` appended, so that ``--help`` states every default."""
+    for action in parser._actions:
+        if action.option_strings and action.help not in (None, argparse.SUPPRESS) \
+                and action.default not in (None, False, [], argparse.SUPPRESS) and "default" not in action.help:
+            action.help += " (default: %(default)s)"
 
 
 def parse_value(text: str):

@@ -19,6 +19,22 @@ def test_every_option_has_help(command):
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
+def test_every_default_is_stated(command, capsys):
+    """--help states the default of every option that has one (a value, not None or off), as the
+    help text renders it."""
+    with pytest.raises(SystemExit):
+        main([*command.split(), "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for action in COMMANDS[command]._actions:
+        if action.option_strings and action.help != argparse.SUPPRESS \
+                and action.default not in (None, False, [], argparse.SUPPRESS, "==SUPPRESS=="):
+            assert "default" in action.help, f"avc {command}: {action.option_strings} states no default"
+            if action.help.endswith("(default: %(default)s)"):
+                assert f"(default: {action.default})" in text
+    assert "%(default)" not in text
+
+
+@pytest.mark.parametrize("command", sorted(COMMANDS))
 def test_files_are_written_with_o_out(command):
     """Wherever a command writes one file or folder it names, the option is ``-o``/``--out``."""
     opts = {o: a for a in COMMANDS[command]._actions for o in a.option_strings}
