@@ -126,8 +126,10 @@ def _piezo(model: Model, input, output, rayleigh):
     outputs = _names(output, "output") or piezo.sensors[:1]
     if not inputs or not outputs:
         raise InvalidRequestError("the model has no electrode with role = 'actuator' and one with role = "
-                                  "'sensor' (docs/model-files.md, [[electrodes]]): there is no "
-                                  "actuator -> sensor plant (or name input= and output=)", file=model.path)
+                                  "'sensor' (docs/model-files.md, [[electrodes]]): there is no actuator -> "
+                                  "sensor plant; give electrodes these roles (avc run needs them) or name the "
+                                  "channels (input= and output= of avc.api, --input and --output of avc frf, "
+                                  "margins and tune)", file=model.path)
     valid = piezo.system.outputs
     for name in outputs:
         if name not in valid and not any(v.startswith(f"{name}_") for v in valid):

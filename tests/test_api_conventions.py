@@ -330,3 +330,13 @@ def test_quiet_silences_the_run_step_lines_and_progress_messages(tmp_path, capsy
         err = capsys.readouterr().err
         assert ("[avc run]  1/1 build: ok in" in err) == (quiet == "0")
     assert said == ["message 0"]
+
+
+def test_a_model_without_an_actuator_sensor_pair_says_what_each_door_takes():
+    # box_beam has no piezoelectric electrodes: the message tells avc run's user to give the
+    # electrodes their roles (avc run has no channel options) and names the channel options elsewhere
+    model = api.build(ROOT / "models" / "box_beam.toml", progress=False)
+    with pytest.raises(InvalidRequestError) as info:
+        api.frf(model, progress=False)
+    text = str(info.value)
+    assert "avc run needs them" in text and "--input and --output of avc frf, margins and tune" in text
