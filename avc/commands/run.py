@@ -27,7 +27,7 @@ def register(subparsers, common):
     p.add_argument("--quick", action="store_true",
                    help="fewer FRF points (400), shorter simulations (2500 and 200 steps), fewer design starts "
                         "(2, a 64-point scan) and trade-off points (5)")
-    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr (as AVC_QUIET=1)")
     p.add_argument("--json", action="store_true", help="print results.json on stdout")
     p.add_argument("--replace-failed", action="store_true",
                    help="let a failed run replace a good report in DIR (default: it goes to DIR-failed)")

@@ -308,7 +308,7 @@ def _shift_invert(K, M, free, fu, fp, Muu, Kuu, n, n_modes, sigma, pivot, factor
     a :class:`avc.progress.Counter` of the solves)."""
     nu = len(fu)
     if factor is None:
-        count.note(f"factorising {K.shape[0]} DOFs" + (" with pivoting" if pivot else ""))
+        count.note(f"factorising, {nu + len(fp)} unknowns" + (" with pivoting" if pivot else ""))
         A = sp.bmat([[Kuu - sigma * Muu, K[fu][:, fp]], [K[fp][:, fu], K[fp][:, fp]]], format="csc") \
             if len(fp) else sp.csc_matrix(Kuu - sigma * Muu)
         lu = factorize(A, "the shifted stiffness matrix", pivot)

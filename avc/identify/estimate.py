@@ -116,9 +116,9 @@ def _floats(value):
 def _signal_names(frd):
     """``(inputs, outputs, name)`` of a python-control FRD or a :class:`ResponseData`; ``None`` for
     what the data do not name (python-control's generic system name ``sys[k]`` included)."""
+    from avc.io.tfjson import generic_name
     inputs = getattr(frd, "input_labels", None) or getattr(frd, "inputs", None)
     outputs = getattr(frd, "output_labels", None) or getattr(frd, "outputs", None)
-    from avc.io.tfjson import generic_name
     name = getattr(frd, "name", None)
     if generic_name(name):
         name = None
