@@ -79,3 +79,17 @@ def test_the_loop_polarity_is_the_design_default(reference, tmp_path, capsys):
     for key in ("kp", "kd", "tau"):
         assert flipped[key] == pytest.approx(raw[key], rel=1e-9) and raw[key] == pytest.approx(
             getattr(r.controller, key), rel=1e-9), key
+
+
+def test_no_prototypes_designs_for_the_full_model_alone(rom_json, capsys):
+    """`avc tune MODEL --no-prototypes` is avc run's run.prototypes=0: the full model alone (by default
+    the thesis plate's design adds its three diagnosed prototypes); refused for a fit JSON."""
+    from avc.cli import build_parser
+    from avc.commands.control import _model_design_plants
+    coarse = ["--set", "beam.breaks_mm=[0, 8, 38, 68, 108]", "--set", "section.nx=2"]
+    args = build_parser().parse_args(["tune", "models/thesis_plate.toml", *coarse])
+    assert _model_design_plants(args).names == ["full model", "prot1", "prot2", "prot3"]
+    args = build_parser().parse_args(["tune", "models/thesis_plate.toml", *coarse, "--no-prototypes"])
+    assert _model_design_plants(args).names == ["full model"]
+    assert main(["tune", str(rom_json), "--no-prototypes"]) == 2
+    assert "--no-prototypes" in capsys.readouterr().err

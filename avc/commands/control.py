@@ -101,6 +101,9 @@ def register(subparsers, common):
                    help=f"local solves (default {DESIGN['starts']}, as avc run's run.starts)")
     t.add_argument("--scan", type=natural, default=DESIGN["scan"],
                    help=f"points of the scan the starts come from (default {DESIGN['scan']}, run.scan)")
+    t.add_argument("--no-prototypes", action="store_true",
+                   help="a model file as SYSTEM: design for the full model alone, not also for the diagnosed "
+                        "prototypes (avc run's run.prototypes=0)")
     g = t.add_argument_group("the PD settling tuning (selected by frequency data or by one of these)")
     g.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None,
                    help="peak actuator voltage (V) for the step disturbance (default: no limit)")
@@ -316,6 +319,9 @@ def run_tune(args) -> int:
     _apply_overrides(args)
     if args.gain == 0:
         raise InvalidRequestError("a loop gain of 0 leaves nothing to tune", key="--gain")
+    if args.no_prototypes and Path(args.system).suffix.lower() != ".toml":
+        raise InvalidRequestError("the diagnosed prototypes join only the design for a model file (.toml) as "
+                                  "SYSTEM; a fit JSON or FRF is designed for alone", key="--no-prototypes")
     if Path(args.system).suffix.lower() == ".toml" and args.controller is None and not _settling_options(args):
         return _run_design(args, None)
     system = load_system(args.system, args)
@@ -405,14 +411,15 @@ def design_options(args) -> dict:
 def _model_design_plants(args):
     """The plants ``avc run`` designs for, from a model file: the full model (``--modes`` modes with
     the static correction) and, for the model the prototypes were diagnosed for with the default
-    channels and damping, the diagnosed prototypes; the analog loop's factor."""
+    channels and damping, the diagnosed prototypes (unless ``--no-prototypes``); the analog loop's
+    factor."""
     from avc import api
     from avc.cli import split_overrides
     from avc.commands.systems import parse_rayleigh
     model = api.build(args.system, split_overrides(args.overrides))
     rayleigh = parse_rayleigh(args.rayleigh)
     default = args.input is None and args.output is None and args.electrodes == "open" \
-        and tuple(rayleigh) == tuple(api.RAYLEIGH)
+        and tuple(rayleigh) == tuple(api.RAYLEIGH) and not args.no_prototypes
     plants = api.design_plants(model, use_prototypes="auto" if default else False, n_modes=args.modes,
                                rayleigh=rayleigh, input=args.input, output=args.output, electrodes=args.electrodes)
     if args.gain != 1.0:
