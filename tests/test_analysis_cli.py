@@ -100,7 +100,7 @@ def test_tune_takes_hz_and_the_old_rad_s_spellings_with_a_warning(files, capsys)
     with pytest.raises(SystemExit):
         main(["tune", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "--band FMIN,FMAX settling band" in text and "(Hz; default: 0.9 x the lowest" in text
+    assert "--band FMIN,FMAX frequency band of the modes" in text and "(Hz; default: 0.9 x the lowest" in text
     assert "--wc-max-hz F gain crossover limit (Hz; default: none)" in text
     assert "--band-min" not in text and "--wc-max " not in text
 
