@@ -126,8 +126,10 @@ def _piezo(model: Model, input, output, rayleigh):
     outputs = _names(output, "output") or piezo.sensors[:1]
     if not inputs or not outputs:
         raise InvalidRequestError("the model has no electrode with role = 'actuator' and one with role = "
-                                  "'sensor' (docs/model-files.md, [[electrodes]]): there is no "
-                                  "actuator -> sensor plant (or name input= and output=)", file=model.path)
+                                  "'sensor' (docs/model-files.md, [[electrodes]]): there is no actuator -> "
+                                  "sensor plant; give electrodes these roles (avc run needs them) or name the "
+                                  "channels (input= and output= of avc.api, --input and --output of avc frf, "
+                                  "margins and tune)", file=model.path)
     valid = piezo.system.outputs
     for name in outputs:
         if name not in valid and not any(v.startswith(f"{name}_") for v in valid):
@@ -418,7 +420,7 @@ def tune_settling(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0
                   delay=20e-6, weight="default", band="modes 2-3", **options):
     """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
     unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
-    ``--band-*``, ``--wc-max``, ``--v-max``).
+    ``--band``, ``--wc-max-hz``, ``--v-max``; the command takes Hz, this function rad/s).
 
     Defaults: a tuned derivative filter, one 20 us sample of delay, ``|W T| < 1`` with
     :func:`uncertainty_weight`, the settling of modes 2-3 maximised. Returns a ``TuneResult``.

@@ -121,10 +121,20 @@ def subcommands(parser, prefix=()):
 def _remember_parsers(parser):
     """Each subcommand's parser as the default ``_parser``: ``--set name=value`` converts and
     checks ``value`` as that parser's option ``--name`` would (:func:`apply_option_overrides`);
-    and its own ``--set`` help (:func:`_set_help`)."""
+    its own ``--set`` help (:func:`_set_help`); every default stated (:func:`_state_defaults`)."""
     for words, sub in subcommands(parser):
         sub.set_defaults(_parser=sub)
         _set_help(sub, words[0])
+        _state_defaults(sub)
+
+
+def _state_defaults(parser):
+    """An option whose help does not state its default (a value, not None or off) gets
+    ``(default: VALUE)`` appended, so that ``--help`` states every default."""
+    for action in parser._actions:
+        if action.option_strings and action.help not in (None, argparse.SUPPRESS) \
+                and action.default not in (None, False, [], argparse.SUPPRESS) and "default" not in action.help:
+            action.help += " (default: %(default)s)"
 
 
 def parse_value(text: str):
@@ -158,7 +168,11 @@ def apply_option_overrides(args: argparse.Namespace) -> None:
     The value is converted and checked as the option itself would be (its type and choices), so
     ``--set gain=abc`` is refused as ``--gain abc`` is.
     """
-    actions = {a.dest: a for a in getattr(args, "_parser", argparse.ArgumentParser())._actions}
+    from avc.commands import _Deprecated
+    actions = {}
+    for a in getattr(args, "_parser", argparse.ArgumentParser())._actions:
+        if a.dest not in actions or isinstance(actions[a.dest], _Deprecated):   # the current spelling's unit
+            actions[a.dest] = a
     for item, (key, value) in zip(args.overrides, split_overrides(args.overrides)):
         attr = key.replace("-", "_")
         if attr in ("overrides", "func", "command", "_parser") or not hasattr(args, attr):
