@@ -387,15 +387,53 @@ def uncertainty_weight():
 
 
 def settling_band(system, modes=(2, 3)):
-    """Band (rad/s) around modes ``modes`` of ``system`` (the 2nd and 3rd, as Figure 85), or
-    ``None`` (every mode) when the system has fewer oscillatory modes."""
+    """Band (rad/s) around modes ``modes`` of ``system`` (the 2nd and 3rd, as Figure 85): 0.8 x the
+    first and 1.2 x the second; the modes are the plant's oscillatory poles, or for frequency data the
+    peaks of ``|G|`` standing at least 3 dB above their surroundings. ``None`` (every mode) when the
+    system has fewer modes."""
     import control
-    p = control.poles(system)
-    wn = np.unique(np.round(np.abs(p[p.imag > 0]), 9))
+    if isinstance(system, control.FrequencyResponseData):
+        from scipy.signal import find_peaks
+
+        from avc.analysis.response import LoopResponse
+        r = LoopResponse(system)
+        keep = r.omega_data > 0
+        w, mag = r.omega_data[keep], np.abs(r.data[keep])
+        order = np.argsort(w)
+        w, mag = w[order], mag[order]
+        wn = w[find_peaks(20 * np.log10(np.maximum(mag, 1e-300)), prominence=3.0)[0]]
+    else:
+        p = control.poles(system)
+        wn = np.unique(np.round(np.abs(p[p.imag > 0]), 9))
     lo, hi = modes
     if wn.size < hi:
         return None
     return 0.8 * float(wn[lo - 1]), 1.2 * float(wn[hi - 1])
+
+
+def tune_settling(system, **options):
+    """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
+    unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
+    ``--band``, ``--wc-max-hz``, ``--v-max``; the command takes Hz, this function rad/s).
+
+    Defaults (:data:`avc.tuning.defaults.SETTLING_TUNING`, the command's too): a tuned derivative
+    filter, one 20 us sample of delay, the 8 V step, ``|W T| < 1`` with :func:`uncertainty_weight`, the
+    settling of modes 2-3 maximised (the band's peak of the disturbance response for frequency data).
+    Returns a ``TuneResult``.
+
+    References
+    ----------
+    Thesis Sections 3.5 and 3.6.2.2; ``docs/control.md`` (``tune_pd``).
+    """
+    from avc.tuning import tune_pd
+    from avc.tuning.defaults import SETTLING_TUNING
+    opt = {**SETTLING_TUNING, **options}
+    if isinstance(opt["weight"], str) and opt["weight"] == "default":
+        opt["weight"] = uncertainty_weight()
+    if isinstance(opt["band"], str) and opt["band"] == "modes 2-3":
+        systems = system if isinstance(system, (list, tuple)) else [system]
+        opt["band"] = settling_band(systems[0])
+    return tune_pd(system, **opt)
 
 
 def tune(plants, names=None, analog=None, **options):
@@ -628,6 +666,35 @@ def tradeoff(plants, ms_limits, names=None, analog=None, **options):
     from avc.tuning.search import tradeoff as run
     with limited():
         return run(plants, ms_limits, names=names, analog=analog, **options)
+
+
+#: The Ms limits of the PD trade-off curve: ``points`` from 1.2 to 12 (geometric, to 0.01) and the
+#: design's own limit.
+TRADEOFF_MS = (1.2, 12.0)
+
+
+def pd_tradeoff(plants, points=9, **options) -> dict:
+    """The PD trade-off curve of ``avc run`` (and ``avc tune MODEL --tradeoff N``): the PD designed on the
+    full model (the plant named "full model" of a :class:`DesignPlants`, else the first) at ``points``
+    Ms limits (:data:`TRADEOFF_MS` and ``ms_max``), each from the previous design (one start, no scan),
+    once with the Ms limit and stability only and once with every limit (the rails, the analog loop):
+    ``{"all limits": TradeOff, "Ms and stability only": TradeOff}``. ``options`` are the design's."""
+    from avc.tuning.defaults import DESIGN
+    if isinstance(plants, DesignPlants):
+        i = plants.names.index("full model") if "full model" in plants.names else 0
+        full, analog = plants.plants[i], plants.analog
+    else:
+        full, analog = (plants[0] if isinstance(plants, (list, tuple)) else plants), None
+    if int(points) < 1:
+        raise InvalidRequestError(f"a trade-off needs at least one Ms limit, got {points!r}", key="points")
+    opts = {**options, "starts": 1, "scan": 0, "controller": "pd"}
+    ms_max = opts.pop("ms_max", DESIGN["ms_max"])
+    limits = sorted({float(np.round(x, 2)) for x in np.geomspace(*TRADEOFF_MS, int(points))} | {float(ms_max)})
+    # the curve with the Ms limit and stability only first: where its design meets every limit, it is
+    # the other curve's design too
+    loose = tradeoff([full], limits, names=["full model"], **(opts | {"rails": None}))
+    tight = tradeoff([full], limits, names=["full model"], analog=analog, reuse=loose, **opts)
+    return {"all limits": tight, "Ms and stability only": loose}
 
 
 def evaluate(plants, controller, names=None, analog=None, **options):

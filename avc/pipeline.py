@@ -589,16 +589,7 @@ def _tradeoff(ctx):
         return {"points": [], "skipped": "run.tradeoff_points = 0"}
     plants = ctx.values["design_plants"]
     full = plants.plants[plants.names.index("full model")]
-    limits = sorted({float(np.round(x, 2)) for x in np.geomspace(1.2, 12.0, n)} | {float(ctx.opt["ms_max"])})
-    # each limit's design starts from the previous one and from the default start (no scan)
-    opts = _design_options(ctx) | {"starts": 1, "scan": 0}
-    opts.pop("ms_max")
-    # the curve with the Ms limit and stability only first: where its design meets every limit, it is
-    # the other curve's design too
-    loose = api.tradeoff([full], limits, names=["full model"], controller="pd", **(opts | {"rails": None}))
-    curves = {"all limits": api.tradeoff([full], limits, names=["full model"], analog=plants.analog,
-                                         controller="pd", reuse=loose, **opts),
-              "Ms and stability only": loose}
+    curves = api.pd_tradeoff(plants, n, **_design_options(ctx))
     thesis, ratio = _thesis(ctx)
     marks, rows = {}, []
     for label, c in {"chosen PD (all plants)": ctx.values["tuned"], **thesis}.items():

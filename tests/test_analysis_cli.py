@@ -79,11 +79,11 @@ def test_tune_takes_hz_and_the_old_rad_s_spellings_with_a_warning(files, capsys)
     (rad/s) design (the same numbers to 1e-9: the values differ by a rounding); only the old spelling
     warns, naming the new one; --help states the units and the defaults."""
     common = ["tune", str(files / "rom.json"), "--ms-max", "2", "--kd-max", "0.1", "--json"]
-    assert main(common + ["--band", BAND, "--wc-max-hz", f"{2e4 / (2 * np.pi)!r}"]) == 0
+    assert main(common + ["--band", BAND, "--wc-max-hz", f"{1e4 / (2 * np.pi)!r}"]) == 0
     out = capsys.readouterr()
     new = json.loads(out.out)
     assert "deprecated" not in out.err
-    assert main(common + ["--band-min", "2000", "--band-max", "10000", "--wc-max", "2e4"]) == 0
+    assert main(common + ["--band-min", "2000", "--band-max", "10000", "--wc-max", "1e4"]) == 0
     out = capsys.readouterr()
     old = json.loads(out.out)
     for option, instead in (("--band-min", "--band FMIN,FMAX (Hz)"), ("--band-max", "--band FMIN,FMAX (Hz)"),
@@ -93,14 +93,14 @@ def test_tune_takes_hz_and_the_old_rad_s_spellings_with_a_warning(files, capsys)
     assert old["band_rad_s"] == pytest.approx(new["band_rad_s"], rel=1e-12)
     for key in ("kp", "kd", "decay_rate", "band_peak"):
         assert old[key] == pytest.approx(new[key], rel=1e-9)
-    assert "|L| < 1 above 20000 rad/s (plant 0)" in new["active"] and old["active"] == new["active"]
+    assert "|L| < 1 above 10000 rad/s (plant 0)" in new["active"] and old["active"] == new["active"]
     # --set takes the option's current name and unit
-    assert main(common + ["--set", f"band={BAND}", "--set", f"wc_max_hz={2e4 / (2 * np.pi)!r}"]) == 0
+    assert main(common + ["--set", f"band={BAND}", "--set", f"wc_max_hz={1e4 / (2 * np.pi)!r}"]) == 0
     assert json.loads(capsys.readouterr().out)["kd"] == new["kd"]
     with pytest.raises(SystemExit):
         main(["tune", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "--band FMIN,FMAX frequency band of the modes" in text and "(Hz; default: 0.9 x the lowest" in text
+    assert "--band FMIN,FMAX frequency band of the modes" in text and "(Hz; default: 0.8 x mode 2" in text
     assert "--wc-max-hz F gain crossover limit (Hz; default: none)" in text
     assert "--band-min" not in text and "--wc-max " not in text
 
@@ -123,12 +123,34 @@ def test_bad_settling_options_name_the_option(files, capsys, args, expect):
 
 
 def test_tune_csv(files, capsys):
-    """An FRF CSV is tuned directly (band-peak objective, Nyquist stability on the data)."""
+    """An FRF CSV is tuned directly (band-peak objective, Nyquist stability on the data), with the
+    settling tuning's default weight |W T| < 1 in force."""
     assert main(["tune", str(files / "rom.csv"), "--kd-max", "0.1", "--band", BAND, "--tau-min", "1e-5",
                  "--tau-max", "1e-3",
                  "--delay", "2e-5"]) == 0
     text = capsys.readouterr().out
-    assert "Nyquist, open loop assumed stable" in text and "Ms = 2" in text
+    assert "Nyquist, open loop assumed stable" in text and "|W T| < 1 (plant 0)" in text
+
+
+@pytest.mark.parametrize("name, band", [("rom.json", ["--band", BAND]), ("rom.csv", ["--band", BAND]),
+                                        ("rom.csv", [])])
+def test_the_settling_tuning_has_the_apis_defaults(files, capsys, name, band):
+    """`avc tune SYSTEM` in the settling tuning is api.tune_settling with its defaults (SETTLING_TUNING:
+    the tuned filter, the 20 us delay, the weight), on a fit JSON and on frequency data; with no band
+    both take modes 2-3 (0.8 x mode 2 to 1.2 x mode 3; for data, its peaks)."""
+    from avc import api
+    from avc.commands.control import load_system
+    plant = load_system(str(files / name))
+    assert main(["tune", str(files / name), *band, "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    ref = api.tune_settling(plant, **({"band": (2000.0, 10000.0)} if band else {}))
+    assert got["kp"] == pytest.approx(ref.controller.kp, rel=1e-9, abs=1e-12)
+    assert got["kd"] == pytest.approx(ref.controller.kd, rel=1e-9)
+    assert got["tau"] == pytest.approx(ref.controller.tau, rel=1e-9) and got["delay"] == 20e-6
+    assert got["band_rad_s"] == pytest.approx(list(ref.band), rel=1e-12)
+    if not band:                                     # the ROM's modes 2 and 3 (Table 13), from the data's peaks
+        w = 2 * np.pi * np.array([504.3, 1280.8])
+        assert got["band_rad_s"] == pytest.approx([0.8 * w[0], 1.2 * w[1]], rel=0.02)
 
 
 @pytest.mark.parametrize("cmd, name, expect", [("margins", "plate.toml", "materials: needs at least 1 entry"),

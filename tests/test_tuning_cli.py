@@ -93,3 +93,27 @@ def test_no_prototypes_designs_for_the_full_model_alone(rom_json, capsys):
     assert _model_design_plants(args).names == ["full model"]
     assert main(["tune", str(rom_json), "--no-prototypes"]) == 2
     assert "--no-prototypes" in capsys.readouterr().err
+
+
+def test_the_h2_design_and_the_tradeoff_curve_of_avc_run_from_avc_tune(rom_json, reference, capsys):
+    """`avc tune --controller h2` is api.h2_design and `avc tune --tradeoff N` is api.pd_tradeoff (the
+    curve avc run draws), with the same limits; the trade-off is the PD's."""
+    from avc import api
+    assert main(["tune", str(rom_json), "--controller", "h2", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = api.h2_design(api.DesignPlants([rom(reference)], ["rom.json"]))
+    assert out["family"] == "H2 (LQG)" and out["worst_zeta"] == pytest.approx(ref.worst_zeta, rel=1e-9)
+    assert out["worst_ms"] <= 2.0 * 1.001
+    assert main(["tune", str(rom_json), "--tradeoff", "2", "--json"]) == 0
+    curves = json.loads(capsys.readouterr().out)
+    ref = api.pd_tradeoff(api.DesignPlants([rom(reference)], ["rom.json"]), 2)
+    assert set(curves) == {"all limits", "Ms and stability only"}
+    for name, c in ref.items():
+        got = curves[name]["points"]
+        assert [p["ms_limit"] for p in got] == [m for m, *_ in c.points()] and len(got) >= 2
+        assert [p["worst_zeta"] for p in got] == pytest.approx([z for _, _, z, _ in c.points()], rel=1e-9)
+        assert all(p["ms"] <= p["ms_limit"] * 1.001 for p in got)
+    assert main(["tune", str(rom_json), "--tradeoff", "2"]) == 0
+    assert "Ms and stability only:" in capsys.readouterr().out
+    assert main(["tune", str(rom_json), "--tradeoff", "2", "--controller", "ppf"]) == 2
+    assert "the trade-off curve is the PD's" in capsys.readouterr().err

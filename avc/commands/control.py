@@ -11,7 +11,7 @@ import numpy as np
 from avc.commands import count, deprecated, frequency_band, natural, rad_s_to_hz, within
 from avc.defaults import RAYLEIGH
 from avc.errors import InvalidRequestError
-from avc.tuning.defaults import BOUNDS, DESIGN, FAMILIES, FULL_MODEL_MODES
+from avc.tuning.defaults import BOUNDS, DESIGN, FAMILIES, FULL_MODEL_MODES, SETTLING_TUNING
 
 #: fewest frequencies of an FRF used as a loop (margins between two points are guesses)
 MIN_FRF_POINTS = 8
@@ -63,9 +63,14 @@ def register(subparsers, common):
                    help="multiply the plant by K (default 1); the design then takes the loop polarity "
                         "(its static gain made positive), so --gain -1 on a plant of negative static gain "
                         "designs the same controller as without it")
-    t.add_argument("--controller", choices=FAMILIES, default=None,
-                   help=f"the law designed (default {DESIGN['controller']}; docs/control.md states each law "
-                        "and its sign convention)")
+    t.add_argument("--controller", choices=(*FAMILIES, "h2"), default=None,
+                   help=f"the law designed (default {DESIGN['controller']}; h2: the H2/LQG sweep on the modal "
+                        "model under the same limits, as avc run's; docs/control.md states each law and its sign "
+                        "convention)")
+    t.add_argument("--tradeoff", type=count, default=None, metavar="N",
+                   help="the PD trade-off curve of avc run instead of one design: the PD on the full model at N "
+                        "Ms limits from 1.2 to 12 and --ms-max, with every limit and with Ms and stability "
+                        "only (run.tradeoff_points; default: no curve)")
     t.add_argument("--target-modes", default=None, metavar="2,3",
                    help="target modes, numbered among the modes the actuator-sensor pair sees (default "
                         f"{','.join(map(str, DESIGN['target_modes']))})")
@@ -74,30 +79,33 @@ def register(subparsers, common):
     t.add_argument("--objective", choices=("damping", "peak", "decay", "settling"), default=None,
                    help="damping of the target modes (default), their peak attenuation, their decay rate, or "
                         "the shortest settling time of --settling-signal (a bisection of damping designs "
-                        "under a settling limit); the settling tuning: decay (default) or the band's peak of y/d")
+                        "under a settling limit); the settling tuning: decay (default; frequency data: the "
+                        "band's peak of y/d) or peak")
     t.add_argument("--ms-max", type=within(1.0, 100.0, "an Ms limit"), default=DESIGN["ms_max"],
                    help=f"sensitivity limit on every plant (default {DESIGN['ms_max']:g})")
     t.add_argument("--kp-min", type=KP, default=None,
-                   help=f"lowest Kp (default {pd_b['kp'][0]:g}; the settling tuning: 0)")
+                   help=f"lowest Kp (default {pd_b['kp'][0]:g}; the settling tuning: {SETTLING_TUNING['kp_bounds'][0]:g})")
     t.add_argument("--kp-max", type=KP, default=None,
-                   help=f"highest Kp (default {pd_b['kp'][1]:g}; the settling tuning: 1000)")
+                   help=f"highest Kp (default {pd_b['kp'][1]:g}; the settling tuning: {SETTLING_TUNING['kp_bounds'][1]:g})")
     t.add_argument("--kd-min", type=KD, default=None,
-                   help=f"lowest Kd in s (default {d_b['kd'][0]:g}; the settling tuning: 0)")
+                   help=f"lowest Kd in s (default {d_b['kd'][0]:g}; the settling tuning: {SETTLING_TUNING['kd_bounds'][0]:g})")
     t.add_argument("--kd-max", type=KD, default=None,
-                   help=f"highest Kd in s (default {d_b['kd'][1]:g}; the settling tuning: 1)")
+                   help=f"highest Kd in s (default {d_b['kd'][1]:g}; the settling tuning: {SETTLING_TUNING['kd_bounds'][1]:g})")
     t.add_argument("--tau", type=TAU, default=None,
                    help="a fixed derivative filter time constant (s) instead of a designed one")
     t.add_argument("--tau-min", type=TAU, default=None,
-                   help=f"design tau from this (s; default {pd_b['tau'][0]:g}; needs --tau-max in the "
-                        "settling tuning, whose default is an ideal derivative)")
+                   help=f"design tau from this (s; default {pd_b['tau'][0]:g}; the settling tuning: "
+                        f"{SETTLING_TUNING['tau'][0]:g})")
     t.add_argument("--tau-max", type=TAU, default=None,
-                   help=f"design tau up to this (s; default {pd_b['tau'][1]:g})")
+                   help=f"design tau up to this (s; default {pd_b['tau'][1]:g}; the settling tuning: "
+                        f"{SETTLING_TUNING['tau'][1]:g})")
     t.add_argument("--delay", type=DELAY, default=None,
                    help=f"loop delay (s; default {DESIGN['delay']:g}, as a Pade approximant of order "
-                        f"{DESIGN['pade_order']} in the eigenvalues; the settling tuning: 0)")
+                        f"{DESIGN['pade_order']} in the eigenvalues; the same in the settling tuning)")
     t.add_argument("--disturbance", type=within(-1e6, 1e6, "a voltage (V)"), default=None,
                    help=f"step disturbance on the actuator (V; default {DESIGN['disturbance']:g}, the peak "
-                        f"|u + d| held within the {DESIGN['rails']:g} V rails; the settling tuning: 1)")
+                        f"|u + d| held within the {DESIGN['rails']:g} V rails; in the settling tuning within "
+                        "--v-max)")
     t.add_argument("--starts", type=count, default=DESIGN["starts"],
                    help=f"local solves (default {DESIGN['starts']}, as avc run's run.starts)")
     t.add_argument("--scan", type=natural, default=DESIGN["scan"],
@@ -115,15 +123,17 @@ def register(subparsers, common):
     st.add_argument("--settling-band", type=within(0.0, 1e6, "a band"), default=None,
                     help="half-width of the band, in the signal's unit (default 70 mV for the sensor, 2 %% of "
                          "the open loop's largest deviation for a probe output)")
-    g = t.add_argument_group("the PD settling tuning (selected by frequency data or by one of these)")
+    g = t.add_argument_group("the PD settling tuning (selected by frequency data or by one of these; "
+                             "avc.api.tune_settling with avc.tuning.defaults.SETTLING_TUNING: a tuned derivative "
+                             "filter, the loop delay, |W T| < 1 with avc.api.uncertainty_weight)")
     g.add_argument("--v-max", type=within(1e-6, 1e6, "a voltage (V)"), default=None,
                    help="peak actuator voltage (V) for the step disturbance (default: no limit)")
     g.add_argument("--wc-max-hz", type=HZ, default=None, metavar="F",
                    help="gain crossover limit (Hz; default: none): |L| < 1 above it")
     g.add_argument("--band", type=BAND, default=None, metavar="FMIN,FMAX",
-                   help="frequency band of the modes whose decay is maximised (Hz; default: 0.9 x the "
-                        "lowest to 1.1 x the highest resonance of the plant: its poles' damped frequencies, or "
-                        "the peaks of frequency data)")
+                   help="frequency band of the modes whose decay is maximised (Hz; default: 0.8 x mode 2 "
+                        "to 1.2 x mode 3 of the plant, its oscillatory poles or the peaks of frequency data "
+                        "(avc.api.settling_band); every mode when it has fewer)")
     deprecated(g, "--wc-max", "--wc-max-hz (Hz)", "wc_max_hz", rad_s_to_hz, type=RATE)
     deprecated(g, "--band-min", "--band FMIN,FMAX (Hz)", "band_min_hz", rad_s_to_hz, type=RATE)
     deprecated(g, "--band-max", "--band FMIN,FMAX (Hz)", "band_max_hz", rad_s_to_hz, type=RATE)
@@ -323,9 +333,39 @@ def _settling_options(args) -> list:
             if v is not None]
 
 
+def settling_tuning_options(args) -> dict:
+    """The settling tuning's options ``avc tune`` was given (the rest are
+    :data:`avc.tuning.defaults.SETTLING_TUNING`'s, as :func:`avc.api.tune_settling` has them)."""
+    opt = {"ms_max": args.ms_max}
+    lo_kp, hi_kp = SETTLING_TUNING["kp_bounds"]
+    lo_kd, hi_kd = SETTLING_TUNING["kd_bounds"]
+    if args.kp_min is not None or args.kp_max is not None:
+        opt["kp_bounds"] = (lo_kp if args.kp_min is None else args.kp_min, hi_kp if args.kp_max is None else args.kp_max)
+    if args.kd_min is not None or args.kd_max is not None:
+        opt["kd_bounds"] = (lo_kd if args.kd_min is None else args.kd_min, hi_kd if args.kd_max is None else args.kd_max)
+    if args.tau is not None:
+        if args.tau_min is not None or args.tau_max is not None:
+            raise InvalidRequestError("give --tau, or --tau-min and --tau-max", key="--tau")
+        opt["tau"] = args.tau
+    elif args.tau_min is not None or args.tau_max is not None:
+        lo, hi = SETTLING_TUNING["tau"]
+        opt["tau"] = (lo if args.tau_min is None else args.tau_min, hi if args.tau_max is None else args.tau_max)
+        if not opt["tau"][0] < opt["tau"][1]:
+            raise InvalidRequestError(f"expected --tau-min below --tau-max, got {opt['tau'][0]:g} and "
+                                      f"{opt['tau'][1]:g} s", key="--tau-min")
+    for name in ("delay", "disturbance", "objective", "v_max"):
+        if getattr(args, name) is not None:
+            opt[name] = getattr(args, name)
+    if args.band is not None:
+        opt["band"] = tuple(2 * np.pi * f for f in args.band)
+    if args.wc_max_hz is not None:
+        opt["wc_max"] = 2 * np.pi * args.wc_max_hz
+    return opt
+
+
 def run_tune(args) -> int:
+    from avc import api
     from avc.io.files import Outputs
-    from avc.tuning import tune_pd
 
     _apply_overrides(args)
     if args.gain == 0:
@@ -347,28 +387,16 @@ def run_tune(args) -> int:
     if own:
         raise InvalidRequestError(f"{own[0]} belongs to the design (docs/control.md), not the PD settling tuning of "
                                   "frequency data or --band/--wc-max-hz/--v-max", key=own[0])
-    for name, default in (("kp_min", 0.0), ("kp_max", 1000.0), ("kd_min", 0.0), ("kd_max", 1.0),
-                          ("delay", 0.0), ("disturbance", 1.0), ("objective", "decay")):
-        if getattr(args, name) is None:
-            setattr(args, name, default)
-    tau = args.tau
-    if args.tau_min is not None or args.tau_max is not None:
-        if args.tau_min is None or args.tau_max is None or tau is not None:
-            raise InvalidRequestError("give --tau, or both --tau-min and --tau-max", key="--tau")
-        tau = (args.tau_min, args.tau_max)
-    band = None if args.band is None else tuple(2 * np.pi * f for f in args.band)
-    wc_max = None if args.wc_max_hz is None else 2 * np.pi * args.wc_max_hz
+    options = settling_tuning_options(args)
     with Outputs(inputs=[args.system]) as out:
         plot = out.file(args.plot, "--plot", (".png",))
         system = args.gain * system
-        r = tune_pd(system, ms_max=args.ms_max, kp_bounds=(args.kp_min, args.kp_max),
-                    kd_bounds=(args.kd_min, args.kd_max), tau=tau, delay=args.delay,
-                    v_max=args.v_max, disturbance=args.disturbance, wc_max=wc_max, band=band,
-                    objective=args.objective)
+        r = api.tune_settling(system, **options)
         if plot:
             from avc.plots.control import plot_closed_loop_bode, plot_disturbance_response
             if isinstance(r.checks[0].stable_eigenvalues, bool):
-                plot_disturbance_response(system, r.controller, plot, amplitude=args.disturbance)
+                plot_disturbance_response(system, r.controller, plot, amplitude=options.get(
+                    "disturbance", SETTLING_TUNING["disturbance"]))
             else:
                 plot_closed_loop_bode(system, {"tuned PD": r.controller}, plot)
     if args.json:
@@ -461,13 +489,23 @@ def _run_design(args, system) -> int:
     from avc import api
     from avc.io.files import Outputs
     options = design_options(args)
+    if args.tradeoff is not None and options["controller"] != "pd":
+        raise InvalidRequestError("the trade-off curve is the PD's", key="--tradeoff")
     with Outputs(inputs=[args.system]) as out:
         plot = out.file(args.plot, "--plot", (".png",))
         if system is None:
             plants = _model_design_plants(args)
         else:
             plants = api.DesignPlants([args.gain * system], [Path(args.system).name])
-        r = api.tune(plants, **options)
+        if args.tradeoff is not None:
+            return _run_tradeoff(args, plants, options, plot)
+        if options["controller"] == "h2":
+            r = api.h2_design(plants, **options)
+            if r is None:
+                raise InvalidRequestError("no design of the H2 sweep meets the limits (Ms, stability of every "
+                                          "loop, the rails)", key="--controller")
+        else:
+            r = api.tune(plants, **options)
         if plot:
             from avc.plots.control import plot_closed_loop_bode
             loop = api.loop_plant(plants.plants[0]) if DESIGN["polarity"] == "loop" else plants.plants[0]
@@ -476,6 +514,28 @@ def _run_design(args, system) -> int:
         print(json.dumps(r.to_dict(), indent=2, default=float))
     else:
         print(_design_text(args.system, r))
+    return 0
+
+
+def _run_tradeoff(args, plants, options, plot) -> int:
+    """``avc tune --tradeoff N``: :func:`avc.api.pd_tradeoff`, a table per curve (and its figure)."""
+    from avc import api
+    options = {k: v for k, v in options.items() if k not in ("controller", "starts", "scan")}
+    curves = api.pd_tradeoff(plants, args.tradeoff, **options)
+    if plot:
+        from avc.plots.control import plot_tradeoff
+        plot_tradeoff({k: [(ms, z) for _, ms, z, _ in c.points()] for k, c in curves.items()}, {}, plot,
+                      f"PD on the full model ({Path(args.system).name})")
+    if args.json:
+        print(json.dumps({k: c.to_dict() for k, c in curves.items()}, indent=2, default=float))
+        return 0
+    lines = [f"{args.system}: the PD on the full model at each Ms limit"]
+    for name, c in curves.items():
+        lines += [f"{name}:", f"{'Ms limit':>9} {'Ms':>7} {'worst zeta':>11}  law"]
+        for m, ms, z, ctrl in c.points():
+            lines.append(f"{m:>9.3g} {ms:>7.4g} {1e3 * z:>8.3f}e-3  {api.describe_controller(ctrl)}")
+        lines += [f"{m:>9.3g}  {msg}" for m, msg in c.notes()]
+    print("\n".join(lines))
     return 0
 
 

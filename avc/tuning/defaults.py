@@ -47,3 +47,19 @@ BOUNDS = {
 
 #: The full model as the design sees it: modes of the modal state space (static correction on).
 FULL_MODEL_MODES = 40
+
+#: Keyword defaults of the PD settling tuning (:func:`avc.api.tune_settling`, and so of ``avc tune`` on
+#: frequency data or with ``--band``, ``--wc-max-hz``, ``--v-max``): a tuned derivative filter, the
+#: loop delay and the step disturbance of :data:`DESIGN`, ``|W T| < 1`` with
+#: :func:`avc.api.uncertainty_weight`, the settling of modes 2 and 3 (``avc.api.settling_band``).
+SETTLING_TUNING = {
+    "ms_max": DESIGN["ms_max"],
+    "kp_bounds": (0.0, 1000.0),
+    "kd_bounds": (0.0, 0.1),
+    "tau": (1e-6, 1e-3),          # s: tuned within; a number fixes it, None is the ideal derivative
+    "delay": DESIGN["delay"],
+    "disturbance": DESIGN["disturbance"],
+    "weight": "default",          # avc.api.uncertainty_weight(); None: no weight
+    "band": "modes 2-3",          # rad/s (lo, hi), or the 2nd and 3rd resonances +-20 % (avc.api.settling_band)
+    "objective": "decay",         # decay (rational plants) or peak (the band's peak of y/d; frequency data)
+}
