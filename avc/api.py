@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from avc.errors import InvalidRequestError
+from avc.threads import single
 
 from avc.defaults import BAND_HZ, FRF_POINTS, LAW, POLARITY, RAYLEIGH, SAMPLE_S, SETTLING_BAND_V, \
     SIM_METHOD, SIM_MODES, SIM_STEPS, STEP_VOLTS  # noqa: F401 (the defaults, re-exported)
@@ -489,6 +490,7 @@ THESIS_PDS = {"eq. 3.18 PD": (29.22, 1.25e-3), "eq. 3.19 PD": (1.0, 6.6e-4)}
 THESIS_FILTER_HZ = 2000.0
 
 
+@single
 def full_plant(model: Model, n_modes=None, rayleigh=RAYLEIGH, input=None, output=None, electrodes="open",
                signals=()):
     """The full model's loop plant: ``n_modes`` modes (default
@@ -531,6 +533,7 @@ def prototypes(path=PROTOTYPES) -> list:
     return [dict(p, model=model) for p in data.get("prototype", [])]
 
 
+@single
 def prototype_plant(model: Model, proto: dict, n_modes=None, signals=()):
     """The loop plant of ``model`` with a diagnosed prototype's clamp and Rayleigh damping (and the
     further outputs ``signals``, as :func:`full_plant`)."""
@@ -599,6 +602,7 @@ class DesignPlants:
         return DesignPlants([self.rom] + self.plants, ["ROM"] + self.names, self.analog, self.sources)
 
 
+@single
 def design_plants(model: Model, rom=None, use_prototypes="auto", analog=True, n_modes=None, rayleigh=RAYLEIGH,
                   input=None, output=None, electrodes="open", signals=()) -> DesignPlants:
     """The full model (:func:`full_plant`, with ``n_modes``, ``rayleigh``, the channel ``input`` ->

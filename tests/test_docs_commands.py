@@ -92,3 +92,39 @@ def test_command_line_parses(page, line, capsys):
         action = known.get(option)
         assert action is not None, f"{page}: `{line}`: avc {args.command} has no option {option}"
         assert action.help != argparse.SUPPRESS, f"{page}: `{line}`: {option} is a deprecated spelling"
+
+
+#: A command line that names a placeholder (SYSTEM, MODEL, ...), an optional part or an ellipsis is a
+#: synopsis; the others are examples, run as written.
+SYNOPSIS = re.compile(r"\b[A-Z][A-Z_]{2,}\b|\[|\.\.\.|<")
+#: Run in a fresh clone, with their quoted numbers, by tests/test_readme.py.
+RUN_ELSEWHERE = {"README.md", "docs/getting-started.md"}
+EXAMPLES = [(page.relative_to(ROOT).as_posix(), [line for line in command_lines(page.read_text(encoding="utf-8"))
+                                                 if not SYNOPSIS.search(line)]) for page in PAGES]
+EXAMPLES = [(page, lines) for page, lines in EXAMPLES if lines and page not in RUN_ELSEWHERE]
+
+
+def test_there_are_examples_to_run():
+    assert {"docs/systems.md", "docs/simulate.md", "docs/gap.md"} <= {page for page, _ in EXAMPLES}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("page,lines", EXAMPLES, ids=[page for page, _ in EXAMPLES])
+def test_the_example_command_lines_run_as_written(page, lines, tmp_path):
+    """Every example command line of a page (not a synopsis) runs as written, in order, through the
+    `avc` console script in a folder of its own whose `models` is the repository's: exit 0, no traceback,
+    and every file it names with -o/--out written."""
+    import os
+    import subprocess
+    import sys
+    (tmp_path / "models").symlink_to(ROOT / "models")
+    avc = Path(sys.executable).with_name("avc")
+    prefix = [str(avc)] if avc.exists() else [sys.executable, "-m", "avc"]
+    env = {**os.environ, "AVC_QUIET": "1"}
+    for line in lines:
+        argv = shlex.split(line)[1:]
+        r = subprocess.run(prefix + argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=1200)
+        assert r.returncode == 0 and "Traceback" not in r.stderr, (line, r.stderr[-2000:])
+        for flag in ("-o", "--out"):
+            if flag in argv:
+                assert (tmp_path / argv[argv.index(flag) + 1]).exists(), (line, flag)
