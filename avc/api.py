@@ -55,6 +55,7 @@ class Model:
         return self.structure.spec["model"]["name"]
 
 
+@single
 def build(model, overrides=(), progress=None) -> Model:
     """Read a model file (``--set`` style overrides ``[(key, value), ...]``) and build its FEM.
 
@@ -89,6 +90,7 @@ def _piezo_plant(model: Model, inputs=None, electrodes="open", rayleigh=None):
     return cache[key]
 
 
+@single
 def modes(model: Model, n=None, electrodes="open", progress=None):
     """Natural frequencies, kinds and shapes (thesis eq. 2.7): a ``ModalResult``."""
     from avc.progress import Stages
@@ -140,6 +142,7 @@ def _piezo(model: Model, input, output, rayleigh):
     return piezo, inputs, outputs
 
 
+@single
 def plant(model: Model, input=None, output=None, modes=PLANT_MODES, rayleigh=RAYLEIGH, reduction="modal",
           progress=None):
     """The actuator -> sensor plant as a named ``control.StateSpace``.
@@ -241,6 +244,7 @@ def _frequencies_hz(freqs_hz, f_hz):
     return check_frequency_list(freqs_hz, "freqs_hz")
 
 
+@single
 def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, freqs_hz=None, method="fast",
         progress=None, *, f_hz=None) -> Frf:
     """FRF from an actuator voltage to a sensor voltage (or probe output, e.g. ``tip_uz``).
@@ -283,6 +287,7 @@ def frf(model: Model, input=None, output=None, rayleigh=RAYLEIGH, freqs_hz=None,
                None if rayleigh is None else tuple(rayleigh), method, gain)
 
 
+@single
 def fit(frd, poles=8, zeros=None, max_iter=300, progress=None):
     """Rational fit of an FRF (vector fitting then CasADi refinement): a ``TfestResult``.
 
@@ -341,6 +346,7 @@ class LoopAnalysis:
                 "sensitivity": self.sensitivity.to_dict()}
 
 
+@single
 def margins(system, controller=None) -> LoopAnalysis:
     """Margins and sensitivity peaks of ``G`` alone or of ``C G`` (exact delay of ``controller``).
 
@@ -367,6 +373,7 @@ class ZieglerNicholsDesign:
                 "controller": _controller_dict(self.controller)}
 
 
+@single
 def ziegler_nichols(system, kind="PD") -> ZieglerNicholsDesign:
     """Ziegler-Nichols PD from the ultimate gain of ``system`` (Table 2, Section 3.5)."""
     from avc.tuning import PDController, ultimate_gain
@@ -412,6 +419,7 @@ def settling_band(system, modes=(2, 3)):
     return 0.8 * float(wn[lo - 1]), 1.2 * float(wn[hi - 1])
 
 
+@single
 def tune_settling(system, **options):
     """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
     unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
@@ -437,6 +445,7 @@ def tune_settling(system, **options):
     return tune_pd(system, **opt)
 
 
+@single
 def tune(plants, names=None, analog=None, **options):
     """The controller design of ``avc run`` and ``avc tune`` on one plant or several: a PD (by
     default) for the damping of the target modes, with every default of
@@ -453,26 +462,6 @@ def tune(plants, names=None, analog=None, **options):
     ``docs/control.md`` (the damping design; the defaults and the sign convention).
     """
     return design(plants, names=names, analog=analog, **options)
-
-
-def tune_settling(system, ms_max=2.0, kp_bounds=(0.0, 1000.0), kd_bounds=(0.0, 0.1), tau=(1e-6, 1e-3),
-                  delay=20e-6, weight="default", band="modes 2-3", **options):
-    """The PD settling tuning (:func:`avc.tuning.tune_pd`) under ``Ms <= ms_max``, protected against
-    unmodelled modes by a weight: the earlier design method (``avc tune`` on frequency data or with
-    ``--band``, ``--wc-max-hz``, ``--v-max``; the command takes Hz, this function rad/s).
-
-    Defaults: a tuned derivative filter, one 20 us sample of delay, ``|W T| < 1`` with
-    :func:`uncertainty_weight`, the settling of modes 2-3 maximised. Returns a ``TuneResult``.
-
-    References
-    ----------
-    Thesis Sections 3.5 and 3.6.2.2; ``docs/control.md`` (``tune_pd``).
-    """
-    from avc.tuning import tune_pd
-    weight = uncertainty_weight() if isinstance(weight, str) and weight == "default" else weight
-    band = settling_band(system) if isinstance(band, str) and band == "modes 2-3" else band
-    return tune_pd(system, ms_max=ms_max, kp_bounds=kp_bounds, kd_bounds=kd_bounds, tau=tau,
-                   delay=delay, weight=weight, band=band, **options)
 
 
 #: The prototypes as the diagnosis sees them (fitted clamp and damping), written by
@@ -547,6 +536,7 @@ def prototype_plant(model: Model, proto: dict, n_modes=None, signals=()):
     return fem.statespace(static=True)
 
 
+@single
 def analog_factor(model: Model, noise_gains=ANALOG_NOISE_GAINS, r_in=ANALOG_R_IN):
     """The analog loop's factor (Section 3.6.1, the control-gap study's analog loop): one pole at
     ``GBW / noise gain`` per TL074 stage and the sensing high-pass ``s R C_p / (1 + s R C_p)`` of the
@@ -717,6 +707,7 @@ def evaluate(plants, controller, names=None, analog=None, **options):
         return run(plants, controller, names=names, analog=analog, band_hz=BAND_HZ, **opt)
 
 
+@single
 def plant_gain_ratio(model: Model) -> float:
     """Table 24's static tip displacement for 1 V over this model's: the factor that maps the thesis's
     gains to the same loop gain here (``docs/simulate.md``; 0.2240 on thesis_plate)."""
@@ -754,6 +745,7 @@ class StepResponse:
     metrics: dict
 
 
+@single
 def step_response(system, controller, duration=0.1, amplitude=8.0, points=20001) -> StepResponse:
     """Closed-loop response of ``y = G (d + u)``, ``u = -C y`` to ``d`` = ``amplitude`` V
     (python-control's ``step_response``; the controller's delay as its Pade approximant).
@@ -854,6 +846,7 @@ class SampledPlant:
     sensor_sign: int
 
 
+@single
 def sampled_plant(model: Model, method=SIM_METHOD, dt=SAMPLE_S, n_modes=SIM_MODES, rayleigh=RAYLEIGH,
                   polarity=POLARITY, alpha=0.0, progress=None) -> SampledPlant:
     """``method="modal"``: ZOH-exact modal reduction with static correction (the fast path);
@@ -879,6 +872,7 @@ def sampled_plant(model: Model, method=SIM_METHOD, dt=SAMPLE_S, n_modes=SIM_MODE
     return SampledPlant(plant, method, ls.sensor, ls.actuator, int(ls.sign))
 
 
+@single
 def sampled_stability(sampled: SampledPlant, controller, law=LAW) -> dict:
     """Largest closed-loop ``|z|`` of the linear sampled loop (the ZOH modal plant of
     :func:`sampled_plant`) under :func:`discrete_controller` (``law``), its frequency, and whether
@@ -897,6 +891,7 @@ def sampled_stability(sampled: SampledPlant, controller, law=LAW) -> dict:
     return {"max_abs_z": radius, "stable": bool(radius < 1), "f_hz": f}
 
 
+@single
 def simulate(sampled: SampledPlant, controller, n_steps=SIM_STEPS, step_volts=STEP_VOLTS, law=LAW,
              progress=None) -> Simulation:
     """Step disturbance of ``step_volts`` on the actuator, the model in the sampled PD loop

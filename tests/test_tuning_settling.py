@@ -183,7 +183,7 @@ def test_avc_tune_takes_the_settling_limit_and_says_what_it_gives(reference, tmp
     assert main(["tune", str(path), *quick, "--settling-max", str(limit)]) == 0
     assert "settling of sensor within 0.07 of its final value" in capsys.readouterr().out
     for args, expect in ((["--settling-max", "0.01", "--settling-signal", "tip_uz"], "unknown settling signal 'tip_uz'"),
-                         (["--band-min", "1", "--band-max", "2", "--settling-max", "0.01"], "--settling-max belongs")):
-        assert main(["tune", str(path), *(quick if "--band-min" not in args else []), *args]) == 2
+                         (["--band", "300,1500", "--settling-max", "0.01"], "--settling-max belongs")):
+        assert main(["tune", str(path), *(quick if "--band" not in args else []), *args]) == 2
         err = capsys.readouterr().err
         assert expect in err and len(err.strip().splitlines()) == 1, err
