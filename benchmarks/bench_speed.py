@@ -90,7 +90,7 @@ def cli_under_load(rounds=3):
     return float(np.median(cli)), float(np.median(api)), default
 
 
-def full_order_steps(n_steps=10_000, rounds=1):
+def full_order_steps(n_steps=10_000, rounds=3):
     from avc import api
     from avc.api import discrete_controller
     from avc.simulate import loop_system, simulate_loop
@@ -173,7 +173,7 @@ Target: the command within 1.5x of the in-process call: **{"met" if t_cli <= 1.5
 ({t_cli / t_api:.2f}x; the command also pays Python's start-up and the imports).
 
 **Full order, 10,000 closed-loop steps** of thesis_plate (HHT-alpha with alpha = 0, 20 us, the tuned PD of
-`avc run`, 8 V step):
+`avc run`, 8 V step; best of 3 interleaved runs, the two solvers in turn):
 
 {table(["solver", "time (s)", "factor entries", "ratio"], [
     ["SuperLU (before)", f"{steps['superlu']:.1f}", f"{fill['superlu'] / 1e6:.2f} M", "1"],
