@@ -317,14 +317,8 @@ def polarity(system) -> int:
 def loop_plant(system):
     """``system`` times the sign of its static gain (to its first output, the loop's sensor): the plant
     of the loop ``u = -C y``; a state space keeps its signal names."""
-    import control
-    sign = polarity(system)
-    if sign > 0:
-        return system
-    if isinstance(system, control.StateSpace):
-        return control.ss(system.A, -system.B, system.C, -system.D, inputs=system.input_labels,
-                          outputs=system.output_labels)
-    return -system
+    from avc.tuning.plants import scaled
+    return scaled(system, polarity(system))
 
 
 @dataclass
@@ -665,6 +659,7 @@ def tradeoff(plants, ms_limits, names=None, analog=None, **options):
 #: The Ms limits of the PD trade-off curve: ``points`` from 1.2 to 12 (geometric, to 0.01) and the
 #: design's own limit.
 TRADEOFF_MS = (1.2, 12.0)
+TRADEOFF_MAX_POINTS = 50
 
 
 def pd_tradeoff(plants, points=9, **options) -> dict:
@@ -679,8 +674,9 @@ def pd_tradeoff(plants, points=9, **options) -> dict:
         full, analog = plants.plants[i], plants.analog
     else:
         full, analog = (plants[0] if isinstance(plants, (list, tuple)) else plants), None
-    if int(points) < 1:
-        raise InvalidRequestError(f"a trade-off needs at least one Ms limit, got {points!r}", key="points")
+    if not 1 <= int(points) <= TRADEOFF_MAX_POINTS:
+        raise InvalidRequestError(f"a trade-off takes 1 to {TRADEOFF_MAX_POINTS} Ms limits (a design each), got "
+                                  f"{points!r}", key="points")
     opts = {**options, "starts": 1, "scan": 0, "controller": "pd"}
     ms_max = opts.pop("ms_max", DESIGN["ms_max"])
     limits = sorted({float(np.round(x, 2)) for x in np.geomspace(*TRADEOFF_MS, int(points))} | {float(ms_max)})

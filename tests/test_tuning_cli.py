@@ -117,3 +117,8 @@ def test_the_h2_design_and_the_tradeoff_curve_of_avc_run_from_avc_tune(rom_json,
     assert "Ms and stability only:" in capsys.readouterr().out
     assert main(["tune", str(rom_json), "--tradeoff", "2", "--controller", "ppf"]) == 2
     assert "the trade-off curve is the PD's" in capsys.readouterr().err
+
+
+def test_a_tradeoff_of_too_many_limits_is_refused_before_any_work(rom_json, capsys):
+    assert main(["tune", str(rom_json), "--tradeoff", "100000"]) == 2
+    assert "a trade-off takes 1 to 50 Ms limits" in capsys.readouterr().err

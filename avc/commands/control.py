@@ -464,23 +464,15 @@ def _model_design_plants(args):
     rayleigh = parse_rayleigh(args.rayleigh)
     default = args.input is None and args.output is None and args.electrodes == "open" \
         and tuple(rayleigh) == tuple(api.RAYLEIGH) and not args.no_prototypes
+    from avc.tuning.plants import scaled
     from avc.tuning.settling import LOOP_SIGNALS
     signal = args.settling_signal
     plants = api.design_plants(model, use_prototypes="auto" if default else False, n_modes=args.modes,
                                rayleigh=rayleigh, input=args.input, output=args.output, electrodes=args.electrodes,
                                signals=() if signal in (None, "modal", *LOOP_SIGNALS) else (signal,))
     if args.gain != 1.0:
-        plants.plants = [_scaled(p, args.gain) for p in plants.plants]
+        plants.plants = [scaled(p, args.gain) for p in plants.plants]
     return plants
-
-
-def _scaled(plant, k):
-    """``k`` times a plant's input, keeping its signal names."""
-    import control
-    if isinstance(plant, control.StateSpace):
-        return control.ss(plant.A, k * plant.B, plant.C, k * plant.D, inputs=plant.input_labels,
-                          outputs=plant.output_labels)
-    return k * plant
 
 
 def _run_design(args, system) -> int:

@@ -737,9 +737,7 @@ class DesignProblem:
 def _loop_plant(plant, name):
     """``plant`` times the sign of its static gain to the loop's sensor, its first output (the loop
     polarity of :func:`avc.api.loop_plant`); the signal names are kept."""
-    import control
-
-    from avc.tuning.plants import as_statespace
+    from avc.tuning.plants import as_statespace, scaled
     p = as_statespace(plant, outputs=True)
     A, B, C, D = (np.asarray(m, float) for m in (p.A, p.B, p.C, p.D))
     try:
@@ -749,9 +747,7 @@ def _loop_plant(plant, name):
                                   "polarity, is undefined") from None
     if not np.isfinite(dc) or dc == 0:
         raise InvalidRequestError(f"the plant {name} has the static gain {dc}: the loop polarity is undefined")
-    if dc > 0:
-        return p
-    return control.ss(A, -B, C, -D, inputs=p.input_labels, outputs=p.output_labels)
+    return scaled(p, 1 if dc > 0 else -1)
 
 
 def _json_time(t):

@@ -27,6 +27,18 @@ def as_statespace(plant, outputs=False):
     return plant
 
 
+def scaled(plant, k):
+    """``k`` times the plant's input, keeping a state space's signal names (python-control's ``k * G``
+    renames them)."""
+    import control
+    if k == 1:
+        return plant
+    if isinstance(plant, control.StateSpace):
+        return control.ss(plant.A, k * np.asarray(plant.B), plant.C, k * np.asarray(plant.D),
+                          inputs=plant.input_labels, outputs=plant.output_labels)
+    return k * plant
+
+
 def prepare_plant(plant):
     """Strictly proper SISO state space in a scaled modal realisation (FRDs pass through)."""
     import control
