@@ -148,7 +148,7 @@ def test_an_unstable_trial_point_gives_a_finite_constraint(plant):
 
 @pytest.mark.slow
 def test_the_full_models_sensor_settles_within_the_limit(models_dir):
-    """The full model (40 modes, static correction): the damping design settles in 0.156 s within 70 mV;
+    """The full model (40 modes, static correction): the damping design settles in 0.141 s within 70 mV;
     under a 0.08 s limit the designed PD settles within it, on the verified sampled loop."""
     from avc import api
     plants = api.design_plants(api.build(models_dir / "thesis_plate.toml"), use_prototypes=False, signals=("tip_uz",))
@@ -156,9 +156,11 @@ def test_the_full_models_sensor_settles_within_the_limit(models_dir):
     free = api.design(plants)
     r = api.design(plants, settling_max=0.08)
     assert free.worst_settling > 0.12
+    assert free.worst_settling == pytest.approx(0.1406, abs=1e-4)          # docs/control.md's table
     assert r.worst_settling <= 0.08 * 1.01 + TS and all(ch.ok for ch in r.checks)
     tip = api.design(plants, settling_signal="tip_uz").checks[0].settling
     assert tip.signal == "tip_uz" and 1e-7 < tip.band < 1e-6 and tip.time > free.worst_settling
+    assert tip.band == pytest.approx(0.207e-6, rel=5e-3) and tip.time == pytest.approx(0.790, abs=1e-3)
 
 
 def test_avc_tune_takes_the_settling_limit_and_says_what_it_gives(reference, tmp_path, capsys):
